@@ -1,0 +1,280 @@
+"""The reference stepping of the servomechanism (SPEC §4), compiled with numba.
+
+Blocks appear in signal-flow order: controller → servovalve (spool, then fluid
+dynamics) → friction → actuator and its end stops; then the loop that chains them.
+Every jitted function of the core lives in this one module on purpose: numba's on-disk
+cache only notices edits to the file that defines the cached function, so a law kept in
+another file could be served stale.
+
+Symbols are the paper's (Alimhillaj, Lamani, Dalla Vedova, J. Phys.: Conf. Ser. 2716
+(2024) 012052, doi:10.1088/1742-6596/2716/1/012052); all quantities are SI:
+
+=======  ==================================================  ========
+symbol   meaning                                             unit
+=======  ==================================================  ========
+Com      commanded jack position                              [m]
+Err      position error ``Com - XJ``                          [m]
+Cor      servovalve current                                   [A]
+XS       spool position                                       [m]
+P12      differential pressure across the piston              [Pa]
+QJ       flow to the jack ``AJ*DXJ``                          [m³/s]
+XJ, DXJ  jack position and velocity (``V``)                   [m], [m/s]
+FR       external load, positive towards negative ``XJ``      [N]
+Fatt     active force on the rod, everything but friction     [N]
+FF       friction force                                       [N]
+=======  ==================================================  ========
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+# Kernel ids of the interchangeable blocks. Users never see these numbers: the
+# registries of ``ehsa.blocks`` map configuration names to them.
+SPOOL_INSTANTANEOUS = 0
+SPOOL_FIRST_ORDER = 1
+
+FRICTION_NONE = 0
+FRICTION_STICK_SLIP = 1
+FRICTION_LOAD_SENSITIVE = 2
+FRICTION_DISCONTINUOUS = 3
+FRICTION_HYPERVISCOUS = 4
+
+#: Columns of the trace array filled by :func:`run_steps`, in order.
+TRACE_CHANNELS = ("com", "xj", "dxj", "xs", "p12", "qj", "cor", "fr", "fatt", "ff")
+
+
+class ControllerCoeffs(NamedTuple):
+    """Position controller: ``GAP`` [A/m] proportional gain, ``CorMax`` [A] current limit."""
+
+    GAP: float
+    CorMax: float
+
+
+class ServovalveCoeffs(NamedTuple):
+    """Servovalve: torque-motor gain ``GM`` [N/A], feedback spring ``KFS`` [N/m], spool
+    time constant ``TS`` [s], spool end stop ``XSM`` [m], pressure gain ``GP`` [Pa/m],
+    flow gain ``GQ`` [m²/s], supply pressure ``PS`` [Pa]."""
+
+    GM: float
+    KFS: float
+    TS: float
+    XSM: float
+    GP: float
+    GQ: float
+    PS: float
+
+
+class ActuatorCoeffs(NamedTuple):
+    """Jack: piston area ``AJ`` [m²], moving mass ``MJ`` [kg], viscous coefficient
+    ``CJ`` [N·s/m], end-stop position ``XJM`` [m]."""
+
+    AJ: float
+    MJ: float
+    CJ: float
+    XJM: float
+
+
+class FrictionCoeffs(NamedTuple):
+    """Friction: static ``FSJ`` [N] and dynamic ``FDJ`` [N] forces, hyperviscous gain
+    ``CHV`` [N·s/m], efficiencies ``eta_opp`` (load opposing) and ``eta_aid`` (load
+    aiding) [-]."""
+
+    FSJ: float
+    FDJ: float
+    CHV: float
+    eta_opp: float
+    eta_aid: float
+
+
+@njit(cache=True)
+def _clamp(x, lower, upper):
+    return min(max(x, lower), upper)
+
+
+@njit(cache=True)
+def _sign(x):
+    """``sgn(x)`` with ``sgn(0) = 0``."""
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    return 0.0
+
+
+# ---------------------------------------------------------------- controller (§2.1)
+@njit(cache=True)
+def controller_current(err, c):
+    """Servovalve current ``Cor`` [A] for the position error ``Err`` [m].
+
+    Proportional law ``Cor = GAP·Err``, saturated to ``±CorMax``.
+    """
+    return _clamp(c.GAP * err, -c.CorMax, c.CorMax)
+
+
+# ------------------------------------------------- servovalve, spool (§2.2.1, Eq. 1)
+@njit(cache=True)
+def spool_position(kind, xs, cor, dt, c):
+    """Spool position ``XS[i+1]`` [m] one step after ``XS[i] = xs`` under current ``cor``.
+
+    The torque motor balances the feedback spring at ``XS∞ = GM/KFS·Cor``;
+    ``instantaneous`` (Eq. 1) jumps there, ``first-order`` follows
+    ``dXS/dt = (XS∞ - XS)/TS`` by one explicit step. The spool end stops hold ``|XS| ≤ XSM``.
+    """
+    xs_target = c.GM / c.KFS * cor
+    if kind == SPOOL_FIRST_ORDER:
+        xs = xs + dt * (xs_target - xs) / c.TS
+    else:
+        xs = xs_target
+    return _clamp(xs, -c.XSM, c.XSM)
+
+
+# ---------------------------------------------- servovalve, fluid dynamics (§2.2.2)
+@njit(cache=True)
+def differential_pressure(xs, dxj, AJ, c):
+    """Load pressure ``P12 = GP·(XS - QJ/GQ)`` [Pa], ``QJ = AJ·DXJ``, saturated to ``±PS``."""
+    return _clamp(c.GP * (xs - AJ * dxj / c.GQ), -c.PS, c.PS)
+
+
+# --------------------------------------------------------------- friction (§2.4-2.5)
+@njit(cache=True)
+def coulomb_stick_slip(v, fatt, FSJ, FDJ):
+    """The paper's proposed Coulomb law (Eq. 4), friction force ``FF`` [N].
+
+    At rest (``v = 0``) friction balances the active force while ``|Fatt| ≤ FSJ`` and
+    is ``FSJ·sgn(Fatt)`` at breakaway; in motion it is ``FDJ·sgn(v)``.
+    """
+    if v != 0.0:
+        return FDJ * _sign(v)
+    if abs(fatt) <= FSJ:
+        return fatt
+    return FSJ * _sign(fatt)
+
+
+@njit(cache=True)
+def load_sensitive_increment(v, fatt, fr, eta_opp, eta_aid):
+    """Load-dependent friction ``ΔF`` [N] added to both ``FSJ`` and ``FDJ`` (Eq. 6-7).
+
+    The motion's direction is ``d = sgn(v)``, at rest ``sgn(Fatt)``. A load opposing it
+    (``FR·d > 0``) adds ``(1/ηopp - 1)·|FR|``, an aiding one ``(1 - ηaid)·|FR|``.
+    """
+    direction = _sign(v) if v != 0.0 else _sign(fatt)
+    if fr * direction > 0.0:
+        return (1.0 / eta_opp - 1.0) * abs(fr)
+    return (1.0 - eta_aid) * abs(fr)
+
+
+@njit(cache=True)
+def friction_force(kind, v, fatt, fr, c):
+    """Friction force ``FF`` [N] of law ``kind`` at velocity ``v`` [m/s], active force
+    ``fatt`` [N] and load ``fr`` [N]; the laws are documented in ``ehsa.blocks``."""
+    if kind == FRICTION_STICK_SLIP:
+        return coulomb_stick_slip(v, fatt, c.FSJ, c.FDJ)
+    if kind == FRICTION_LOAD_SENSITIVE:
+        dF = load_sensitive_increment(v, fatt, fr, c.eta_opp, c.eta_aid)
+        return coulomb_stick_slip(v, fatt, c.FSJ + dF, c.FDJ + dF)
+    if kind == FRICTION_DISCONTINUOUS:
+        return c.FDJ * _sign(v)
+    if kind == FRICTION_HYPERVISCOUS:
+        return _clamp(c.CHV * v, -c.FDJ, c.FDJ)
+    return 0.0
+
+
+# --------------------------------------------------------------- actuator (§2.3)
+@njit(cache=True)
+def pressed_on_stop(xj, v, fatt, XJM):
+    """A jack at rest on an end stop with ``Fatt`` pointing into it: the stop carries
+    ``Fatt`` and friction is zero."""
+    return v == 0.0 and ((xj >= XJM and fatt > 0.0) or (xj <= -XJM and fatt < 0.0))
+
+
+@njit(cache=True)
+def inelastic_end_stops(xj, v, XJM):
+    """Clamp ``XJ`` to ``±XJM`` [m]; a velocity pointing into the stop is zeroed."""
+    if xj > XJM:
+        return XJM, min(v, 0.0)
+    if xj < -XJM:
+        return -XJM, max(v, 0.0)
+    return xj, v
+
+
+# ------------------------------------------------------------------- the loop (§4)
+@njit(cache=True)
+def run_steps(com, fr, dt, every, ctrl, spool, valve, friction, stop_rule, fric, jack):
+    """Step the servomechanism from rest over the grid ``t[i] = i·dt``, ``i = 0…N``.
+
+    ``com`` and ``fr`` hold the command [m] and load [N] at every grid point (length
+    ``N + 1``); ``stop_rule`` says whether the friction law stops the jack on a
+    velocity reversal (SPEC §3, Eq. 5). Each step, from the state ``(XS[i], XJ[i], V[i])``:
+
+    1. ``Err = Com - XJ``; ``Cor`` from the controller;
+    2. ``XS[i+1]`` from the spool dynamics and the spool end stops;
+    3. ``P12`` from ``XS[i+1]`` and ``V[i]``;
+    4. ``Fatt = AJ·P12 - FR - CJ·V[i]``; ``FF`` from the friction law;
+    5. ``V' = V[i] + dt·(Fatt - FF)/MJ``, zeroed on a reversal where the law says so;
+    6. ``XJ[i+1] = XJ[i] + dt·V[i+1]``;
+    7. inelastic end stops.
+
+    Returns the traces (rows ``0, every, 2·every, …`` and always ``N``; columns
+    :data:`TRACE_CHANNELS`) and the metrics of SPEC §5 computed on every step:
+    ``final_error`` [m], the step index of the first error sign change (-1: none), the
+    step index where the final run of ``V == 0`` begins (-1: moving at the end), the
+    number of velocity reversals and the friction work [J].
+    """
+    n_steps = com.size - 1
+    n_rows = n_steps // every + 1 + (1 if n_steps % every else 0)
+    traces = np.empty((n_rows, len(TRACE_CHANNELS)))
+    AJ, MJ, CJ, XJM = jack
+
+    xs, xj, v = 0.0, 0.0, 0.0
+    row, next_row = 0, 0
+    last_nonzero_err, sign_change, rest_start = 0.0, -1, 0
+    reversals, power_sum = 0, 0.0
+    for i in range(n_steps + 1):
+        err = com[i] - xj
+        if sign_change < 0 and err * last_nonzero_err < 0.0:
+            sign_change = i
+        if err != 0.0:
+            last_nonzero_err = err
+        if v != 0.0:
+            rest_start = i + 1
+
+        cor = controller_current(err, ctrl)
+        xs_next = spool_position(spool, xs, cor, dt, valve)
+        p12 = differential_pressure(xs_next, v, AJ, valve)
+        fatt = AJ * p12 - fr[i] - CJ * v
+        if pressed_on_stop(xj, v, fatt, XJM):
+            ff = 0.0
+        else:
+            ff = friction_force(friction, v, fatt, fr[i], fric)
+
+        if i == next_row or i == n_steps:
+            traces[row, 0] = com[i]
+            traces[row, 1] = xj
+            traces[row, 2] = v
+            traces[row, 3] = xs
+            traces[row, 4] = p12
+            traces[row, 5] = AJ * v
+            traces[row, 6] = cor
+            traces[row, 7] = fr[i]
+            traces[row, 8] = fatt
+            traces[row, 9] = ff
+            row += 1
+            next_row += every
+        if i == n_steps:
+            break
+
+        v_next = v + dt * (fatt - ff) / MJ
+        if stop_rule and v != 0.0 and v_next * v <= 0.0:
+            v_next = 0.0
+        xj_next, v_next = inelastic_end_stops(xj + dt * v_next, v_next, XJM)
+
+        if v * v_next < 0.0:
+            reversals += 1
+        power_sum += ff * v
+        xs, xj, v = xs_next, xj_next, v_next
+
+    final_error = com[n_steps] - xj
+    rest_index = rest_start if v == 0.0 else -1
+    return traces, final_error, sign_change, rest_index, reversals, power_sum * dt

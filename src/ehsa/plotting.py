@@ -1,0 +1,94 @@
+"""Figures of a response in readable units (mm, mm/s, MPa, N), with a zoom on the rest
+phase where the friction models part ways. matplotlib is imported only here."""
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ._io import write_atomically
+
+MM, UM, MPA = 1e3, 1e6, 1e-6
+
+
+def rest_phase_start(result) -> float:
+    """Where the zoom begins [s]: three quarters of the way to the largest excursion of
+    ``XJ``, which precedes the stop (or the slow creep) in every case of the paper."""
+    return 0.75 * result.t[np.argmax(np.abs(result.xj))]
+
+
+def _label(result) -> str:
+    return result.scenario.friction.model
+
+
+def _zoom(result, values):
+    keep = result.t >= rest_phase_start(result)
+    return result.t[keep], values[keep]
+
+
+def plot_response(result) -> Figure:
+    """Com, XJ, DXJ, XS, P12, Fatt and FF against time (left), and the same quantities
+    over the rest phase (right; the position as the error Com − XJ in µm)."""
+    s = result.scenario
+    panels = [
+        ("position [mm]", {"Com": result.com * MM, "XJ": result.xj * MM}),
+        ("DXJ [mm/s]", {"DXJ": result.dxj * MM}),
+        ("XS [mm]", {"XS": result.xs * MM}),
+        ("P12 [MPa]", {"P12": result.p12 * MPA}),
+        ("force [N]", {"Fatt": result.fatt, "FF": result.ff}),
+    ]
+    zoom_panels = [("error Com − XJ [µm]", {"Com − XJ": result.err * UM}), *panels[1:]]
+    figure = Figure(figsize=(12, 13), layout="constrained")
+    axes = figure.subplots(len(panels), 2, sharex="col")
+    for ax, (ylabel, curves) in zip(axes[:, 0], panels):
+        for name, values in curves.items():
+            ax.plot(result.t, values, "k--" if name == "Com" else "-", label=name)
+        ax.set_ylabel(ylabel)
+    for ax, (ylabel, curves) in zip(axes[:, 1], zoom_panels):
+        for name, values in curves.items():
+            ax.plot(*_zoom(result, values), label=name)
+        ax.set_ylabel(ylabel)
+    axes[0, 1].set_title("rest phase (zoom)")
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+        if len(ax.get_lines()) > 1:
+            ax.legend()
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    figure.suptitle(f"{s.source}: friction model {s.friction.model}, dt = {s.solver.dt:g} s")
+    return figure
+
+
+def plot_comparison(cases: Mapping[str, Sequence]) -> Figure:
+    """One row per case, the friction models overlaid: XJ, the rest-phase error and the
+    rest-phase velocity. ``cases`` maps a title to the results to overlay."""
+    figure = Figure(figsize=(14, 4.2 * len(cases)), layout="constrained")
+    axes = np.atleast_2d(figure.subplots(len(cases), 3))
+    for row, (title, results) in zip(axes, cases.items()):
+        for result in results:
+            row[0].plot(result.t, result.xj * MM, label=_label(result))
+            row[1].plot(*_zoom(result, result.err * UM), label=_label(result))
+            row[2].plot(*_zoom(result, result.dxj * MM), label=_label(result), lw=0.8)
+        row[0].plot(results[0].t, results[0].com * MM, "k--", label="Com")
+        row[0].set_ylabel("XJ [mm]")
+        row[0].set_title(title)
+        row[1].set_ylabel("error Com − XJ [µm]")
+        row[1].set_title("rest phase (zoom)")
+        row[2].set_ylabel("DXJ [mm/s]")
+        row[2].set_title("rest phase (zoom)")
+        row[0].legend()
+        for ax in row:
+            ax.grid(True, alpha=0.3)
+            ax.set_xlabel("time [s]")
+    return figure
+
+
+def save_figure(figure: Figure, path: str | Path, provenance: str) -> Path:
+    """Save ``figure`` as PNG, whole or not at all; ``provenance`` (ehsa version and the
+    resolved scenario) goes into the PNG's text chunks and its first line on the canvas."""
+    figure.text(0.995, 0.002, provenance.splitlines()[0], ha="right", va="bottom", fontsize=7)
+    metadata = {"Software": provenance.splitlines()[0], "Description": provenance}
+    return write_atomically(
+        path, lambda tmp: figure.savefig(tmp, format="png", dpi=110, metadata=metadata)
+    )
