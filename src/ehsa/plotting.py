@@ -13,17 +13,21 @@ MM, UM, MPA = 1e3, 1e6, 1e-6
 
 
 def rest_phase_start(result) -> float:
-    """Where the zoom begins [s]: three quarters of the way to the largest excursion of
-    ``XJ``, which precedes the stop (or the slow creep) in every case of the paper."""
-    return 0.75 * result.t[np.argmax(np.abs(result.xj))]
+    """Where the zoom begins [s]: at three quarters of the time at which the jack's
+    speed, past its peak, first falls below 5 % of that peak, i.e. just before the
+    stop (or the slow creep) that distinguishes the friction models."""
+    speed = np.abs(result.dxj)
+    peak = int(np.argmax(speed))
+    slow = np.flatnonzero(speed[peak:] < 0.05 * speed[peak])
+    return 0.75 * result.t[peak + slow[0] if slow.size else -1]
 
 
 def _label(result) -> str:
     return result.scenario.friction.model
 
 
-def _zoom(result, values):
-    keep = result.t >= rest_phase_start(result)
+def _zoom(result, values, start=None):
+    keep = result.t >= (rest_phase_start(result) if start is None else start)
     return result.t[keep], values[keep]
 
 
@@ -56,20 +60,25 @@ def plot_response(result) -> Figure:
             ax.legend()
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    figure.suptitle(f"{s.source}: friction model {s.friction.model}, dt = {s.solver.dt:g} s")
+    figure.suptitle(
+        f"{s.source}: friction model {s.friction.model}, dt = {s.solver.dt:g} s, "
+        f"traces every {s.solver.output_dt:g} s"
+    )
     return figure
 
 
 def plot_comparison(cases: Mapping[str, Sequence]) -> Figure:
     """One row per case, the friction models overlaid: XJ, the rest-phase error and the
-    rest-phase velocity. ``cases`` maps a title to the results to overlay."""
+    rest-phase velocity. ``cases`` maps a title to the results to overlay; the first
+    result of a case sets its zoom window."""
     figure = Figure(figsize=(14, 4.2 * len(cases)), layout="constrained")
     axes = np.atleast_2d(figure.subplots(len(cases), 3))
     for row, (title, results) in zip(axes, cases.items()):
+        start = rest_phase_start(results[0])
         for result in results:
             row[0].plot(result.t, result.xj * MM, label=_label(result))
-            row[1].plot(*_zoom(result, result.err * UM), label=_label(result))
-            row[2].plot(*_zoom(result, result.dxj * MM), label=_label(result), lw=0.8)
+            row[1].plot(*_zoom(result, result.err * UM, start), label=_label(result))
+            row[2].plot(*_zoom(result, result.dxj * MM, start), label=_label(result), lw=0.8)
         row[0].plot(results[0].t, results[0].com * MM, "k--", label="Com")
         row[0].set_ylabel("XJ [mm]")
         row[0].set_title(title)

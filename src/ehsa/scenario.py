@@ -141,6 +141,16 @@ class Scenario(Table):
         """Step above which the hyperviscous law chatters, ``2·MJ/(c + CHV)`` [s]."""
         return 2 * self.actuator.mass / (self.hydraulic_damping + self.friction.viscous_gain)
 
+    @property
+    def position_stiffness(self) -> float:
+        """``K = AJ·GP·GM·GAP/KFS`` [N/m]: the force on a jack at rest per metre of
+        position error once the spool has settled (valve and current unsaturated)."""
+        v = self.servovalve
+        return (
+            self.actuator.piston_area * v.pressure_gain * v.torque_motor_gain
+            * self.controller.proportional_gain / v.feedback_spring
+        )
+
     @model_validator(mode="after")
     def _stable_step(self):
         dt = self.solver.dt
@@ -155,6 +165,13 @@ class Scenario(Table):
                 f"{2 * self.servovalve.time_constant:.4g} s for first-order spool dynamics"
             )
         return self
+
+    def updated(self, overrides: Mapping[str, Any]) -> "Scenario":
+        """A copy with dotted-key ``overrides`` applied, validated like a file."""
+        data = self.to_dict()
+        for key, value in overrides.items():
+            _set_dotted(data, key, value)
+        return _validate(data, self.source)
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario as nested tables of plain values."""
@@ -176,6 +193,12 @@ def presets() -> list[str]:
     )
 
 
+def preset_description(name: str) -> str:
+    """The first comment line of a preset file: what the preset is."""
+    text = (resources.files("ehsa") / "presets" / f"{name}.toml").read_text(encoding="utf-8")
+    return text.splitlines()[0].lstrip("# ").strip()
+
+
 def load_scenario(source: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Load a scenario from a preset name or a TOML file, then apply ``overrides``.
 
@@ -187,12 +210,7 @@ def load_scenario(source: str | Path, overrides: Mapping[str, Any] | None = None
     _lay_over(data, _read_source(source))
     for key, value in (overrides or {}).items():
         _set_dotted(data, key, value)
-    try:
-        scenario = Scenario.model_validate(data)
-    except ValidationError as error:
-        raise ScenarioError("; ".join(_describe(e) for e in error.errors())) from None
-    scenario._source = str(source)
-    return scenario
+    return _validate(data, str(source))
 
 
 def parse_override(assignment: str) -> tuple[str, Any]:
@@ -206,6 +224,15 @@ def parse_override(assignment: str) -> tuple[str, Any]:
     except tomllib.TOMLDecodeError:
         value = text.strip()
     return key.strip(), value
+
+
+def _validate(data: Mapping[str, Any], source: str) -> Scenario:
+    try:
+        scenario = Scenario.model_validate(data)
+    except ValidationError as error:
+        raise ScenarioError("; ".join(_describe(e) for e in error.errors())) from None
+    scenario._source = source
+    return scenario
 
 
 def _reference() -> dict[str, Any]:
