@@ -1,0 +1,57 @@
+"""Outputs carry their provenance and appear whole or not at all."""
+
+import io
+
+import numpy as np
+import pytest
+import tomllib
+
+import ehsa
+from ehsa._io import write_atomically
+
+
+def test_csv_holds_the_traces_the_version_and_the_resolved_scenario(tmp_path, run):
+    r = run("pcarg2-ls")
+    path = r.to_csv(tmp_path / "traces.csv")
+    text = path.read_text()
+    comments = [line[2:] for line in text.splitlines() if line.startswith("# ")]
+    assert comments[0] == f"ehsa {ehsa.__version__}"
+    start = comments.index("resolved scenario:") + 1
+    toml = "\n".join(line for line in comments[start:] if not line.startswith("units:"))
+    assert tomllib.loads(toml) == r.scenario.to_dict()
+    header, *rows = [line for line in text.splitlines() if not line.startswith("#")]
+    names = header.split(",")
+    assert names == ["t", "com", "xj", "dxj", "xs", "p12", "qj", "cor", "fr", "fatt", "ff"]
+    data = np.loadtxt(io.StringIO("\n".join(rows)), delimiter=",")
+    for column, name in zip(data.T, names):
+        assert np.array_equal(column, getattr(r, name)), name
+
+
+def test_png_carries_the_version_and_the_resolved_scenario(tmp_path, run):
+    from PIL import Image
+
+    r = run("pcomg2")
+    r.plot(tmp_path / "fig.png")
+    info = Image.open(tmp_path / "fig.png").info
+    assert info["Software"] == f"ehsa {ehsa.__version__}"
+    provenance, toml = info["Description"].split("resolved scenario:\n")
+    assert provenance.startswith(f"ehsa {ehsa.__version__}\nscenario: pcomg2")
+    assert tomllib.loads(toml) == r.scenario.to_dict()
+
+
+def test_a_failed_write_leaves_nothing(tmp_path):
+    def half_write(tmp):
+        tmp.write_text("half")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError):
+        write_atomically(tmp_path / "out.csv", half_write)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_rewrite_replaces_the_file_whole(tmp_path, run):
+    r = run("pcomg2")
+    first = r.to_csv(tmp_path / "x.csv").read_text()
+    second = r.to_csv(tmp_path / "x.csv").read_text()
+    assert first == second
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.csv"]
