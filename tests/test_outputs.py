@@ -55,3 +55,14 @@ def test_a_rewrite_replaces_the_file_whole(tmp_path, run):
     second = r.to_csv(tmp_path / "x.csv").read_text()
     assert first == second
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.csv"]
+
+
+def test_outputs_get_the_usual_permissions(tmp_path, run):
+    import os
+
+    mask = os.umask(0o022)
+    try:
+        path = run("pcomg2").to_csv(tmp_path / "x.csv")
+    finally:
+        os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o644

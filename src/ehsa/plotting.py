@@ -13,13 +13,13 @@ MM, UM, MPA = 1e3, 1e6, 1e-6
 
 
 def rest_phase_start(result) -> float:
-    """Where the zoom begins [s]: at three quarters of the time at which the jack's
-    speed, past its peak, first falls below 5 % of that peak, i.e. just before the
-    stop (or the slow creep) that distinguishes the friction models."""
+    """Where the zoom begins [s]: when the jack's speed, past its peak, first falls
+    below 5 % of that peak, i.e. just before the stop (or the slow creep) that
+    distinguishes the friction models."""
     speed = np.abs(result.dxj)
     peak = int(np.argmax(speed))
     slow = np.flatnonzero(speed[peak:] < 0.05 * speed[peak])
-    return 0.75 * result.t[peak + slow[0] if slow.size else -1]
+    return result.t[peak + slow[0] if slow.size else -1]
 
 
 def _label(result) -> str:
@@ -40,7 +40,7 @@ def plot_response(result) -> Figure:
         ("DXJ [mm/s]", {"DXJ": result.dxj * MM}),
         ("XS [mm]", {"XS": result.xs * MM}),
         ("P12 [MPa]", {"P12": result.p12 * MPA}),
-        ("force [N]", {"Fatt": result.fatt, "FF": result.ff}),
+        ("force [N]", {"FF": result.ff, "Fatt": result.fatt}),
     ]
     zoom_panels = [("error Com − XJ [µm]", {"Com − XJ": result.err * UM}), *panels[1:]]
     figure = Figure(figsize=(12, 13), layout="constrained")

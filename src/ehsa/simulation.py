@@ -26,12 +26,30 @@ def simulate(scenario: Scenario | str | Path) -> Result:
         )
     _warn_if_chattering(scenario)
 
+    traces, final_error, sign_change, rest_index, reversals, work = kernel.run_steps(
+        *kernel_arguments(scenario)
+    )
+    dt = scenario.solver.dt
+    metrics = {
+        "final_error": final_error,
+        "error_sign_change_time": sign_change * dt if sign_change >= 0 else None,
+        "rest_time": rest_index * dt if rest_index >= 0 else None,
+        "velocity_reversals": reversals,
+        "friction_work": work,
+        "steps": scenario.solver.steps,
+    }
+    return Result.from_traces(scenario, traces, metrics)
+
+
+def kernel_arguments(scenario: Scenario) -> tuple:
+    """The arguments of :func:`ehsa.core.stepping.run_steps` for ``scenario``: signals
+    sampled on the grid, kernel ids and coefficient tuples."""
     solver, valve, jack, friction = (
         scenario.solver, scenario.servovalve, scenario.actuator, scenario.friction
     )
     law = FRICTION_LAWS[friction.model]
     steps, dt = solver.steps, solver.dt
-    traces, final_error, sign_change, rest_index, reversals, work = kernel.run_steps(
+    return (
         scenario.command.sample(steps, dt),
         scenario.load.sample(steps, dt),
         dt,
@@ -66,15 +84,6 @@ def simulate(scenario: Scenario | str | Path) -> Result:
             XJM=jack.stroke_limit,
         ),
     )
-    metrics = {
-        "final_error": final_error,
-        "error_sign_change_time": sign_change * dt if sign_change >= 0 else None,
-        "rest_time": rest_index * dt if rest_index >= 0 else None,
-        "velocity_reversals": reversals,
-        "friction_work": work,
-        "steps": steps,
-    }
-    return Result.from_traces(scenario, traces, metrics)
 
 
 def _warn_if_chattering(scenario: Scenario) -> None:
