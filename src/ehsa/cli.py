@@ -92,7 +92,7 @@ def reproduce(
             f"{case.preset:10s} {case.figure:8s} rest {rest:>10s}  final error "
             f"{m['final_error'] * 1e6:8.3f} µm  reversals {m['velocity_reversals']}"
         )
-    typer.echo(f"wrote figures, traces and {out / 'report.md'}")
+    typer.echo(f"wrote the figures and {out / 'report.md'}")
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> str:

@@ -60,30 +60,30 @@ def test_pcarg2_rest_error_lies_in_the_static_band(run):
     assert abs(r.metrics["final_error"] - fr / k) > 0.5e-6
 
 
-@pytest.mark.parametrize("case", ["pcomg2", "pcarg2"])
-def test_discontinuous_chatters_figs12_15(run, case):
-    md, proposed = run(f"{case}-md").metrics, run(case).metrics
-    assert md["rest_time"] is None
-    assert md["velocity_reversals"] > 10_000
+def assert_same_start_as_proposed(metrics, proposed):
+    """"No noticeable distinctions are observed until the overshoot peak"."""
     if proposed["error_sign_change_time"] is None:
-        assert md["error_sign_change_time"] is None
+        assert metrics["error_sign_change_time"] is None
     else:
-        assert md["error_sign_change_time"] == pytest.approx(
+        assert metrics["error_sign_change_time"] == pytest.approx(
             proposed["error_sign_change_time"], abs=TIME_TOLERANCE
         )
+
+
+@pytest.mark.parametrize("case", ["pcomg2", "pcarg2"])
+def test_discontinuous_chatters_figs12_15(run, case):
+    md = run(f"{case}-md").metrics
+    assert md["rest_time"] is None
+    assert md["velocity_reversals"] > 10_000
+    assert_same_start_as_proposed(md, run(case).metrics)
 
 
 @pytest.mark.parametrize("case", ["pcomg2", "pcarg2"])
 def test_hyperviscous_never_rests_figs11_14(run, case):
-    mv, proposed = run(f"{case}-mv").metrics, run(case).metrics
+    mv = run(f"{case}-mv").metrics
     assert mv["rest_time"] is None
     assert mv["velocity_reversals"] <= 5
-    if proposed["error_sign_change_time"] is None:
-        assert mv["error_sign_change_time"] is None
-    else:
-        assert mv["error_sign_change_time"] == pytest.approx(
-            proposed["error_sign_change_time"], abs=TIME_TOLERANCE
-        )
+    assert_same_start_as_proposed(mv, run(case).metrics)
 
 
 @pytest.mark.parametrize("case", ["pcomg2", "pcarg2"])
