@@ -83,6 +83,12 @@ def test_reproduce_writes_every_figure_and_the_report(tmp_path):
     assert "| none |" in rows["pcomg2-md"]
     for preset in ehsa.presets():  # the resolved scenarios
         assert f"### {preset}\n\n```toml\n[solver]" in report
+    from PIL import Image
+
+    described = Image.open(tmp_path / "comparison.png").info["Description"]
+    assert described.startswith(f"ehsa {ehsa.__version__}")
+    for preset in ehsa.presets():
+        assert f"scenario: {preset}\nresolved scenario:\n[solver]" in described
 
 
 BAD_INVOCATIONS = [

@@ -71,7 +71,8 @@ def reproduce(out_dir: str | Path, overrides: Mapping[str, Any] | None = None) -
         "PCARG2, step load 8000 N (Fig. 13-15 and load-sensitive)":
             [results[p] for p in ("pcarg2", "pcarg2-mv", "pcarg2-md", "pcarg2-ls")],
     })
-    save_figure(comparison, out / "comparison.png", f"ehsa {__version__}")
+    provenance = "\n".join(results[case.preset].header() for case in CASES)
+    save_figure(comparison, out / "comparison.png", provenance)
     write_text_atomically(out / "report.md", report(results))
     return results
 
