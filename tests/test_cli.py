@@ -8,6 +8,8 @@ import pytest
 
 import ehsa
 
+PAPER_PRESETS = ["pcarg2", "pcarg2-ls", "pcarg2-md", "pcarg2-mv", "pcomg2", "pcomg2-md", "pcomg2-mv"]
+
 
 def ehsa_cli(*args, cwd=None):
     return subprocess.run(
@@ -78,23 +80,23 @@ def test_reproduce_writes_every_figure_and_the_report(tmp_path):
         assert f"({name}.png)" in report
     rows = {line.split("|")[1].strip(): line for line in report.splitlines()
             if line.startswith("| pc")}
-    assert sorted(rows) == ehsa.presets()
+    assert sorted(rows) == PAPER_PRESETS
     assert "| 0.02224 |" in rows["pcomg2"] and "| -1 |" in rows["pcomg2"]
     assert "| none |" in rows["pcomg2-md"]
-    for preset in ehsa.presets():  # the resolved scenarios
-        assert f"### {preset}\n\n```toml\n[solver]" in report
+    for preset in PAPER_PRESETS:  # the resolved scenarios
+        assert f"### {preset}\n\n```toml\nkind = \"ehsa\"\n\n[solver]" in report
     from PIL import Image
 
     described = Image.open(tmp_path / "comparison.png").info["Description"]
     assert described.startswith(f"ehsa {ehsa.__version__}")
-    for preset in ehsa.presets():
-        assert f"scenario: {preset}\nresolved scenario:\n[solver]" in described
+    for preset in PAPER_PRESETS:
+        assert f"scenario: {preset}\nresolved scenario:\nkind = \"ehsa\"" in described
 
 
 BAD_INVOCATIONS = [
     (("run", "pcomg3"), "scenario 'pcomg3': neither a preset"),
     (("run", "pcomg2", "--set", "solver.dt=5e-6"), "solver.dt = 5e-06: must be below the stability limit"),
-    (("run", "pcomg2", "--set", "friction.model=lugre"), "friction.model = 'lugre': Input should be"),
+    (("run", "pcomg2", "--set", "friction.model=coulomb"), "friction.model = 'coulomb': Input should be"),
     (("run", "pcomg2", "--set", "solver.dt"), "override 'solver.dt': expected KEY=VALUE"),
     (("show", "pcomg2", "--set", "valve.gain=2"), "unknown table 'valve'"),
     (("run", "pcomg2", "--bogus"), "No such option: --bogus"),

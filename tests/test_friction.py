@@ -12,11 +12,13 @@ from ehsa.core import stepping as kernel
 from tests.conftest import EVERY_STEP
 
 FSJ, FDJ, CHV, ETA_OPP, ETA_AID = 2000.0, 1400.0, 1e6, 0.9, 0.9
-COEFFS = kernel.FrictionCoeffs(FSJ, FDJ, CHV, ETA_OPP, ETA_AID)
+COEFFS = kernel.FrictionCoeffs(
+    FSJ, FDJ, CHV, ETA_OPP, ETA_AID, DV=1e-4, VS=1e-3, sigma0=1e8, sigma1=6e4, alpha=1.0
+)
 
 
-def ff(model, v, fatt, fr=0.0, coeffs=COEFFS):
-    return kernel.friction_force(FRICTION_LAWS[model].kernel_id, v, fatt, fr, coeffs)
+def ff(model, v, fatt, fr=0.0, z=0.0, coeffs=COEFFS):
+    return kernel.friction_force(FRICTION_LAWS[model].kernel_id, v, fatt, fr, z, coeffs)
 
 
 @pytest.mark.parametrize(
@@ -141,10 +143,16 @@ def test_a_load_below_fsj_never_moves_the_jack(run):
     assert np.array_equal(r.ff, r.fatt)
 
 
-@pytest.mark.parametrize("model", sorted(FRICTION_LAWS))
+MEMORYLESS = ["stick-slip", "load-sensitive", "discontinuous", "hyperviscous", "none", "stribeck"]
+
+
+@pytest.mark.parametrize("model", MEMORYLESS)
 @pytest.mark.parametrize("case", ["pcomg2", "pcarg2"])
 def test_friction_dissipates(run, model, case):
-    """``FF·DXJ ≥ 0`` at every step, so the friction work is non-negative."""
+    """``FF·DXJ ≥ 0`` at every step for the laws without memory (SPEC §3's and
+    Stribeck's), so the friction work is non-negative. (Bristle laws store energy and
+    give it back within a cycle; Karnopp's band lets friction balance the active force
+    while the velocity is small but not zero.)"""
     r = run(case, {**EVERY_STEP, "friction.model": model})
     assert np.all(r.ff * r.dxj >= 0.0)
     assert r.metrics["friction_work"] >= 0.0

@@ -6,7 +6,8 @@ import pytest
 import ehsa
 from ehsa.scenario import parse_override
 
-PRESETS = ["pcarg2", "pcarg2-ls", "pcarg2-md", "pcarg2-mv", "pcomg2", "pcomg2-md", "pcomg2-mv"]
+PRESETS = ["belt-stick-slip", "coulomb-oscillator", "lugre-breakaway", "lugre-presliding",
+           "pcarg2", "pcarg2-ls", "pcarg2-md", "pcarg2-mv", "pcomg2", "pcomg2-md", "pcomg2-mv"]
 
 
 def test_presets():
@@ -104,12 +105,20 @@ BAD_OVERRIDES = [
      r"friction\.static_force = 1000\.0: must be ≥ friction\.dynamic_force = 1400\.0"),
     ({"friction.opposing_efficiency": 0.0}, r"friction\.opposing_efficiency = 0\.0: Input should be greater than 0"),
     ({"friction.aiding_efficiency": -1.5}, r"friction\.aiding_efficiency = -1\.5: Input should be greater than or equal to -1"),
-    ({"friction.model": "lugre"},
-     r"friction\.model = 'lugre': Input should be 'stick-slip', 'load-sensitive', 'discontinuous', 'hyperviscous' or 'none'"),
+    ({"friction.model": "coulomb"},
+     r"friction\.model = 'coulomb': Input should be 'stick-slip', 'load-sensitive', 'discontinuous', 'hyperviscous', 'none', 'karnopp', 'stribeck', 'lugre' or 'dahl'"),
     ({"friction.model": 3}, r"friction\.model = 3: Input should be 'stick-slip'"),
     ({"servovalve.dynamics": "second-order"},
      r"servovalve\.dynamics = 'second-order': Input should be 'instantaneous' or 'first-order'"),
-    ({"command.kind": "ramp"}, r"command\.kind = 'ramp': Input should be 'step'"),
+    ({"command.kind": "square"}, r"command\.kind = 'square': Input should be 'step', 'ramp', 'sine'"),
+    ({"command.kind": "sine"}, r"command\.offset: missing .*; command\.amplitude: missing"),
+    ({"friction.velocity_threshold": -1.0}, r"friction\.velocity_threshold = -1\.0: must be > 0 \[m/s\] or 'auto'"),
+    ({"friction.sigma2": 10.0}, r"friction\.sigma2: unknown key; LuGre's viscous term σ2 is actuator\.viscous_coefficient"),
+    ({"solver.method": "event", "friction.model": "lugre"},
+     r"solver\.method = 'event': needs friction\.model in stick-slip, load-sensitive, discontinuous, none, not 'lugre'"),
+    ({"solver.method": "rk4"}, r"solver\.method = 'rk4': Input should be 'fixed-step' or 'event'"),
+    ({"friction.model": "lugre", "solver.dt": 2.84e-6, "solver.output_dt": 2.84e-6},
+     r"solver\.dt = 2\.84e-06: must be below the stability limit dt²·σ0/MJ \+ 2·dt·\(AJ²·GP/GQ \+ CJ \+ σ1\)/MJ < 4, the bound with the lugre bristles, = 2\.83\de-06 s"),
     ({"load.time": -0.1}, r"load\.time = -0\.1: Input should be greater than or equal to 0"),
     ({"friction.colour": "red"}, r"friction\.colour: unknown key \(allowed: model, static_force, dynamic_force"),
     ({"valve.gain": 1.0}, r"override 'valve\.gain': unknown table 'valve' \(allowed: solver, command, load"),
@@ -134,7 +143,9 @@ def test_every_bad_key_is_reported_at_once():
 
 
 BAD_FILES = [
-    ("[solver]\ndt = 1e-6\n[valve]\ngain = 3\n", r"valve: unknown table \(allowed: solver, command"),
+    ("[solver]\ndt = 1e-6\n[valve]\ngain = 3\n", r"valve: unknown top-level key \(allowed: kind, solver, command"),
+    ('kind = "bench"\n', r"kind = 'bench': must be one of 'ehsa', 'mechanism'"),
+    ('kind = "mechanism"\n[actuator]\nmass = 3\n', r"actuator: unknown top-level key \(allowed: kind, solver, mechanism, force, friction\)"),
     ("[solver]\ndt = '1e-6'\n", r"solver\.dt = '1e-6': Input should be a valid number"),
     ("[friction]\nstatic_force = 500\n", r"friction\.static_force = 500\.0: must be ≥ friction\.dynamic_force"),
     ("solver = 3\n", r"solver = 3: Input should be a valid dictionary"),
@@ -151,7 +162,7 @@ def test_bad_scenario_files(tmp_path, text, message):
 
 
 def test_unknown_source():
-    with pytest.raises(ehsa.ScenarioError, match=r"scenario 'pcomg3': neither a preset \(pcarg2, .*\) nor an existing TOML file"):
+    with pytest.raises(ehsa.ScenarioError, match=r"scenario 'pcomg3': neither a preset \(belt-stick-slip, .*, pcomg2-mv\) nor an existing TOML file"):
         ehsa.load_scenario("pcomg3")
 
 

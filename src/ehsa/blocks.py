@@ -13,12 +13,23 @@ from .core import stepping as kernel
 @dataclass(frozen=True)
 class FrictionLaw:
     """A friction model: its kernel id, whether it applies the stop-on-reversal rule
-    (SPEC §3, Eq. 5), its law, and how it behaves at rest (for reports)."""
+    (SPEC §3, Eq. 5), its law and source, how it behaves at rest (for reports), which
+    event-located model is its exact reference (``None``: none exists), and the
+    ``friction`` keys of the stiffness [N/m] and damping [N·s/m] it adds to the
+    mechanism, which enter the stability bound of the explicit stepping."""
 
     kernel_id: int
     stops_on_reversal: bool
     law: str
     behaviour: str
+    reference: str | None
+    stiffness_key: str | None = None
+    damping_key: str | None = None
+
+    @property
+    def has_event_solution(self) -> bool:
+        """Whether ``solver.method = "event"`` solves this law exactly."""
+        return self.reference is not None and FRICTION_LAWS[self.reference] is self
 
 
 FRICTION_LAWS = {
@@ -30,6 +41,7 @@ FRICTION_LAWS = {
         behaviour="The paper's proposed model. Static friction balances the active force "
         "exactly, and a velocity reversal within a step stops the jack, so it comes to "
         "an exact rest with a persistent, constant position error.",
+        reference="stick-slip",
     ),
     "load-sensitive": FrictionLaw(
         kernel_id=kernel.FRICTION_LOAD_SENSITIVE,
@@ -39,6 +51,7 @@ FRICTION_LAWS = {
         behaviour="The proposed model with friction that grows with the load, as in a "
         "drive of finite efficiency: it rests exactly, inside a static band widened by the "
         "load; with ηaid ≤ 0 an aiding load alone cannot move the jack.",
+        reference="load-sensitive",
     ),
     "discontinuous": FrictionLaw(
         kernel_id=kernel.FRICTION_DISCONTINUOUS,
@@ -47,6 +60,7 @@ FRICTION_LAWS = {
         behaviour="The sign-function model. It has no static state: near rest the "
         "velocity reverses at nearly every step, and the chattering's mean friction is "
         "zero, so at this step the jack drifts towards the frictionless answer.",
+        reference="discontinuous",
     ),
     "hyperviscous": FrictionLaw(
         kernel_id=kernel.FRICTION_HYPERVISCOUS,
@@ -55,12 +69,64 @@ FRICTION_LAWS = {
         behaviour="The continuous, saturated model. Friction vanishes with the velocity, "
         "so the jack never rests: it creeps slowly to the frictionless answer; with an "
         "excessive CHV it chatters like the discontinuous model.",
+        reference="discontinuous",
     ),
     "none": FrictionLaw(
         kernel_id=kernel.FRICTION_NONE,
         stops_on_reversal=False,
         law="FF = 0",
         behaviour="No dry friction: the linear servo, only viscous damping CJ.",
+        reference="none",
+    ),
+    "karnopp": FrictionLaw(
+        kernel_id=kernel.FRICTION_KARNOPP,
+        stops_on_reversal=False,
+        law="|v| < DV: FF = clamp(Fatt, −FSJ, FSJ); otherwise FF = FDJ·sgn(v) "
+        "(Karnopp, J. Dyn. Syst. Meas. Control 107 (1985) 100-103, doi:10.1115/1.3140698)",
+        behaviour="Sticks inside a velocity band DV: friction balances the active force, "
+        "so the velocity is frozen rather than zeroed and the jack drifts slowly inside "
+        "the band. The default band, dt·(FSJ + FDJ)/(2·MJ), is the least that a stopping "
+        "jack cannot step over, and vanishes with dt, so the model converges at first "
+        "order to the exact stick-slip solution.",
+        reference="stick-slip",
+    ),
+    "stribeck": FrictionLaw(
+        kernel_id=kernel.FRICTION_STRIBECK,
+        stops_on_reversal=True,
+        law="as stick-slip, sliding with g(v)·sgn(v), g(v) = FDJ + (FSJ − FDJ)·exp(−(v/VS)²) "
+        "(the static/Coulomb/Stribeck curve of Armstrong-Hélouvry, Dupont, Canudas de Wit, "
+        "Automatica 30 (1994) 1083-1138, doi:10.1016/0005-1098(94)90209-7)",
+        behaviour="The proposed model with friction that falls from FSJ to FDJ as the "
+        "speed grows past VS: exact rest and the stop-on-reversal rule, plus the "
+        "negative-slope region that drives stick-slip limit cycles.",
+        reference=None,
+    ),
+    "lugre": FrictionLaw(
+        kernel_id=kernel.FRICTION_LUGRE,
+        stops_on_reversal=False,
+        law="FF = σ0·z + σ1·dz/dt, dz/dt = v − σ0·|v|·z/g(v), g the Stribeck curve; "
+        "σ2·v is the viscous coefficient of the mechanism (Canudas de Wit, Olsson, Åström, "
+        "Lischinsky, IEEE Trans. Autom. Control 40 (1995) 419-425, doi:10.1109/9.376053)",
+        behaviour="A bristle model: at rest it acts as a stiff spring σ0 (presliding) with "
+        "damping σ1, breaks away through the Stribeck curve and shows frictional lag. "
+        "The bristle state is advanced by the exact solution of its equation for the "
+        "step's velocity, so it is stable at any step; σ0 and σ1 enter the stepping's "
+        "stability bound.",
+        reference=None,
+        stiffness_key="sigma0",
+        damping_key="sigma1",
+    ),
+    "dahl": FrictionLaw(
+        kernel_id=kernel.FRICTION_DAHL,
+        stops_on_reversal=False,
+        law="dF/dx = σ0·|1 − F/FDJ·sgn(v)|^α·sgn(1 − F/FDJ·sgn(v)) (Dahl, Aerospace Corp. "
+        "report TOR-0158(3107-18)-1, 1968)",
+        behaviour="A rate-independent hysteretic model: friction builds up with the "
+        "displacement at stiffness σ0 towards the Coulomb level FDJ; no static friction, "
+        "so it never sticks but creeps. Advanced by the exact solution over each step's "
+        "displacement; σ0 enters the stability bound.",
+        reference=None,
+        stiffness_key="sigma0",
     ),
 }
 

@@ -67,6 +67,51 @@ def plot_response(result) -> Figure:
     return figure
 
 
+def plot_result(result) -> Figure:
+    """The figure of a result, by its scenario's kind."""
+    if result.scenario.kind == "mechanism":
+        return plot_mechanism(result)
+    return plot_response(result)
+
+
+def plot_mechanism(result) -> Figure:
+    """The friction bench: position, velocity and forces against time (left); friction
+    against position and against the velocity relative to the belt, and the phase
+    portrait (right)."""
+    s = result.scenario
+    relative = result.v - s.mechanism.belt_velocity
+    figure = Figure(figsize=(12, 9), layout="constrained")
+    axes = figure.subplots(3, 2)
+    axes[0, 0].plot(result.t, result.x * MM)
+    axes[0, 0].set_ylabel("x [mm]")
+    axes[1, 0].plot(result.t, result.v * MM, label="v")
+    if s.mechanism.belt_velocity:
+        axes[1, 0].axhline(s.mechanism.belt_velocity * MM, color="k", ls="--", label="belt")
+    axes[1, 0].set_ylabel("v [mm/s]")
+    for name in ("force", "fatt", "ff"):
+        axes[2, 0].plot(result.t, result.channels[name], label={"force": "force", "fatt": "Fatt", "ff": "FF"}[name])
+    axes[2, 0].set_ylabel("force [N]")
+    for ax in axes[:, 0]:
+        ax.set_xlabel("time [s]")
+    axes[0, 1].plot(result.x * MM, result.ff)
+    axes[0, 1].set_xlabel("x [mm]")
+    axes[0, 1].set_ylabel("FF [N]")
+    axes[1, 1].plot(relative * MM, result.ff)
+    axes[1, 1].set_xlabel("v − belt [mm/s]")
+    axes[1, 1].set_ylabel("FF [N]")
+    axes[2, 1].plot(result.x * MM, result.v * MM)
+    axes[2, 1].set_xlabel("x [mm]")
+    axes[2, 1].set_ylabel("v [mm/s]")
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+        if len(ax.get_lines()) > 1:
+            ax.legend()
+    figure.suptitle(
+        f"{s.source}: friction bench, friction model {s.friction.model}, dt = {s.solver.dt:g} s"
+    )
+    return figure
+
+
 def plot_comparison(cases: Mapping[str, Sequence]) -> Figure:
     """One row per case, the friction models overlaid: XJ, the rest-phase error and the
     rest-phase velocity. ``cases`` maps a title to the results to overlay; the first

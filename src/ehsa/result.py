@@ -8,10 +8,8 @@ from typing import Any
 import numpy as np
 
 from ._io import write_text_atomically
-from .core.stepping import TRACE_CHANNELS
-from .scenario import Scenario
 
-#: Every trace, in CSV column order, with its SI unit and meaning.
+#: Every trace either scenario kind has, with its SI unit and meaning.
 TRACES = {
     "t": ("s", "time"),
     "com": ("m", "commanded position Com"),
@@ -22,53 +20,62 @@ TRACES = {
     "qj": ("m^3/s", "flow to the jack QJ"),
     "cor": ("A", "servovalve current Cor"),
     "fr": ("N", "external load FR"),
+    "x": ("m", "bench mass position"),
+    "v": ("m/s", "bench mass velocity"),
+    "force": ("N", "external force on the bench mass"),
     "fatt": ("N", "active force Fatt"),
     "ff": ("N", "friction force FF"),
 }
 
-#: Every metric with its unit and definition (SPEC §5).
+#: Every metric with its unit and definition (SPEC §5; the bench's velocity is the one
+#: relative to its belt).
 METRICS = {
     "final_error": ("m", "Com − XJ at the last step"),
+    "final_position": ("m", "bench mass position at the last step"),
     "error_sign_change_time": ("s", "first time the position error changes sign"),
-    "rest_time": ("s", "start of the final run of DXJ = 0 exactly"),
-    "velocity_reversals": ("-", "steps at which DXJ changes sign"),
-    "friction_work": ("J", "Σ FF·DXJ·dt, the energy friction dissipates"),
-    "steps": ("-", "integration steps N"),
+    "rest_time": ("s", "start of the final run of zero velocity, exactly"),
+    "velocity_reversals": ("-", "sign changes of the velocity"),
+    "friction_work": ("J", "Σ FF·v·dt, the energy friction dissipates"),
+    "steps": ("-", "integration steps"),
 }
 
 
 @dataclass(frozen=True, eq=False)
 class Result:
-    """Traces sampled every ``solver.output_dt`` (SPEC §5: row ``i`` holds the state at
-    ``t[i]`` and what step ``i`` computes from it), and metrics from every step."""
+    """Traces sampled every ``solver.output_dt`` (row ``i`` holds the state at ``t[i]``
+    and what step ``i`` computes from it) and metrics from every step.
 
-    scenario: Scenario
-    t: np.ndarray
-    com: np.ndarray
-    xj: np.ndarray
-    dxj: np.ndarray
-    xs: np.ndarray
-    p12: np.ndarray
-    qj: np.ndarray
-    cor: np.ndarray
-    fr: np.ndarray
-    fatt: np.ndarray
-    ff: np.ndarray
+    The traces are attributes: ``t, com, xj, dxj, xs, p12, qj, cor, fr, fatt, ff`` for a
+    servomechanism, ``t, x, v, force, fatt, ff`` for the friction bench.
+    """
+
+    scenario: Any
+    channels: dict[str, np.ndarray]
     metrics: dict[str, Any]
 
     @classmethod
-    def from_traces(cls, scenario: Scenario, traces: np.ndarray, metrics: dict) -> "Result":
-        """Wrap the kernel's trace array (columns ``TRACE_CHANNELS``)."""
+    def from_traces(cls, scenario, names, traces: np.ndarray, metrics: dict) -> "Result":
+        """Wrap a kernel's trace array (one column per name, rows ``0, k, 2k, …, N``)."""
         steps, every = scenario.solver.steps, scenario.solver.output_every
         rows = np.arange(0, steps + 1, every)
         if rows[-1] != steps:
             rows = np.append(rows, steps)
-        channels = {name: traces[:, j].copy() for j, name in enumerate(TRACE_CHANNELS)}
-        return cls(scenario=scenario, t=rows * scenario.solver.dt, metrics=metrics, **channels)
+        channels = {"t": rows * scenario.solver.dt}
+        channels.update((name, traces[:, j].copy()) for j, name in enumerate(names))
+        return cls(scenario=scenario, channels=channels, metrics=metrics)
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        channels = self.__dict__.get("channels", {})
+        if name in channels:
+            return channels[name]
+        raise AttributeError(f"Result has no trace {name!r} (traces: {', '.join(channels)})")
+
+    def __dir__(self):
+        return [*super().__dir__(), *self.channels]
 
     @property
     def err(self) -> np.ndarray:
-        """Position error ``Com − XJ`` [m]."""
+        """Position error ``Com − XJ`` [m] (servomechanism)."""
         return self.com - self.xj
 
     def header(self) -> str:
@@ -81,14 +88,14 @@ class Result:
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the traces as CSV (``#`` comment lines carry the provenance and units)."""
-        units = ", ".join(f"{name} [{unit}]" for name, (unit, _) in TRACES.items())
+        units = ", ".join(f"{name} [{TRACES[name][0]}]" for name in self.channels)
         buffer = io.StringIO()
         np.savetxt(
             buffer,
-            np.column_stack([getattr(self, name) for name in TRACES]),
+            np.column_stack(list(self.channels.values())),
             delimiter=",",
             fmt="%.17g",
-            header=",".join(TRACES),
+            header=",".join(self.channels),
             comments="",
         )
         comment = "\n".join(f"# {line}" for line in [*self.header().splitlines(), f"units: {units}"])
@@ -96,9 +103,9 @@ class Result:
 
     def plot(self, path: str | Path | None = None):
         """The response figure (matplotlib ``Figure``); saved as PNG when ``path`` is given."""
-        from .plotting import plot_response, save_figure
+        from .plotting import plot_result, save_figure
 
-        figure = plot_response(self)
+        figure = plot_result(self)
         if path is not None:
             save_figure(figure, path, self.header())
         return figure

@@ -1,36 +1,54 @@
 """Scenarios: the configuration contract of SPEC §8, its validation and its sources.
 
-A scenario is the reference parameter set (``presets/reference.toml``, SPEC §7) with a
-preset or a TOML file laid over it, then dotted-key overrides. Every key is checked:
-unknown keys, wrong types, values outside their range and a step above the stability
-limit of the reference stepping (SPEC §4) are :class:`~ehsa.errors.ScenarioError`.
+A scenario is a reference parameter set laid under a preset or a TOML file, then
+dotted-key overrides. Two kinds exist, chosen by the top-level ``kind`` key: ``"ehsa"``
+(the servomechanism, the default; reference set ``presets/reference.toml``, SPEC §7) and
+``"mechanism"`` (the friction test bench; ``presets/reference-mechanism.toml``). Every
+key is checked: unknown keys, wrong types, values outside their range and a step above
+the stability limit of the explicit stepping (SPEC §4) are
+:class:`~ehsa.errors.ScenarioError`.
 """
 
 import math
 import tomllib
+import types
+import typing
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
 import tomli_w
-from pydantic import Field, PrivateAttr, ValidationError, model_validator
+from pydantic import BaseModel, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from ._table import Table
 from .blocks import FRICTION_LAWS, SPOOL_DYNAMICS
 from .errors import ScenarioError
-from .signals import StepSignal
+from .signals import Signal
 
 FrictionModel = Literal[tuple(FRICTION_LAWS)]
 SpoolDynamics = Literal[tuple(SPOOL_DYNAMICS)]
+REFERENCE_FILES = {"ehsa": "reference.toml", "mechanism": "reference-mechanism.toml"}
+
+
+def explicit_step_limit(mass: float, damping: float, stiffness: float) -> float:
+    """Largest stable step [s] of the velocity-then-position update of a mass [kg] with
+    a damping [N·s/m] and a stiffness [N/m]: ``dt²·k/m + 2·dt·c/m < 4`` (Jury's test on
+    its two-step recurrence); ``2·m/c`` without stiffness, ``2·√(m/k)`` without damping."""
+    if stiffness == 0.0:
+        return 2 * mass / damping if damping > 0 else math.inf
+    return (math.sqrt(damping**2 + 4 * stiffness * mass) - damping) / stiffness
 
 
 class Solver(Table):
-    """The fixed-step grid ``t[i] = i·dt``, ``i = 0 … round(duration/dt)``."""
+    """The grid ``t[i] = i·dt``, ``i = 0 … round(duration/dt)``, and the method."""
 
     dt: float = Field(gt=0, description="integration step [s]")
     duration: float = Field(gt=0, description="simulated time [s]")
     output_dt: float = Field(gt=0, description="trace sampling interval [s], k·dt")
+    method: Literal["fixed-step", "event"] = Field(
+        description="the reference stepping, or the event-located exact solution"
+    )
 
     @property
     def steps(self) -> int:
@@ -87,8 +105,20 @@ class Actuator(Table):
     stroke_limit: float = Field(gt=0, description="XJM [m]")
 
 
+class Mechanism(Table):
+    """The friction test bench: a mass on a belt, a spring to an anchor, a damper."""
+
+    mass: float = Field(gt=0, description="m [kg]")
+    stiffness: float = Field(ge=0, description="k [N/m]")
+    damping: float = Field(ge=0, description="c [N·s/m], to ground")
+    anchor_velocity: float = Field(description="speed of the spring's far end [m/s]")
+    belt_velocity: float = Field(description="speed of the belt under the mass [m/s]")
+    initial_position: float = Field(description="x at t = 0 [m]")
+    initial_velocity: float = Field(description="v at t = 0 [m/s]")
+
+
 class Friction(Table):
-    """Dry friction on the rod; the laws are in :data:`ehsa.blocks.FRICTION_LAWS`."""
+    """Dry friction; the laws are in :data:`ehsa.blocks.FRICTION_LAWS`."""
 
     model: FrictionModel = Field(description="friction law")
     static_force: float = Field(ge=0, description="FSJ [N]")
@@ -96,6 +126,20 @@ class Friction(Table):
     viscous_gain: float = Field(gt=0, description="CHV [N·s/m], hyperviscous")
     opposing_efficiency: float = Field(gt=0, le=1, description="ηopp [-], load-sensitive")
     aiding_efficiency: float = Field(ge=-1, le=1, description="ηaid [-], load-sensitive")
+    velocity_threshold: float | str = Field(description="DV [m/s] or 'auto', Karnopp")
+    stribeck_velocity: float = Field(gt=0, description="VS [m/s], Stribeck and LuGre")
+    sigma0: float = Field(gt=0, description="σ0 [N/m], LuGre and Dahl stiffness")
+    sigma1: float = Field(ge=0, description="σ1 [N·s/m], LuGre bristle damping")
+    dahl_exponent: float = Field(gt=0, description="α [-], Dahl")
+
+    @field_validator("velocity_threshold")
+    @classmethod
+    def _auto_or_positive(cls, value):
+        if value == "auto" or (isinstance(value, float) and value > 0):
+            return value
+        raise ValueError(
+            f"friction.velocity_threshold = {value!r}: must be > 0 [m/s] or 'auto'"
+        )
 
     @model_validator(mode="after")
     def _static_at_least_dynamic(self):
@@ -106,17 +150,28 @@ class Friction(Table):
             )
         return self
 
+    def velocity_band(self, dt: float, mass: float) -> float:
+        """Karnopp's band ``DV`` [m/s]; ``'auto'`` is ``dt·(FSJ + FDJ)/(2·m)``: half the
+        largest velocity change of one step at a stop, the least band a stopping mass
+        cannot step over, which vanishes with ``dt``."""
+        if self.velocity_threshold == "auto":
+            return dt * (self.static_force + self.dynamic_force) / (2 * mass)
+        return self.velocity_threshold
 
-class Scenario(Table):
-    """A complete, validated scenario (SPEC §8)."""
+    def added_stiffness(self) -> float:
+        """Stiffness the law adds at rest [N/m] (bristles), for the stability bound."""
+        key = FRICTION_LAWS[self.model].stiffness_key
+        return getattr(self, key) if key else 0.0
 
-    solver: Solver
-    command: StepSignal = Field(description="commanded position Com [m]")
-    load: StepSignal = Field(description="external load FR [N]")
-    controller: Controller
-    servovalve: Servovalve
-    actuator: Actuator
-    friction: Friction
+    def added_damping(self) -> float:
+        """Damping the law adds [N·s/m] (bristles), for the stability bound."""
+        key = FRICTION_LAWS[self.model].damping_key
+        return getattr(self, key) if key else 0.0
+
+
+class _Scenario(Table):
+    """What both scenario kinds share (each declares ``solver`` and ``friction``):
+    provenance, the stability bound and the views."""
 
     _source: str = PrivateAttr(default="")
 
@@ -126,51 +181,66 @@ class Scenario(Table):
         return self._source
 
     @property
+    def moving_mass(self) -> float:
+        """The mass the friction acts on [kg]."""
+        raise NotImplementedError
+
+    @property
     def hydraulic_damping(self) -> float:
-        """``c = AJ²·GP/GQ + CJ`` [N·s/m], the damping the velocity update carries."""
-        a, v = self.actuator, self.servovalve
-        return a.piston_area**2 * v.pressure_gain / v.flow_gain + a.viscous_coefficient
+        """Damping of the velocity update without friction [N·s/m]."""
+        raise NotImplementedError
+
+    @property
+    def stiffness(self) -> float:
+        """Stiffness acting on the mass within a step, without friction [N/m]."""
+        return 0.0
 
     @property
     def dt_limit(self) -> float:
-        """Largest stable step of the velocity update, ``2·MJ/c`` [s]."""
-        return 2 * self.actuator.mass / self.hydraulic_damping
+        """Largest stable step of the velocity update [s], with what the law adds."""
+        f = self.friction
+        return explicit_step_limit(
+            self.moving_mass,
+            self.hydraulic_damping + f.added_damping(),
+            self.stiffness + f.added_stiffness(),
+        )
 
     @property
     def hyperviscous_dt_limit(self) -> float:
-        """Step above which the hyperviscous law chatters, ``2·MJ/(c + CHV)`` [s]."""
-        return 2 * self.actuator.mass / (self.hydraulic_damping + self.friction.viscous_gain)
-
-    @property
-    def position_stiffness(self) -> float:
-        """``K = AJ·GP·GM·GAP/KFS`` [N/m]: the force on a jack at rest per metre of
-        position error once the spool has settled (valve and current unsaturated)."""
-        v = self.servovalve
-        return (
-            self.actuator.piston_area * v.pressure_gain * v.torque_motor_gain
-            * self.controller.proportional_gain / v.feedback_spring
+        """Step above which the hyperviscous law chatters [s]: ``CHV`` joins the damping."""
+        return explicit_step_limit(
+            self.moving_mass,
+            self.hydraulic_damping + self.friction.viscous_gain,
+            self.stiffness,
         )
+
+    def _dt_limit_formula(self) -> str:
+        return "the stepping's bound dt²·k/m + 2·dt·c/m < 4"
 
     @model_validator(mode="after")
     def _stable_step(self):
         dt = self.solver.dt
+        if self.solver.method == "event":
+            law = FRICTION_LAWS[self.friction.model]
+            if not law.has_event_solution:
+                exact = ", ".join(n for n, l in FRICTION_LAWS.items() if l.has_event_solution)
+                raise ValueError(
+                    f"solver.method = 'event': needs friction.model in {exact}, "
+                    f"not {self.friction.model!r}"
+                )
+            return self
         if dt >= self.dt_limit:
             raise ValueError(
                 f"solver.dt = {dt!r}: must be below the stability limit "
-                f"2·MJ/(AJ²·GP/GQ + CJ) = {self.dt_limit:.4g} s of this scenario"
-            )
-        if self.servovalve.dynamics == "first-order" and dt >= 2 * self.servovalve.time_constant:
-            raise ValueError(
-                f"solver.dt = {dt!r}: must be below 2·servovalve.time_constant = "
-                f"{2 * self.servovalve.time_constant:.4g} s for first-order spool dynamics"
+                f"{self._dt_limit_formula()} = {self.dt_limit:.4g} s of this scenario"
             )
         return self
 
-    def updated(self, overrides: Mapping[str, Any]) -> "Scenario":
+    def updated(self, overrides: Mapping[str, Any]) -> "_Scenario":
         """A copy with dotted-key ``overrides`` applied, validated like a file."""
         data = self.to_dict()
         for key, value in overrides.items():
-            _set_dotted(data, key, value)
+            _set_dotted(data, key, value, type(self))
         return _validate(data, self.source)
 
     def to_dict(self) -> dict[str, Any]:
@@ -182,34 +252,121 @@ class Scenario(Table):
         return tomli_w.dumps(self.to_dict())
 
 
+class Scenario(_Scenario):
+    """A complete, validated servomechanism scenario (SPEC §8)."""
+
+    kind: Literal["ehsa"] = Field(description="scenario kind")
+    solver: Solver
+    command: Signal = Field(description="commanded position Com [m]")
+    load: Signal = Field(description="external load FR [N]")
+    controller: Controller
+    servovalve: Servovalve
+    actuator: Actuator
+    friction: Friction
+
+    @property
+    def moving_mass(self) -> float:
+        return self.actuator.mass
+
+    @property
+    def hydraulic_damping(self) -> float:
+        """``c = AJ²·GP/GQ + CJ`` [N·s/m], the damping the velocity update carries."""
+        a, v = self.actuator, self.servovalve
+        return a.piston_area**2 * v.pressure_gain / v.flow_gain + a.viscous_coefficient
+
+    @property
+    def position_stiffness(self) -> float:
+        """``K = AJ·GP·GM·GAP/KFS`` [N/m]: the force on a jack at rest per metre of
+        position error once the spool has settled (valve and current unsaturated)."""
+        v = self.servovalve
+        return (
+            self.actuator.piston_area * v.pressure_gain * v.torque_motor_gain
+            * self.controller.proportional_gain / v.feedback_spring
+        )
+
+    def _dt_limit_formula(self) -> str:
+        if self.friction.added_stiffness() or self.friction.added_damping():
+            return (
+                "dt²·σ0/MJ + 2·dt·(AJ²·GP/GQ + CJ + σ1)/MJ < 4, the bound with the "
+                f"{self.friction.model} bristles,"
+            )
+        return "2·MJ/(AJ²·GP/GQ + CJ)"
+
+    @model_validator(mode="after")
+    def _spool_step(self):
+        dt = self.solver.dt
+        if (
+            self.solver.method == "fixed-step"
+            and self.servovalve.dynamics == "first-order"
+            and dt >= 2 * self.servovalve.time_constant
+        ):
+            raise ValueError(
+                f"solver.dt = {dt!r}: must be below 2·servovalve.time_constant = "
+                f"{2 * self.servovalve.time_constant:.4g} s for first-order spool dynamics"
+            )
+        return self
+
+
+class MechanismScenario(_Scenario):
+    """A friction test bench scenario (``kind = "mechanism"``)."""
+
+    kind: Literal["mechanism"] = Field(description="scenario kind")
+    solver: Solver
+    mechanism: Mechanism
+    force: Signal = Field(description="external force on the mass [N], towards +x")
+    friction: Friction
+
+    @property
+    def moving_mass(self) -> float:
+        return self.mechanism.mass
+
+    @property
+    def hydraulic_damping(self) -> float:
+        return self.mechanism.damping
+
+    @property
+    def stiffness(self) -> float:
+        return self.mechanism.stiffness
+
+    def _dt_limit_formula(self) -> str:
+        return "dt²·(k + σ0)/m + 2·dt·(c + σ1)/m < 4 (σ: the law's bristles, if any)"
+
+
+SCENARIO_KINDS: dict[str, type[_Scenario]] = {"ehsa": Scenario, "mechanism": MechanismScenario}
+
+
 # ------------------------------------------------------------------------- sources
 def presets() -> list[str]:
     """Names of the built-in scenarios."""
-    files = resources.files("ehsa") / "presets"
     return sorted(
         f.name.removesuffix(".toml")
-        for f in files.iterdir()
-        if f.name.endswith(".toml") and f.name != "reference.toml"
+        for f in (resources.files("ehsa") / "presets").iterdir()
+        if f.name.endswith(".toml") and f.name not in REFERENCE_FILES.values()
     )
 
 
 def preset_description(name: str) -> str:
     """The first comment line of a preset file: what the preset is."""
-    text = (resources.files("ehsa") / "presets" / f"{name}.toml").read_text(encoding="utf-8")
-    return text.splitlines()[0].lstrip("# ").strip()
+    return _preset_text(name).splitlines()[0].lstrip("# ").strip()
 
 
-def load_scenario(source: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
+def load_scenario(
+    source: str | Path, overrides: Mapping[str, Any] | None = None
+) -> Scenario | MechanismScenario:
     """Load a scenario from a preset name or a TOML file, then apply ``overrides``.
 
     ``overrides`` maps dotted keys to values, e.g.
     ``{"friction.model": "hyperviscous", "solver.dt": 5e-7}``.
     Raises :class:`~ehsa.errors.ScenarioError` naming every bad key.
     """
-    data = _reference()
-    _lay_over(data, _read_source(source))
+    layer = _read_source(source)
+    kind = layer.get("kind", "ehsa")
+    if kind not in SCENARIO_KINDS:
+        raise ScenarioError(f"kind = {kind!r}: must be one of {', '.join(map(repr, SCENARIO_KINDS))}")
+    data = tomllib.loads(_preset_text(REFERENCE_FILES[kind].removesuffix(".toml")))
+    _lay_over(data, layer)
     for key, value in (overrides or {}).items():
-        _set_dotted(data, key, value)
+        _set_dotted(data, key, value, SCENARIO_KINDS[kind])
     return _validate(data, str(source))
 
 
@@ -226,23 +383,23 @@ def parse_override(assignment: str) -> tuple[str, Any]:
     return key.strip(), value
 
 
-def _validate(data: Mapping[str, Any], source: str) -> Scenario:
+def _preset_text(name: str) -> str:
+    return (resources.files("ehsa") / "presets" / f"{name}.toml").read_text(encoding="utf-8")
+
+
+def _validate(data: Mapping[str, Any], source: str) -> _Scenario:
+    model = SCENARIO_KINDS[data.get("kind", "ehsa")]
     try:
-        scenario = Scenario.model_validate(data)
+        scenario = model.model_validate(data)
     except ValidationError as error:
-        raise ScenarioError("; ".join(_describe(e) for e in error.errors())) from None
+        raise ScenarioError("; ".join(_describe(e, model) for e in error.errors())) from None
     scenario._source = source
     return scenario
 
 
-def _reference() -> dict[str, Any]:
-    text = (resources.files("ehsa") / "presets" / "reference.toml").read_text(encoding="utf-8")
-    return tomllib.loads(text)
-
-
 def _read_source(source: str | Path) -> dict[str, Any]:
     if isinstance(source, str) and source in presets():
-        path = resources.files("ehsa") / "presets" / f"{source}.toml"
+        text, name = _preset_text(source), source
     else:
         path = Path(source)
         if not path.is_file():
@@ -250,42 +407,83 @@ def _read_source(source: str | Path) -> dict[str, Any]:
                 f"scenario {str(source)!r}: neither a preset ({', '.join(presets())}) "
                 "nor an existing TOML file"
             )
+        try:
+            text, name = path.read_text(encoding="utf-8"), str(source)
+        except UnicodeDecodeError as error:
+            raise ScenarioError(f"scenario {str(source)!r}: not UTF-8 text ({error})") from None
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise ScenarioError(f"scenario {str(source)!r}: not valid TOML ({error})") from None
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioError(f"scenario {name!r}: not valid TOML ({error})") from None
 
 
 def _lay_over(base: dict[str, Any], layer: Mapping[str, Any]) -> None:
-    """Lay the tables of ``layer`` over ``base``, key by key."""
+    """Lay the tables of ``layer`` over ``base``, key by key; a table that changes its
+    ``kind`` (a signal's shape) replaces the base's table whole."""
     for name, table in layer.items():
-        if isinstance(table, Mapping) and isinstance(base.get(name), dict):
-            base[name].update(table)
+        under = base.get(name)
+        if isinstance(table, Mapping) and isinstance(under, dict) and table.get(
+            "kind", under.get("kind")
+        ) == under.get("kind"):
+            under.update(table)
         else:
-            base[name] = table
+            base[name] = dict(table) if isinstance(table, Mapping) else table
 
 
-def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+def _set_dotted(data: dict[str, Any], key: str, value: Any, model: type[_Scenario]) -> None:
     table, sep, name = key.partition(".")
     if not sep or "." in name or not name:
         raise ScenarioError(f"override {key!r}: expected TABLE.KEY, e.g. solver.dt")
-    if table not in Scenario.model_fields:
+    tables = [t for t in model.model_fields if t != "kind"]
+    if table not in tables:
         raise ScenarioError(
-            f"override {key!r}: unknown table {table!r} "
-            f"(allowed: {', '.join(Scenario.model_fields)})"
+            f"override {key!r}: unknown table {table!r} (allowed: {', '.join(tables)})"
         )
-    data.setdefault(table, {})[name] = value
+    _lay_over(data, {table: {name: value}})
 
 
-def _describe(error: Mapping[str, Any]) -> str:
+#: Unknown keys that users reach for, and where the concept lives instead.
+_KEY_HINTS = {
+    "friction.sigma2": "LuGre's viscous term σ2 is actuator.viscous_coefficient "
+    "(mechanism.damping on the bench): one key per concept",
+}
+
+
+def _locate(model: type[BaseModel], loc: tuple) -> tuple[str, type[BaseModel]]:
+    """The dotted key of a pydantic error location, and the table that holds it
+    (a signal's shape tag, which pydantic adds to the location, is dropped)."""
+    parts, table, key = list(loc), model, []
+    while parts:
+        part = parts.pop(0)
+        key.append(str(part))
+        field = table.model_fields.get(part) if isinstance(part, str) else None
+        if field is None or not parts:
+            break
+        annotation = field.annotation
+        if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+            shapes = {typing.get_args(m.model_fields["kind"].annotation)[0]: m
+                      for m in typing.get_args(annotation)}
+            table = shapes.get(parts[0], table)
+            if parts[0] in shapes:
+                parts.pop(0)
+        elif isinstance(annotation, type) and issubclass(annotation, BaseModel):
+            table = annotation
+    return ".".join(key + [str(p) for p in parts]), table
+
+
+def _describe(error: Mapping[str, Any], model: type[_Scenario]) -> str:
     """One clause per pydantic error: the dotted key, the value, what is allowed."""
-    key = ".".join(str(part) for part in error["loc"])
+    key, table = _locate(model, error["loc"])
     if error["type"] == "extra_forbidden":
-        table = Scenario
-        for part in error["loc"][:-1]:
-            table = table.model_fields[part].annotation
-        kind = "table" if table is Scenario else "key"
-        return f"{key}: unknown {kind} (allowed: {', '.join(table.model_fields)})"
+        if key in _KEY_HINTS:
+            return f"{key}: unknown key; {_KEY_HINTS[key]}"
+        allowed = ", ".join(f for f in table.model_fields if f != "kind" or table is model)
+        what = "top-level key" if table is model else "key"
+        return f"{key}: unknown {what} (allowed: {allowed})"
     if error["type"] == "value_error":
         return str(error["ctx"]["error"])
+    if error["type"] == "missing":
+        return f"{key}: missing (a required key here)"
+    if error["type"] == "union_tag_invalid":
+        return f"{key}.kind = {error['ctx']['tag']!r}: Input should be {error['ctx']['expected_tags']}"
     return f"{key} = {error['input']!r}: {error['msg']}"

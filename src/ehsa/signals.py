@@ -1,6 +1,12 @@
-"""Time signals for the command ``Com`` [m] and the load ``FR`` [N]."""
+"""Time signals for the command ``Com`` [m], the load ``FR`` [N] and the bench's force.
 
-from typing import Literal
+Each signal samples itself on the fixed-step grid (``sample``), evaluates at any time
+(``value``, for the event-located reference) and names the times where it jumps or
+kinks (``breakpoints``), where an exact solver must restart.
+"""
+
+import math
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field
@@ -24,3 +30,62 @@ class StepSignal(Table):
         values = np.full(steps + 1, self.initial)
         values[round(self.time / dt) :] = self.amplitude
         return values
+
+    def value(self, t: float) -> float:
+        return self.amplitude if t >= self.time else self.initial
+
+    def breakpoints(self) -> list[float]:
+        return [self.time]
+
+
+class RampSignal(Table):
+    """``initial`` until ``time`` [s], then linear to ``amplitude`` (the final value)
+    over ``duration`` [s], then constant."""
+
+    kind: Literal["ramp"] = Field(description="signal shape")
+    initial: float = Field(description="value before the ramp")
+    amplitude: float = Field(description="final value")
+    time: float = Field(ge=0, description="start of the ramp [s]")
+    duration: float = Field(gt=0, description="length of the ramp [s]")
+
+    def sample(self, steps: int, dt: float) -> np.ndarray:
+        return self._at(np.arange(steps + 1) * dt)
+
+    def value(self, t: float) -> float:
+        return float(self._at(np.asarray(t)))
+
+    def _at(self, t: np.ndarray) -> np.ndarray:
+        fraction = np.clip((t - self.time) / self.duration, 0.0, 1.0)
+        return self.initial + (self.amplitude - self.initial) * fraction
+
+    def breakpoints(self) -> list[float]:
+        return [self.time, self.time + self.duration]
+
+
+class SineSignal(Table):
+    """``offset`` until ``time`` [s], then
+    ``offset + amplitude·sin(2π·frequency·(t − time) + phase)``."""
+
+    kind: Literal["sine"] = Field(description="signal shape")
+    offset: float = Field(description="mean value")
+    amplitude: float = Field(description="amplitude")
+    frequency: float = Field(gt=0, description="frequency [Hz]")
+    phase: float = Field(description="phase at the start [rad]")
+    time: float = Field(ge=0, description="start [s]")
+
+    def sample(self, steps: int, dt: float) -> np.ndarray:
+        return self._at(np.arange(steps + 1) * dt)
+
+    def value(self, t: float) -> float:
+        return float(self._at(np.asarray(t)))
+
+    def _at(self, t: np.ndarray) -> np.ndarray:
+        started = t >= self.time
+        wave = np.sin(2 * math.pi * self.frequency * (t - self.time) + self.phase)
+        return self.offset + np.where(started, self.amplitude * wave, 0.0)
+
+    def breakpoints(self) -> list[float]:
+        return [self.time]
+
+
+Signal = Annotated[StepSignal | RampSignal | SineSignal, Field(discriminator="kind")]

@@ -7,25 +7,35 @@ from .blocks import FRICTION_LAWS, SPOOL_DYNAMICS
 from .core import stepping as kernel
 from .errors import StabilityWarning
 from .result import Result
-from .scenario import Scenario, load_scenario
+from .scenario import MechanismScenario, Scenario, _Scenario, load_scenario
 
 
-def simulate(scenario: Scenario | str | Path) -> Result:
-    """Run ``scenario`` with the reference stepping (SPEC §4).
+def simulate(scenario: Scenario | MechanismScenario | str | Path) -> Result:
+    """Run ``scenario``: the reference stepping (SPEC §4), or the event-located exact
+    solution when ``solver.method = "event"`` (:mod:`ehsa.reference`).
 
-    ``scenario`` is a :class:`~ehsa.scenario.Scenario` from :func:`load_scenario`, or a
-    preset name or TOML path to load. Warns with :class:`~ehsa.errors.StabilityWarning`
-    when the step makes the hyperviscous law chatter.
+    ``scenario`` comes from :func:`load_scenario`, or is a preset name or TOML path to
+    load. Warns with :class:`~ehsa.errors.StabilityWarning` when the step makes the
+    hyperviscous law chatter.
     """
     if isinstance(scenario, (str, Path)):
         scenario = load_scenario(scenario)
-    if not isinstance(scenario, Scenario):
+    if not isinstance(scenario, _Scenario):
         raise TypeError(
             "simulate(scenario): expected a Scenario from ehsa.load_scenario(), a preset "
             f"name or a TOML path, got {type(scenario).__name__}"
         )
-    _warn_if_chattering(scenario)
+    if scenario.solver.method == "event":
+        from .reference import solve_events
 
+        return solve_events(scenario)
+    _warn_if_chattering(scenario)
+    if isinstance(scenario, MechanismScenario):
+        return _simulate_mechanism(scenario)
+    return _simulate_servo(scenario)
+
+
+def _simulate_servo(scenario: Scenario) -> Result:
     traces, final_error, sign_change, rest_index, reversals, work = kernel.run_steps(
         *kernel_arguments(scenario)
     )
@@ -38,17 +48,55 @@ def simulate(scenario: Scenario | str | Path) -> Result:
         "friction_work": work,
         "steps": scenario.solver.steps,
     }
-    return Result.from_traces(scenario, traces, metrics)
+    return Result.from_traces(scenario, kernel.TRACE_CHANNELS, traces, metrics)
 
 
-def kernel_arguments(scenario: Scenario) -> tuple:
-    """The arguments of :func:`ehsa.core.stepping.run_steps` for ``scenario``: signals
-    sampled on the grid, kernel ids and coefficient tuples."""
-    solver, valve, jack, friction = (
-        scenario.solver, scenario.servovalve, scenario.actuator, scenario.friction
+def _simulate_mechanism(scenario: MechanismScenario) -> Result:
+    traces, rest_index, reversals, work = kernel.run_mechanism(*kernel_arguments(scenario))
+    metrics = {
+        "final_position": traces[-1, kernel.MECHANISM_CHANNELS.index("x")],
+        "rest_time": rest_index * scenario.solver.dt if rest_index >= 0 else None,
+        "velocity_reversals": reversals,
+        "friction_work": work,
+        "steps": scenario.solver.steps,
+    }
+    return Result.from_traces(scenario, kernel.MECHANISM_CHANNELS, traces, metrics)
+
+
+def friction_arguments(scenario: _Scenario) -> tuple[int, bool, kernel.FrictionCoeffs]:
+    """The friction law's kernel id, its stop-on-reversal flag and its coefficients."""
+    f = scenario.friction
+    law = FRICTION_LAWS[f.model]
+    coeffs = kernel.FrictionCoeffs(
+        FSJ=f.static_force,
+        FDJ=f.dynamic_force,
+        CHV=f.viscous_gain,
+        eta_opp=f.opposing_efficiency,
+        eta_aid=f.aiding_efficiency,
+        DV=f.velocity_band(scenario.solver.dt, scenario.moving_mass),
+        VS=f.stribeck_velocity,
+        sigma0=f.sigma0,
+        sigma1=f.sigma1,
+        alpha=f.dahl_exponent,
     )
-    law = FRICTION_LAWS[friction.model]
+    return law.kernel_id, law.stops_on_reversal, coeffs
+
+
+def kernel_arguments(scenario: _Scenario) -> tuple:
+    """The arguments of :func:`ehsa.core.stepping.run_steps` (servomechanism) or
+    :func:`~ehsa.core.stepping.run_mechanism` (bench) for ``scenario``: signals sampled
+    on the grid, kernel ids and coefficient tuples."""
+    solver = scenario.solver
     steps, dt = solver.steps, solver.dt
+    friction, stop_rule, fric = friction_arguments(scenario)
+    if isinstance(scenario, MechanismScenario):
+        m = scenario.mechanism
+        mech = kernel.MechanismCoeffs(
+            m=m.mass, k=m.stiffness, c=m.damping, va=m.anchor_velocity,
+            vb=m.belt_velocity, x0=m.initial_position, v0=m.initial_velocity,
+        )
+        return scenario.force.sample(steps, dt), dt, solver.output_every, mech, friction, stop_rule, fric
+    valve, jack = scenario.servovalve, scenario.actuator
     return (
         scenario.command.sample(steps, dt),
         scenario.load.sample(steps, dt),
@@ -68,15 +116,9 @@ def kernel_arguments(scenario: Scenario) -> tuple:
             GQ=valve.flow_gain,
             PS=valve.supply_pressure,
         ),
-        law.kernel_id,
-        law.stops_on_reversal,
-        kernel.FrictionCoeffs(
-            FSJ=friction.static_force,
-            FDJ=friction.dynamic_force,
-            CHV=friction.viscous_gain,
-            eta_opp=friction.opposing_efficiency,
-            eta_aid=friction.aiding_efficiency,
-        ),
+        friction,
+        stop_rule,
+        fric,
         kernel.ActuatorCoeffs(
             AJ=jack.piston_area,
             MJ=jack.mass,
@@ -86,15 +128,16 @@ def kernel_arguments(scenario: Scenario) -> tuple:
     )
 
 
-def _warn_if_chattering(scenario: Scenario) -> None:
+def _warn_if_chattering(scenario: _Scenario) -> None:
     if scenario.friction.model != "hyperviscous":
         return
     limit = scenario.hyperviscous_dt_limit
     if scenario.solver.dt >= limit:
         warnings.warn(
-            f"solver.dt = {scenario.solver.dt!r}: at or above 2·MJ/(AJ²·GP/GQ + CJ + CHV) = "
-            f"{limit:.4g} s, so the hyperviscous law (friction.viscous_gain = "
+            f"solver.dt = {scenario.solver.dt!r}: at or above {limit:.4g} s, the step "
+            "limit with CHV added to the damping (2·MJ/(AJ²·GP/GQ + CJ + CHV) for the "
+            f"servomechanism), so the hyperviscous law (friction.viscous_gain = "
             f"{scenario.friction.viscous_gain!r}) chatters; lower solver.dt or the gain",
             StabilityWarning,
-            stacklevel=2,
+            stacklevel=3,
         )

@@ -40,9 +40,15 @@ FRICTION_STICK_SLIP = 1
 FRICTION_LOAD_SENSITIVE = 2
 FRICTION_DISCONTINUOUS = 3
 FRICTION_HYPERVISCOUS = 4
+FRICTION_KARNOPP = 5
+FRICTION_STRIBECK = 6
+FRICTION_LUGRE = 7
+FRICTION_DAHL = 8
 
 #: Columns of the trace array filled by :func:`run_steps`, in order.
 TRACE_CHANNELS = ("com", "xj", "dxj", "xs", "p12", "qj", "cor", "fr", "fatt", "ff")
+#: Columns of the trace array filled by :func:`run_mechanism`, in order.
+MECHANISM_CHANNELS = ("x", "v", "force", "fatt", "ff")
 
 
 class ControllerCoeffs(NamedTuple):
@@ -79,13 +85,34 @@ class ActuatorCoeffs(NamedTuple):
 class FrictionCoeffs(NamedTuple):
     """Friction: static ``FSJ`` [N] and dynamic ``FDJ`` [N] forces, hyperviscous gain
     ``CHV`` [N·s/m], efficiencies ``eta_opp`` (load opposing) and ``eta_aid`` (load
-    aiding) [-]."""
+    aiding) [-], Karnopp's velocity band ``DV`` [m/s], Stribeck velocity ``VS`` [m/s],
+    bristle stiffness ``sigma0`` [N/m] and damping ``sigma1`` [N·s/m], Dahl exponent
+    ``alpha`` [-]."""
 
     FSJ: float
     FDJ: float
     CHV: float
     eta_opp: float
     eta_aid: float
+    DV: float
+    VS: float
+    sigma0: float
+    sigma1: float
+    alpha: float
+
+
+class MechanismCoeffs(NamedTuple):
+    """Friction test bench: mass ``m`` [kg], spring ``k`` [N/m] to an anchor moving at
+    ``va`` [m/s], damper ``c`` [N·s/m] to ground, belt velocity ``vb`` [m/s], initial
+    position ``x0`` [m] and velocity ``v0`` [m/s]."""
+
+    m: float
+    k: float
+    c: float
+    va: float
+    vb: float
+    x0: float
+    v0: float
 
 
 @njit(cache=True)
@@ -166,9 +193,67 @@ def load_sensitive_increment(v, fatt, fr, eta_opp, eta_aid):
 
 
 @njit(cache=True)
-def friction_force(kind, v, fatt, fr, c):
-    """Friction force ``FF`` [N] of law ``kind`` at velocity ``v`` [m/s], active force
-    ``fatt`` [N] and load ``fr`` [N]; the laws are documented in ``ehsa.blocks``."""
+def stribeck_curve(v, FSJ, FDJ, VS):
+    """Sliding friction magnitude ``g(v) = FDJ + (FSJ - FDJ)·exp(-(v/VS)²)`` [N]."""
+    return FDJ + (FSJ - FDJ) * np.exp(-((v / VS) ** 2))
+
+
+@njit(cache=True)
+def karnopp(v, fatt, FSJ, FDJ, DV):
+    """Karnopp (1985): inside the band ``|v| < DV`` the contact sticks and friction
+    balances ``Fatt`` up to ``FSJ`` (the velocity is frozen, not zeroed); outside it
+    slides with ``FDJ·sgn(v)``."""
+    if abs(v) < DV:
+        return _clamp(fatt, -FSJ, FSJ)
+    return FDJ * _sign(v)
+
+
+@njit(cache=True)
+def lugre_force(v, z, c):
+    """LuGre (Canudas de Wit et al. 1995): ``FF = σ0·z + σ1·dz/dt`` with
+    ``dz/dt = v - σ0·|v|·z/g(v)``; the viscous term σ2·v is the mechanism's own
+    viscous coefficient."""
+    g = stribeck_curve(v, c.FSJ, c.FDJ, c.VS)
+    return c.sigma0 * z + c.sigma1 * (v - c.sigma0 * abs(v) * z / g)
+
+
+@njit(cache=True)
+def lugre_bristles(z, v, dt, c):
+    """Bristle deflection ``z`` [m] after ``dt`` at velocity ``v``: the exact solution
+    of ``dz/dt = v - σ0·|v|·z/g(v)`` for ``v`` held, an exponential relaxation to
+    ``g(v)·sgn(v)/σ0`` that is stable at any step."""
+    if v == 0.0:
+        return z
+    g = stribeck_curve(v, c.FSJ, c.FDJ, c.VS)
+    z_steady = g * _sign(v) / c.sigma0
+    return z_steady + (z - z_steady) * np.exp(-c.sigma0 * abs(v) * dt / g)
+
+
+@njit(cache=True)
+def dahl_force(F, dx, c):
+    """Dahl (1968) friction force [N] after a displacement ``dx`` [m] from ``F``.
+
+    ``dF/dx = σ0·|1 - F/FDJ·sgn(dx)|^α·sgn(1 - F/FDJ·sgn(dx))`` solved exactly for the
+    step: with ``s = 1 - F·sgn(dx)/FDJ`` and the distance ``u = |dx|``,
+    ``ds/du = -(σ0/FDJ)·s^α``, so the update is stable at any step.
+    """
+    if dx == 0.0:
+        return F
+    d = _sign(dx)
+    s = max(1.0 - F * d / c.FDJ, 0.0)
+    k = c.sigma0 * abs(dx) / c.FDJ
+    if c.alpha == 1.0:
+        s = s * np.exp(-k)
+    elif s > 0.0:
+        s = max(s ** (1.0 - c.alpha) - (1.0 - c.alpha) * k, 0.0) ** (1.0 / (1.0 - c.alpha))
+    return d * c.FDJ * (1.0 - s)
+
+
+@njit(cache=True)
+def friction_force(kind, v, fatt, fr, z, c):
+    """Friction force ``FF`` [N] of law ``kind`` at the (relative) velocity ``v``
+    [m/s], active force ``fatt`` [N], load ``fr`` [N] and friction state ``z``; the
+    laws are documented in ``ehsa.blocks``."""
     if kind == FRICTION_STICK_SLIP:
         return coulomb_stick_slip(v, fatt, c.FSJ, c.FDJ)
     if kind == FRICTION_LOAD_SENSITIVE:
@@ -178,7 +263,28 @@ def friction_force(kind, v, fatt, fr, c):
         return c.FDJ * _sign(v)
     if kind == FRICTION_HYPERVISCOUS:
         return _clamp(c.CHV * v, -c.FDJ, c.FDJ)
+    if kind == FRICTION_KARNOPP:
+        return karnopp(v, fatt, c.FSJ, c.FDJ, c.DV)
+    if kind == FRICTION_STRIBECK:
+        if v != 0.0:
+            return stribeck_curve(v, c.FSJ, c.FDJ, c.VS) * _sign(v)
+        return coulomb_stick_slip(v, fatt, c.FSJ, c.FDJ)
+    if kind == FRICTION_LUGRE:
+        return lugre_force(v, z, c)
+    if kind == FRICTION_DAHL:
+        return z
     return 0.0
+
+
+@njit(cache=True)
+def friction_state(kind, z, v, dt, c):
+    """The friction state after a step that ends at the (relative) velocity ``v``:
+    LuGre's bristle deflection [m], Dahl's force [N]; the other laws have none."""
+    if kind == FRICTION_LUGRE:
+        return lugre_bristles(z, v, dt, c)
+    if kind == FRICTION_DAHL:
+        return dahl_force(z, v * dt, c)
+    return z
 
 
 # --------------------------------------------------------------- actuator (§2.3)
@@ -214,7 +320,7 @@ def run_steps(com, fr, dt, every, ctrl, spool, valve, friction, stop_rule, fric,
     4. ``Fatt = AJ·P12 - FR - CJ·V[i]``; ``FF`` from the friction law;
     5. ``V' = V[i] + dt·(Fatt - FF)/MJ``, zeroed on a reversal where the law says so;
     6. ``XJ[i+1] = XJ[i] + dt·V[i+1]``;
-    7. inelastic end stops.
+    7. inelastic end stops; the friction state (LuGre, Dahl) follows ``V[i+1]``.
 
     Returns the traces (rows ``0, every, 2·every, …`` and always ``N``; columns
     :data:`TRACE_CHANNELS`) and the metrics of SPEC §5 computed on every step:
@@ -227,7 +333,7 @@ def run_steps(com, fr, dt, every, ctrl, spool, valve, friction, stop_rule, fric,
     traces = np.empty((n_rows, len(TRACE_CHANNELS)))
     AJ, MJ, CJ, XJM = jack
 
-    xs, xj, v = 0.0, 0.0, 0.0
+    xs, xj, v, z = 0.0, 0.0, 0.0, 0.0
     row, next_row = 0, 0
     last_nonzero_err, sign_change, rest_start = 0.0, -1, 0
     reversals, power_sum = 0, 0.0
@@ -247,7 +353,7 @@ def run_steps(com, fr, dt, every, ctrl, spool, valve, friction, stop_rule, fric,
         if pressed_on_stop(xj, v, fatt, XJM):
             ff = 0.0
         else:
-            ff = friction_force(friction, v, fatt, fr[i], fric)
+            ff = friction_force(friction, v, fatt, fr[i], z, fric)
 
         if i == next_row or i == n_steps:
             traces[row, 0] = com[i]
@@ -273,8 +379,76 @@ def run_steps(com, fr, dt, every, ctrl, spool, valve, friction, stop_rule, fric,
         if v * v_next < 0.0:
             reversals += 1
         power_sum += ff * v
+        z = friction_state(friction, z, v_next, dt, fric)
         xs, xj, v = xs_next, xj_next, v_next
 
     final_error = com[n_steps] - xj
     rest_index = rest_start if v == 0.0 else -1
     return traces, final_error, sign_change, rest_index, reversals, power_sum * dt
+
+
+# ------------------------------------------------- the friction test bench's loop
+@njit(cache=True)
+def run_mechanism(force, dt, every, mech, friction, stop_rule, fric):
+    """Step the one-degree-of-freedom friction bench over ``t[i] = i·dt``.
+
+    A mass ``m`` on a belt moving at ``vb``, tied by a spring ``k`` to an anchor at
+    ``va·t`` and by a damper ``c`` to ground, pushed by ``force`` [N] (one value per grid
+    point). Friction acts on the velocity relative to the belt, ``vr = v - vb``; the load
+    the load-sensitive law sees is ``FR = -force``. Each step, as in :func:`run_steps`:
+    ``Fatt = -k·(x - va·t) - c·v + force``; ``FF`` from the law; ``v' = v + dt·(Fatt -
+    FF)/m``, set to ``vb`` on a reversal of ``vr`` where the law says so;
+    ``x' = x + dt·v'``; then the friction state.
+
+    Returns the traces (columns :data:`MECHANISM_CHANNELS`), the step index where the
+    final run of ``vr == 0`` begins (-1: none), the reversals of ``vr`` and the friction
+    work ``Σ FF·vr·dt`` [J].
+    """
+    n_steps = force.size - 1
+    n_rows = n_steps // every + 1 + (1 if n_steps % every else 0)
+    traces = np.empty((n_rows, len(MECHANISM_CHANNELS)))
+    x, v, z = mech.x0, mech.v0, 0.0
+    row, next_row, rest_start, reversals, power_sum = 0, 0, 0, 0, 0.0
+    for i in range(n_steps + 1):
+        vr = v - mech.vb
+        if vr != 0.0:
+            rest_start = i + 1
+        fatt = -mech.k * (x - mech.va * (i * dt)) - mech.c * v + force[i]
+        ff = friction_force(friction, vr, fatt, -force[i], z, fric)
+        if i == next_row or i == n_steps:
+            traces[row, 0] = x
+            traces[row, 1] = v
+            traces[row, 2] = force[i]
+            traces[row, 3] = fatt
+            traces[row, 4] = ff
+            row += 1
+            next_row += every
+        if i == n_steps:
+            break
+
+        v_next = v + dt * (fatt - ff) / mech.m
+        vr_next = v_next - mech.vb
+        if stop_rule and vr != 0.0 and vr_next * vr <= 0.0:
+            v_next, vr_next = mech.vb, 0.0
+        x = x + dt * v_next
+        if vr * vr_next < 0.0:
+            reversals += 1
+        power_sum += ff * vr
+        z = friction_state(friction, z, vr_next, dt, fric)
+        v = v_next
+    rest_index = rest_start if v - mech.vb == 0.0 else -1
+    return traces, rest_index, reversals, power_sum * dt
+
+
+@njit(cache=True)
+def friction_under_motion(kind, v, fatt, fr, dt, fric):
+    """Friction force [N] along a prescribed velocity history ``v[i]`` [m/s] (active
+    force ``fatt[i]`` [N], constant load ``fr`` [N]), its state evolving as in the loops:
+    the view behind friction maps and hysteresis loops."""
+    ff = np.empty(v.size)
+    z = 0.0
+    for i in range(v.size):
+        ff[i] = friction_force(kind, v[i], fatt[i], fr, z, fric)
+        if i + 1 < v.size:
+            z = friction_state(kind, z, v[i + 1], dt, fric)
+    return ff
