@@ -54,7 +54,7 @@ def _simulate_servo(scenario: Scenario) -> Result:
 def _simulate_mechanism(scenario: MechanismScenario) -> Result:
     traces, rest_index, reversals, work = kernel.run_mechanism(*kernel_arguments(scenario))
     metrics = {
-        "final_position": traces[-1, kernel.MECHANISM_CHANNELS.index("x")],
+        "final_position": float(traces[-1, kernel.MECHANISM_CHANNELS.index("x")]),
         "rest_time": rest_index * scenario.solver.dt if rest_index >= 0 else None,
         "velocity_reversals": reversals,
         "friction_work": work,

@@ -1,0 +1,533 @@
+"""The event-located exact reference (``solver.method = "event"``).
+
+The piecewise-smooth models are solved mode by mode: within a mode (sliding one way,
+stuck, on an end stop, spool on its limit) the equations are smooth and scipy's
+``solve_ivp`` (Radau, tight tolerances) integrates them; the mode ends at a located
+event, where the next mode is decided exactly:
+
+- sliding in direction ``d``: the (relative) velocity reaches zero → stuck if
+  ``|Fatt| ≤ FS``, else sliding the other way (a reversal);
+- stuck: ``|Fatt|`` reaches the static threshold ``FS`` → breakaway in ``sgn(Fatt)``;
+- the jack reaches an end stop → stuck on it; it leaves only when ``Fatt`` points away
+  with more than ``FS``; the spool reaches its limit → held until the torque motor's
+  target comes back inside;
+- the current and pressure saturations are kinks: the integration restarts there;
+- the command, load and force signals' jumps and kinks are restarts too.
+
+The laws' event forms: ``stick-slip`` (FS = FSJ, FD = FDJ), ``load-sensitive`` (both
+raised by ΔF of Eq. 6-7 for the direction of motion), ``discontinuous`` with the
+sliding-mode (Filippov) convention at rest (FS = FD = FDJ: it stays at rest while
+``|Fatt| ≤ FDJ``), and ``none``. The traces are the solution on the fixed-step output
+grid, so they compare row by row with a fixed-step run; ``steps`` counts the
+integrator's accepted steps.
+"""
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .result import Result
+from .scenario import MechanismScenario, Scenario
+
+RTOL = 1e-10
+MAX_TRANSITIONS = 100_000
+
+
+def _sign(x: float) -> int:
+    return int(x > 0) - int(x < 0)
+
+
+@dataclass(frozen=True)
+class Coulomb:
+    """The event form of a piecewise law: static and dynamic thresholds [N] for motion
+    in direction ``d`` under load ``fr`` [N] (positive towards negative motion)."""
+
+    FSJ: float
+    FDJ: float
+    eta_opp: float | None = None
+    eta_aid: float | None = None
+
+    @classmethod
+    def of(cls, friction) -> "Coulomb":
+        f = friction
+        if f.model == "stick-slip":
+            return cls(f.static_force, f.dynamic_force)
+        if f.model == "load-sensitive":
+            return cls(f.static_force, f.dynamic_force, f.opposing_efficiency, f.aiding_efficiency)
+        if f.model == "discontinuous":
+            return cls(f.dynamic_force, f.dynamic_force)
+        return cls(0.0, 0.0)
+
+    @property
+    def frictionless(self) -> bool:
+        """``none``: no stick, no events; the velocity is free to cross zero."""
+        return self.FSJ == 0.0 and self.FDJ == 0.0 and self.eta_opp is None
+
+    def _increment(self, d: int, fr: float) -> float:
+        if self.eta_opp is None:
+            return 0.0
+        if fr * d > 0:
+            return (1 / self.eta_opp - 1) * abs(fr)
+        return (1 - self.eta_aid) * abs(fr)
+
+    def static(self, d: int, fr: float) -> float:
+        return self.FSJ + self._increment(d, fr)
+
+    def dynamic(self, d: int, fr: float) -> float:
+        return self.FDJ + self._increment(d, fr)
+
+
+@dataclass(frozen=True)
+class Mode:
+    """``slip``: sliding direction (0: stuck); ``stop``: the end stop the jack rests
+    on (0: none); ``spool``: the spool limit it is held on (0: none); ``sides``: the side
+    of each kink the state is on."""
+
+    slip: int
+    stop: int = 0
+    spool: int = 0
+    sides: tuple = ()
+
+
+class _Plant:
+    """The smooth dynamics of each mode, their events and the traces."""
+
+    velocity_index: int
+    work_index: int
+
+    def __init__(self, scenario, law: Coulomb):
+        self.scenario, self.law = scenario, law
+        self.v_tolerance = 1e-12 * self.velocity_scale
+
+    # what each plant defines
+    velocity_scale: float
+
+    def initial_state(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def derivatives(self, t, y, mode: Mode) -> np.ndarray:
+        raise NotImplementedError
+
+    def relative_velocity(self, y) -> float:
+        raise NotImplementedError
+
+    def active_force(self, t, y, mode: Mode) -> float:
+        raise NotImplementedError
+
+    def load(self, t) -> float:
+        raise NotImplementedError
+
+    def kinks(self, mode: Mode) -> list:
+        """Restart-only switching functions ``g(t, y)`` (saturations)."""
+        return []
+
+    def limit_events(self, mode: Mode) -> list:
+        """Events that change ``stop`` or ``spool``: (function, direction, handler)."""
+        return []
+
+    def hold(self, y, mode: Mode) -> np.ndarray:
+        """The state set exactly at rest (relative velocity exactly zero)."""
+        y = y.copy()
+        y[self.velocity_index] = self._rest_velocity()
+        return y
+
+    def _rest_velocity(self) -> float:
+        return 0.0
+
+    def on_stop(self, y) -> int:
+        return 0
+
+    def traces(self, t, Y, modes) -> dict:
+        raise NotImplementedError
+
+    # shared: friction modes
+    def friction_force(self, t, y, mode: Mode) -> float:
+        if mode.slip:
+            return mode.slip * self.law.dynamic(mode.slip, self.load(t))
+        if mode.stop and _sign(self.active_force(t, y, mode)) == mode.stop:
+            return 0.0
+        return self.active_force(t, y, mode)
+
+    def settle(self, t, y, mode: Mode) -> Mode:
+        """The friction mode at a state with zero relative velocity (Eq. 4 at rest)."""
+        if self.law.frictionless:
+            return replace(mode, slip=1)
+        velocity = self.relative_velocity(y)
+        if velocity != 0.0:
+            return replace(mode, slip=_sign(velocity))
+        stop = self.on_stop(y)
+        fatt = self.active_force(t, y, replace(mode, slip=0))
+        d = _sign(fatt)
+        if d == 0 or (stop and d == stop) or abs(fatt) <= self.law.static(d, self.load(t)):
+            return replace(mode, slip=0, stop=stop)
+        return replace(mode, slip=d, stop=0)
+
+    def friction_events(self, mode: Mode) -> list:
+        if self.law.frictionless:
+            return []
+        if mode.slip:
+            d = mode.slip
+
+            def stops(t, y):
+                return d * self.relative_velocity(y) + self.v_tolerance
+
+            return [(stops, -1, "stop")]
+        events = []
+        for d in (1, -1):
+            if mode.stop == d:
+                continue
+
+            def breaks(t, y, d=d):
+                fatt = self.active_force(t, y, mode)
+                return d * fatt - self.law.static(d, self.load(t))
+
+            events.append((breaks, 1, "breakaway"))
+        return events
+
+
+class _ServoPlant(_Plant):
+    """The servomechanism of SPEC §2: state ``[XS,] XJ, V, W`` (W: friction work)."""
+
+    def __init__(self, scenario: Scenario, law: Coulomb):
+        self.first_order = scenario.servovalve.dynamics == "first-order"
+        offset = 1 if self.first_order else 0
+        self.xj_index, self.velocity_index, self.work_index = offset, offset + 1, offset + 2
+        v, a = scenario.servovalve, scenario.actuator
+        self.velocity_scale = v.flow_gain * v.spool_limit / a.piston_area
+        super().__init__(scenario, law)
+        self.atol = np.array(
+            ([1e-12 * v.spool_limit] if self.first_order else [])
+            + [1e-12 * a.stroke_limit, self.v_tolerance, 1e-12]
+        )
+        self.com, self.fr = scenario.command.value, scenario.load.value
+        self.kink_scale = max(scenario.controller.current_limit, v.supply_pressure, v.spool_limit)
+
+    def initial_state(self):
+        return np.zeros(4 if self.first_order else 3)
+
+    def load(self, t):
+        return self.fr(t)
+
+    def relative_velocity(self, y):
+        return y[self.velocity_index]
+
+    def on_stop(self, y):
+        xjm = self.scenario.actuator.stroke_limit
+        xj = y[self.xj_index]
+        return 1 if xj >= xjm else -1 if xj <= -xjm else 0
+
+    def error(self, t, y):
+        return self.com(t) - y[self.xj_index]
+
+    def current(self, t, y):
+        c = self.scenario.controller
+        return min(max(c.proportional_gain * self.error(t, y), -c.current_limit), c.current_limit)
+
+    def spool_target(self, t, y):
+        v = self.scenario.servovalve
+        return v.torque_motor_gain / v.feedback_spring * self.current(t, y)
+
+    def spool(self, t, y):
+        xsm = self.scenario.servovalve.spool_limit
+        if self.first_order:
+            return y[0]
+        return min(max(self.spool_target(t, y), -xsm), xsm)
+
+    def pressure(self, t, y):
+        v, a = self.scenario.servovalve, self.scenario.actuator
+        p12 = v.pressure_gain * (self.spool(t, y) - a.piston_area * y[self.velocity_index] / v.flow_gain)
+        return min(max(p12, -v.supply_pressure), v.supply_pressure)
+
+    def active_force(self, t, y, mode):
+        a = self.scenario.actuator
+        return a.piston_area * self.pressure(t, y) - self.fr(t) - a.viscous_coefficient * y[self.velocity_index]
+
+    def derivatives(self, t, y, mode):
+        dy = np.zeros_like(y)
+        if self.first_order and not mode.spool:
+            dy[0] = (self.spool_target(t, y) - y[0]) / self.scenario.servovalve.time_constant
+        if mode.slip:
+            v = y[self.velocity_index]
+            ff = self.friction_force(t, y, mode)
+            dy[self.xj_index] = v
+            dy[self.velocity_index] = (self.active_force(t, y, mode) - ff) / self.scenario.actuator.mass
+            dy[self.work_index] = ff * v
+        return dy
+
+    def kinks(self, mode):
+        c, v = self.scenario.controller, self.scenario.servovalve
+        a = self.scenario.actuator
+        kinks = []
+        for bound in (c.current_limit, -c.current_limit):
+            kinks.append(lambda t, y, b=bound: c.proportional_gain * self.error(t, y) - b)
+        for bound in (v.supply_pressure, -v.supply_pressure):
+            kinks.append(lambda t, y, b=bound: v.pressure_gain * (
+                self.spool(t, y) - a.piston_area * y[self.velocity_index] / v.flow_gain) - b)
+        if not self.first_order:
+            for bound in (v.spool_limit, -v.spool_limit):
+                kinks.append(lambda t, y, b=bound: self.spool_target(t, y) - b)
+        return kinks
+
+    def limit_events(self, mode):
+        xjm, xsm = self.scenario.actuator.stroke_limit, self.scenario.servovalve.spool_limit
+        events = []
+        if mode.slip:
+            d = mode.slip
+
+            def reaches_stop(t, y):
+                return y[self.xj_index] - d * xjm
+
+            def lands(t, y, mode):
+                y = y.copy()
+                y[self.xj_index] = d * xjm
+                y[self.velocity_index] = 0.0
+                return y, replace(mode, slip=0, stop=d)
+
+            events.append((reaches_stop, d, lands))
+        if self.first_order:
+            if mode.spool:
+                s = mode.spool
+
+                def target_returns(t, y):
+                    return self.spool_target(t, y) - s * xsm
+
+                events.append((target_returns, -s, lambda t, y, mode: (y, replace(mode, spool=0))))
+            else:
+                for s in (1, -1):
+                    def reaches_limit(t, y, s=s):
+                        return y[0] - s * xsm
+
+                    def holds(t, y, mode, s=s):
+                        y = y.copy()
+                        y[0] = s * xsm
+                        return y, replace(mode, spool=s)
+
+                    events.append((reaches_limit, s, holds))
+        return events
+
+    def traces(self, t, Y, modes):
+        a = self.scenario.actuator
+        rows = []
+        for ti, y, mode in zip(t, Y, modes):
+            fatt = self.active_force(ti, y, mode)
+            rows.append((
+                self.com(ti), y[self.xj_index], y[self.velocity_index], self.spool(ti, y),
+                self.pressure(ti, y), a.piston_area * y[self.velocity_index],
+                self.current(ti, y), self.fr(ti), fatt, self.friction_force(ti, y, mode),
+            ))
+        names = ("com", "xj", "dxj", "xs", "p12", "qj", "cor", "fr", "fatt", "ff")
+        return dict(zip(names, np.array(rows).T))
+
+
+class _MechanismPlant(_Plant):
+    """The friction bench: state ``x, v, W``; friction on ``v − vb``."""
+
+    xj_index, velocity_index, work_index = 0, 1, 2
+    kink_scale = 1.0
+
+    def __init__(self, scenario: MechanismScenario, law: Coulomb):
+        m = scenario.mechanism
+        self.m = m
+        self.velocity_scale = max(abs(m.belt_velocity), abs(m.initial_velocity), abs(m.anchor_velocity), 1e-3)
+        super().__init__(scenario, law)
+        position_scale = max(abs(m.initial_position), law.FSJ / max(m.stiffness, 1.0), 1e-3)
+        self.atol = np.array([1e-12 * position_scale, self.v_tolerance, 1e-12])
+        self.force = scenario.force.value
+
+    def initial_state(self):
+        return np.array([self.m.initial_position, self.m.initial_velocity, 0.0])
+
+    def load(self, t):
+        return -self.force(t)
+
+    def relative_velocity(self, y):
+        return y[1] - self.m.belt_velocity
+
+    def _rest_velocity(self):
+        return self.m.belt_velocity
+
+    def active_force(self, t, y, mode):
+        m = self.m
+        velocity = y[1] if mode.slip else m.belt_velocity
+        return -m.stiffness * (y[0] - m.anchor_velocity * t) - m.damping * velocity + self.force(t)
+
+    def derivatives(self, t, y, mode):
+        if not mode.slip:
+            return np.array([self.m.belt_velocity, 0.0, 0.0])
+        ff = self.friction_force(t, y, mode)
+        return np.array([y[1], (self.active_force(t, y, mode) - ff) / self.m.mass,
+                         ff * self.relative_velocity(y)])
+
+    def traces(self, t, Y, modes):
+        rows = [(y[0], y[1], self.force(ti), self.active_force(ti, y, mode),
+                 self.friction_force(ti, y, mode)) for ti, y, mode in zip(t, Y, modes)]
+        return dict(zip(("x", "v", "force", "fatt", "ff"), np.array(rows).T))
+
+
+@dataclass
+class _Segment:
+    start: float
+    end: float
+    solution: object  # OdeSolution
+    mode: Mode
+
+
+def solve_events(scenario) -> Result:
+    """The event-located solution of ``scenario`` on its output grid (see the module)."""
+    law = Coulomb.of(scenario.friction)
+    plant = (_MechanismPlant if isinstance(scenario, MechanismScenario) else _ServoPlant)(scenario, law)
+    solver = scenario.solver
+    end = solver.steps * solver.dt
+    signals = [scenario.force] if isinstance(scenario, MechanismScenario) else [scenario.command, scenario.load]
+    breaks = sorted({b for s in signals for b in s.breakpoints() if 0 < b < end} | {end})
+
+    t, y = 0.0, plant.initial_state()
+    mode = plant.settle(t, y, Mode(slip=0, sides=(1,) * len(plant.kinks(Mode(0)))))
+    if not mode.slip:
+        y = plant.hold(y, mode)
+    segments, reversals, error_zeros, steps = [], 0, [], 0
+    for _ in range(MAX_TRANSITIONS):
+        if t >= end:
+            break
+        horizon = next(b for b in breaks if b > t)
+        mode = replace(mode, sides=_sides(plant, t, y, mode))
+        events, actions = _armed_events(plant, mode)
+        if isinstance(plant, _ServoPlant):
+            events.append(_event(plant.error, 0, terminal=False))
+        solution = solve_ivp(
+            plant.derivatives, (t, horizon), y, method="Radau", args=(mode,),
+            events=events, dense_output=True, rtol=RTOL, atol=plant.atol,
+            max_step=10 * solver.output_dt,
+        )
+        if solution.status < 0:
+            raise RuntimeError(f"event reference: integration failed at t = {t:.6g} s ({solution.message})")
+        steps += solution.t.size - 1
+        if isinstance(plant, _ServoPlant):
+            error_zeros += list(solution.t_events[-1])
+        fired = [(te[0], i) for i, te in enumerate(solution.t_events[: len(actions)]) if te.size]
+        if solution.status == 1 and fired:
+            t_event, index = min(fired)
+            y_event = solution.y_events[index][0]
+            segments.append(_Segment(t, t_event, solution.sol, mode))
+            t, (y, mode, reversed_) = t_event, actions[index](t_event, y_event, mode)
+            reversals += reversed_
+        else:
+            segments.append(_Segment(t, horizon, solution.sol, mode))
+            t, y = horizon, solution.y[:, -1]
+            if not mode.slip:
+                y = plant.hold(y, mode)
+            mode = plant.settle(t, y, mode)  # a signal jumped: a breakaway, perhaps
+    else:
+        raise RuntimeError(f"event reference: more than {MAX_TRANSITIONS} mode changes (Zeno?)")
+
+    return _result(scenario, plant, segments, y, mode, reversals, error_zeros, steps)
+
+
+def _sides(plant: _Plant, t, y, mode: Mode) -> tuple:
+    """The side of each kink the state is on; right on a kink (just crossed), the side
+    the crossing recorded."""
+    sides = []
+    for g, known in zip(plant.kinks(mode), mode.sides):
+        value = g(t, y)
+        sides.append(_sign(value) if abs(value) > 1e-9 * plant.kink_scale else known)
+    return tuple(sides)
+
+
+def _armed_events(plant: _Plant, mode: Mode):
+    """The terminal events of ``mode`` and what each does: (events, actions)."""
+    events, actions = [], []
+
+    def add(function, direction, action):
+        function = _event(function, direction)
+        events.append(function)
+        actions.append(action)
+
+    for function, direction, kind in plant.friction_events(mode):
+        add(function, direction, lambda t, y, m, kind=kind: _friction_transition(plant, t, y, m, kind))
+    for function, direction, handler in plant.limit_events(mode):
+        def limit(t, y, m, handler=handler):
+            y, m = handler(t, y, m)
+            return y, plant.settle(t, y, m) if not m.slip else m, 0
+        add(function, direction, limit)
+    for k, (function, side) in enumerate(zip(plant.kinks(mode), mode.sides)):
+        def crossed(t, y, m, k=k):
+            sides = list(m.sides)
+            sides[k] = -sides[k]
+            return y, replace(m, sides=tuple(sides)), 0
+        add(function, -side, crossed)
+    return events, actions
+
+
+def _event(function, direction, terminal=True):
+    def event(t, y, mode):
+        return function(t, y)
+
+    event.terminal, event.direction = terminal, direction
+    return event
+
+
+def _friction_transition(plant: _Plant, t, y, mode: Mode, kind: str):
+    """At a located stop or breakaway: the state held or released, the next mode, and
+    whether the velocity reversed without resting."""
+    if kind == "stop":
+        held = plant.hold(y, mode)
+        settled = plant.settle(t, held, replace(mode, slip=0))
+        return held, settled, int(settled.slip == -mode.slip)
+    fatt = plant.active_force(t, y, mode)
+    return y, replace(mode, slip=_sign(fatt), stop=0), 0
+
+
+def _result(scenario, plant, segments, y_end, mode_end, reversals, error_zeros, steps) -> Result:
+    solver = scenario.solver
+    rows = np.arange(0, solver.steps + 1, solver.output_every)
+    if rows[-1] != solver.steps:
+        rows = np.append(rows, solver.steps)
+    grid = rows * solver.dt
+    states, modes = np.empty((grid.size, y_end.size)), [None] * grid.size
+    for segment in segments:
+        inside = np.flatnonzero((grid >= segment.start) & (grid <= segment.end))
+        if inside.size:
+            states[inside] = segment.solution(grid[inside]).T
+            if not segment.mode.slip:  # held exactly at rest
+                states[inside, plant.velocity_index] = plant._rest_velocity()
+            for i in inside:
+                modes[i] = segment.mode
+    channels = {"t": grid, **plant.traces(grid, states, modes)}
+
+    rest_time = None
+    if not mode_end.slip:
+        rest_time = 0.0
+        for segment in reversed(segments):
+            if segment.mode.slip:
+                rest_time = float(segment.end)
+                break
+    metrics = {}
+    if isinstance(scenario, MechanismScenario):
+        metrics["final_position"] = float(y_end[0])
+    else:
+        metrics["final_error"] = float(scenario.command.value(grid[-1]) - y_end[plant.xj_index])
+        metrics["error_sign_change_time"] = _first_sign_change(plant, segments, error_zeros)
+    metrics.update(
+        rest_time=rest_time,
+        velocity_reversals=reversals,
+        friction_work=float(y_end[plant.work_index]),
+        steps=steps,
+    )
+    return Result(scenario=scenario, channels=channels, metrics=metrics)
+
+
+def _first_sign_change(plant: _ServoPlant, segments, zeros) -> float | None:
+    """The first zero of the error where its sign really changes."""
+    def error_at(t):
+        for segment in segments:
+            if segment.start <= t <= segment.end:
+                return plant.error(t, segment.solution(t))
+        return 0.0
+
+    for t in sorted(zeros):
+        delta = 1e-9 * max(t, 1e-6)
+        if error_at(max(t - delta, 0.0)) * error_at(t + delta) < 0:
+            return float(t)
+    return None
