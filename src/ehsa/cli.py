@@ -95,6 +95,122 @@ def reproduce(
     typer.echo(f"wrote the figures and {out / 'report.md'}")
 
 
+ModelsOption = Annotated[
+    str | None, typer.Option(help="comma-separated friction models, e.g. stick-slip,karnopp")
+]
+OutOption = Annotated[Path, typer.Option(help="output folder")]
+
+
+def _print_table(header: list[str], rows: list[list[str]]) -> None:
+    widths = [max(len(h), *(len(r[j]) for r in rows)) for j, h in enumerate(header)]
+    for line in [header, *rows]:
+        typer.echo("  ".join(cell.rjust(w) if j else cell.ljust(w)
+                             for j, (cell, w) in enumerate(zip(line, widths))))
+
+
+def _g(value, digits=4) -> str:
+    return "none" if value is None else f"{value:.{digits}g}"
+
+
+def _write_table(path: Path, scenario, header: list[str], rows: list[list[str]]) -> None:
+    from ._io import write_text_atomically
+    from .result import provenance
+
+    comment = "\n".join(f"# {line}" for line in provenance(scenario).splitlines())
+    body = "\n".join(",".join(r) for r in [header, *rows])
+    write_text_atomically(path, f"{comment}\n{body}\n")
+
+
+@app.command()
+def convergence(
+    scenario: ScenarioArg,
+    set_: SetOption = None,
+    models: ModelsOption = None,
+    levels: Annotated[int, typer.Option(help="step halvings, from solver.dt down")] = 5,
+    out: OutOption = Path("results"),
+) -> None:
+    """Fixed-step models at a ladder of dt against the event-located exact reference."""
+    from .plotting import plot_convergence, save_figure
+    from .result import provenance
+    from .scenario import load_scenario
+    from .studies import convergence as study
+
+    resolved = load_scenario(scenario, _overrides(set_))
+    rows = study(resolved, models.split(",") if models else None, levels)
+    header = ["model", "dt [s]", "max position error [m]", "rest_time error [s]",
+              "final error [m]", "CPU [s]"]
+    table = [[r.model, f"{r.dt:.4g}", _g(r.deviation.position), _g(r.deviation.rest_time),
+              _g(r.deviation.final), f"{r.cpu_time:.3g}"] for r in rows]
+    _print_table(header, table)
+    stem = Path(scenario).stem
+    _write_table(out / f"{stem}-convergence.csv", resolved, header, table)
+    figure = plot_convergence(rows, f"{stem}: fixed-step models against the exact reference")
+    save_figure(figure, out / f"{stem}-convergence.png", provenance(resolved))
+    typer.echo(f"wrote {out / (stem + '-convergence.csv')} and {out / (stem + '-convergence.png')}")
+
+
+@app.command()
+def compare(
+    scenario: ScenarioArg,
+    models: Annotated[str, typer.Option(help="comma-separated friction models")],
+    set_: SetOption = None,
+    out: OutOption = Path("results"),
+) -> None:
+    """Overlay the responses of several friction models; tabulate metrics, CPU time and
+    the error against the exact reference where one exists."""
+    from .plotting import plot_comparison, save_figure
+    from .result import provenance
+    from .scenario import load_scenario
+    from .studies import compare as study, final_value
+
+    resolved = load_scenario(scenario, _overrides(set_))
+    rows = study(resolved, models.split(","))
+    final = "final error [m]" if resolved.kind == "ehsa" else "final position [m]"
+    header = ["model", "rest_time [s]", final, "reversals", "friction work [J]", "CPU [s]",
+              "max error vs exact [m]"]
+    table = [[r.model, _g(r.result.metrics["rest_time"]), _g(final_value(r.result.metrics)),
+              str(r.result.metrics["velocity_reversals"]), _g(r.result.metrics["friction_work"]),
+              f"{r.cpu_time:.3g}", _g(r.deviation.position) if r.deviation else "no reference"]
+             for r in rows]
+    _print_table(header, table)
+    stem = Path(scenario).stem
+    figure = plot_comparison({f"{stem}, dt = {resolved.solver.dt:g} s": [r.result for r in rows]})
+    save_figure(figure, out / f"{stem}-compare.png", provenance(resolved))
+    _write_table(out / f"{stem}-compare.csv", resolved, header, table)
+    typer.echo(f"wrote {out / (stem + '-compare.csv')} and {out / (stem + '-compare.png')}")
+
+
+@app.command("friction-map")
+def friction_map(
+    model: Annotated[str, typer.Argument(help="friction model")],
+    set_: SetOption = None,
+    kind: Annotated[str, typer.Option(help="whose reference parameters: mechanism or ehsa")] = "mechanism",
+    amplitude: Annotated[list[float] | None, typer.Option(help="loop amplitude [m], repeatable")] = None,
+    frequency: Annotated[float, typer.Option(help="loop frequency [Hz]")] = 1.0,
+    out: OutOption = Path("results"),
+) -> None:
+    """A friction law's steady friction–velocity curve and hysteresis loops."""
+    from .errors import ScenarioError
+    from .plotting import plot_friction_map, save_figure
+    from .result import provenance
+    from .scenario import reference_scenario
+    from .studies import check_models, friction_map as study
+
+    check_models([model])
+    if not frequency > 0:
+        raise ScenarioError(f"--frequency = {frequency!r}: must be > 0 [Hz]")
+    resolved = reference_scenario(kind, {**_overrides(set_), "friction.model": model})
+    f = resolved.friction
+    amplitudes = amplitude or [0.5 * f.dynamic_force / f.sigma0, 20 * f.static_force / f.sigma0]
+    result = study(resolved, amplitudes, frequency)
+    typer.echo(f"{model}: static band at rest ±{result.static_force:.4g} N")
+    for a in sorted(result.loops):
+        typer.echo(f"loop amplitude {a:.4g} m at {frequency:g} Hz: ∮FF dx = {result.loop_energy(a):.4g} J")
+    path = out / f"friction-map-{model}.png"
+    save_figure(plot_friction_map(result), path, provenance(resolved))
+    typer.echo(f"wrote {path}")
+
+
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> str:
     return f"warning: {message}\n"
 

@@ -113,28 +113,114 @@ def plot_mechanism(result) -> Figure:
 
 
 def plot_comparison(cases: Mapping[str, Sequence]) -> Figure:
-    """One row per case, the friction models overlaid: XJ, the rest-phase error and the
-    rest-phase velocity. ``cases`` maps a title to the results to overlay; the first
-    result of a case sets its zoom window."""
+    """One row per case, the friction models overlaid. ``cases`` maps a title to the
+    results to overlay; the first result of a case sets its zoom window. A
+    servomechanism row shows XJ, the rest-phase error and the rest-phase velocity; a
+    bench row shows x, the velocity relative to the belt and the friction force."""
     figure = Figure(figsize=(14, 4.2 * len(cases)), layout="constrained")
     axes = np.atleast_2d(figure.subplots(len(cases), 3))
     for row, (title, results) in zip(axes, cases.items()):
-        start = rest_phase_start(results[0])
-        for result in results:
-            row[0].plot(result.t, result.xj * MM, label=_label(result))
-            row[1].plot(*_zoom(result, result.err * UM, start), label=_label(result))
-            row[2].plot(*_zoom(result, result.dxj * MM, start), label=_label(result), lw=0.8)
-        row[0].plot(results[0].t, results[0].com * MM, "k--", label="Com")
-        row[0].set_ylabel("XJ [mm]")
+        if results[0].scenario.kind == "mechanism":
+            _bench_comparison(row, results)
+        else:
+            _servo_comparison(row, results)
         row[0].set_title(title)
-        row[1].set_ylabel("error Com − XJ [µm]")
-        row[1].set_title("rest phase (zoom)")
-        row[2].set_ylabel("DXJ [mm/s]")
-        row[2].set_title("rest phase (zoom)")
         row[0].legend()
         for ax in row:
             ax.grid(True, alpha=0.3)
             ax.set_xlabel("time [s]")
+    return figure
+
+
+def _servo_comparison(row, results) -> None:
+    start = rest_phase_start(results[0])
+    for result in results:
+        row[0].plot(result.t, result.xj * MM, label=_label(result))
+        row[1].plot(*_zoom(result, result.err * UM, start), label=_label(result))
+        row[2].plot(*_zoom(result, result.dxj * MM, start), label=_label(result), lw=0.8)
+    row[0].plot(results[0].t, results[0].com * MM, "k--", label="Com")
+    row[0].set_ylabel("XJ [mm]")
+    row[1].set_ylabel("error Com − XJ [µm]")
+    row[1].set_title("rest phase (zoom)")
+    row[2].set_ylabel("DXJ [mm/s]")
+    row[2].set_title("rest phase (zoom)")
+
+
+def _bench_comparison(row, results) -> None:
+    for result in results:
+        belt = result.scenario.mechanism.belt_velocity
+        row[0].plot(result.t, result.x * MM, label=_label(result))
+        row[1].plot(result.t, (result.v - belt) * MM, label=_label(result), lw=0.8)
+        row[2].plot(result.t, result.ff, label=_label(result), lw=0.8)
+    row[0].set_ylabel("x [mm]")
+    row[1].set_ylabel("v − belt [mm/s]")
+    row[2].set_ylabel("FF [N]")
+
+
+def plot_convergence(rows, title: str) -> Figure:
+    """Errors against the exact reference versus the step and versus CPU time, per
+    model (log-log), with a first-order guide."""
+    figure = Figure(figsize=(14, 4.5), layout="constrained")
+    axes = figure.subplots(1, 3)
+    models = list(dict.fromkeys(r.model for r in rows))
+    for model in models:
+        mine = [r for r in rows if r.model == model]
+        dt = np.array([r.dt for r in mine])
+        position = np.array([r.deviation.position for r in mine])
+        rest = np.array([np.nan if r.deviation.rest_time in (None, np.inf) else r.deviation.rest_time
+                         for r in mine])
+        cpu = np.array([r.cpu_time for r in mine])
+        (line,) = axes[0].loglog(dt, position, "o-", label=model)
+        axes[1].loglog(dt, rest, "o-", color=line.get_color(), label=model)
+        axes[2].loglog(np.maximum(cpu, 1e-6), position, "o-", color=line.get_color(), label=model)
+    dt_all = np.array(sorted({r.dt for r in rows}))
+    best = min(r.deviation.position for r in rows if r.dt == dt_all[-1])
+    axes[0].loglog(dt_all, best * dt_all / dt_all[0], "k:", label="first order")
+    axes[0].set_xlabel("dt [s]")
+    axes[0].set_ylabel("max |position − reference| [m]")
+    axes[1].set_xlabel("dt [s]")
+    axes[1].set_ylabel("|rest_time − reference| [s]")
+    axes[2].set_xlabel("CPU time [s]")
+    axes[2].set_ylabel("max |position − reference| [m]")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    figure.suptitle(title)
+    return figure
+
+
+def plot_friction_map(friction_map) -> Figure:
+    """The steady friction–velocity curve with the static band at rest, and the
+    hysteresis loops (friction against position and against velocity)."""
+    figure = Figure(figsize=(12, 8.5), layout="constrained")
+    axes = figure.subplots(2, 2)
+    ax = axes[0, 0]
+    ax.plot(friction_map.velocity * MM, friction_map.steady_force, label="steady state")
+    if friction_map.static_force:
+        ax.plot([0, 0], [-friction_map.static_force, friction_map.static_force], "r-", lw=3,
+                label="static band at v = 0")
+    ax.set_xlabel("v [mm/s]")
+    ax.set_ylabel("FF [N]")
+    ax.set_title("steady friction–velocity curve")
+    amplitudes = sorted(friction_map.loops)
+    for ax, amplitude in zip((axes[0, 1], axes[1, 0]), amplitudes[:2]):
+        x, _, ff = friction_map.loops[amplitude]
+        ax.plot(x * UM, ff)
+        ax.set_xlabel("x [µm]")
+        ax.set_ylabel("FF [N]")
+        ax.set_title(f"loop, amplitude {amplitude * UM:.4g} µm: "
+                     f"∮FF dx = {friction_map.loop_energy(amplitude):.3g} J")
+    for amplitude in amplitudes:
+        x, v, ff = friction_map.loops[amplitude]
+        axes[1, 1].plot(v * MM, ff, label=f"{amplitude * UM:.4g} µm")
+    axes[1, 1].set_xlabel("v [mm/s]")
+    axes[1, 1].set_ylabel("FF [N]")
+    axes[1, 1].set_title("friction against velocity under the loops")
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+        if len(ax.get_lines()) > 1:
+            ax.legend(fontsize=8)
+    figure.suptitle(f"friction map: {friction_map.model}")
     return figure
 
 

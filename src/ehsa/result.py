@@ -40,6 +40,14 @@ METRICS = {
 }
 
 
+def provenance(scenario) -> str:
+    """What every output records: the ehsa version and the resolved scenario."""
+    from . import __version__
+
+    lines = [f"ehsa {__version__}", f"scenario: {scenario.source}", "resolved scenario:"]
+    return "\n".join(lines + scenario.to_toml().splitlines())
+
+
 @dataclass(frozen=True, eq=False)
 class Result:
     """Traces sampled every ``solver.output_dt`` (row ``i`` holds the state at ``t[i]``
@@ -80,11 +88,7 @@ class Result:
 
     def header(self) -> str:
         """The provenance every output carries: ehsa version and resolved scenario."""
-        from . import __version__
-
-        lines = [f"ehsa {__version__}", f"scenario: {self.scenario.source}", "resolved scenario:"]
-        lines += self.scenario.to_toml().splitlines()
-        return "\n".join(lines)
+        return provenance(self.scenario)
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the traces as CSV (``#`` comment lines carry the provenance and units)."""

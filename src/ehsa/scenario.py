@@ -360,14 +360,24 @@ def load_scenario(
     Raises :class:`~ehsa.errors.ScenarioError` naming every bad key.
     """
     layer = _read_source(source)
-    kind = layer.get("kind", "ehsa")
+    return _resolve(layer.get("kind", "ehsa"), layer, overrides, str(source))
+
+
+def reference_scenario(
+    kind: str = "ehsa", overrides: Mapping[str, Any] | None = None
+) -> Scenario | MechanismScenario:
+    """The reference parameter set of a scenario ``kind`` itself, with ``overrides``."""
+    return _resolve(kind, {}, overrides, f"reference ({kind})")
+
+
+def _resolve(kind, layer, overrides, source) -> Scenario | MechanismScenario:
     if kind not in SCENARIO_KINDS:
         raise ScenarioError(f"kind = {kind!r}: must be one of {', '.join(map(repr, SCENARIO_KINDS))}")
     data = tomllib.loads(_preset_text(REFERENCE_FILES[kind].removesuffix(".toml")))
     _lay_over(data, layer)
     for key, value in (overrides or {}).items():
         _set_dotted(data, key, value, SCENARIO_KINDS[kind])
-    return _validate(data, str(source))
+    return _validate(data, source)
 
 
 def parse_override(assignment: str) -> tuple[str, Any]:
