@@ -18,7 +18,7 @@ def run():
     """``run(source, overrides=None)``: the cached result of a scenario."""
 
     def run(source: str, overrides: dict | None = None):
-        return _simulate(source, tuple(sorted((overrides or {}).items())))
+        return _simulate(source, tuple((overrides or {}).items()))
 
     return run
 

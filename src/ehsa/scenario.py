@@ -487,7 +487,7 @@ def _describe(error: Mapping[str, Any], model: type[_Scenario]) -> str:
     if error["type"] == "extra_forbidden":
         if key in _KEY_HINTS:
             return f"{key}: unknown key; {_KEY_HINTS[key]}"
-        allowed = ", ".join(f for f in table.model_fields if f != "kind" or table is model)
+        allowed = ", ".join(table.model_fields)
         what = "top-level key" if table is model else "key"
         return f"{key}: unknown {what} (allowed: {allowed})"
     if error["type"] == "value_error":
