@@ -122,3 +122,50 @@ def test_unwritable_output_folder_is_one_line(tmp_path):
     assert out.returncode == 1
     assert out.stderr.count("\n") == 1 and out.stderr.startswith("ehsa: error: ")
     assert "Traceback" not in out.stderr
+
+
+def test_convergence_command(tmp_path):
+    out = ehsa_cli("convergence", "coulomb-oscillator", "--models", "stick-slip,karnopp",
+                   "--levels", "3", "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    rows = [line.split() for line in out.stdout.splitlines()[1:7]]
+    assert [r[0] for r in rows] == ["stick-slip"] * 3 + ["karnopp"] * 3
+    errors = [float(r[2]) for r in rows[:3]]
+    assert errors[0] > errors[1] > errors[2]  # the stick-slip error shrinks with dt
+    table = (tmp_path / "coulomb-oscillator-convergence.csv").read_text()
+    assert table.startswith(f"# ehsa {ehsa.__version__}") and "\nmodel,dt [s]," in table
+    assert (tmp_path / "coulomb-oscillator-convergence.png").exists()
+
+
+def test_compare_command(tmp_path):
+    out = ehsa_cli("compare", "pcarg2", "--models", "stick-slip,lugre", "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[1].split()[0] == "stick-slip" and lines[2].split()[0] == "lugre"
+    assert "no reference" in lines[2]
+    assert float(lines[1].split()[-1]) < 1e-8  # stick-slip against its exact solution
+    assert (tmp_path / "pcarg2-compare.png").exists() and (tmp_path / "pcarg2-compare.csv").exists()
+
+
+def test_friction_map_command(tmp_path):
+    out = ehsa_cli("friction-map", "lugre", "--amplitude", "1e-3", "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    assert "static band at rest ±0 N" in out.stdout
+    energy = float(out.stdout.split("∮FF dx = ")[1].split()[0])
+    assert energy > 0
+    assert (tmp_path / "friction-map-lugre.png").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (("compare", "pcomg2", "--models", "stick-slip,coulomb"), "--models = 'stick-slip,coulomb': each must be one of"),
+    (("convergence", "pcomg2", "--models", "lugre"), "--models: lugre has no exact reference"),
+    (("convergence", "pcomg2", "--levels", "0"), "--levels = 0: must be from 1 to 12"),
+    (("friction-map", "lugre", "--amplitude", "-1"), "--amplitude = -1.0: must be > 0 [m]"),
+    (("friction-map", "lugre", "--kind", "robot"), "kind = 'robot': must be one of 'ehsa', 'mechanism'"),
+    (("run", "pcomg2", "--set", "solver.method=event", "--set", "friction.model=lugre"),
+     "solver.method = 'event': needs friction.model in"),
+])
+def test_study_commands_reject_bad_input(args, message):
+    out = ehsa_cli(*args)
+    assert out.returncode == 2
+    assert out.stderr.count("\n") == 1 and message in out.stderr, out.stderr
