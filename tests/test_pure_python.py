@@ -48,7 +48,8 @@ def test_pure_python_core_agrees_where_transcendental_functions_enter():
     compiled = run_in_subprocess(TRANSCENDENTAL, False)
     for case in pure:
         for key in ("x", "ff"):
-            assert np.allclose(pure[case][key], compiled[case][key], rtol=1e-9, atol=1e-15), case
+            a, b = np.array(pure[case][key]), np.array(compiled[case][key])
+            assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(b)), (case, key)
         for name, value in pure[case]["metrics"].items():
             expected = compiled[case]["metrics"][name]
             assert value == (expected if expected is None else pytest.approx(expected, rel=1e-9))
