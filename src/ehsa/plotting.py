@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 
 from ._io import write_atomically
 
@@ -174,8 +175,9 @@ def plot_convergence(rows, title: str) -> Figure:
         axes[1].loglog(dt, rest, "o-", color=line.get_color(), label=model)
         axes[2].loglog(np.maximum(cpu, 1e-6), position, "o-", color=line.get_color(), label=model)
     dt_all = np.array(sorted({r.dt for r in rows}))
-    best = min(r.deviation.position for r in rows if r.dt == dt_all[-1])
+    best = min(r.deviation.position for r in rows if r.dt == dt_all[0])
     axes[0].loglog(dt_all, best * dt_all / dt_all[0], "k:", label="first order")
+    axes[2].xaxis.set_minor_formatter(NullFormatter())
     axes[0].set_xlabel("dt [s]")
     axes[0].set_ylabel("max |position − reference| [m]")
     axes[1].set_xlabel("dt [s]")
