@@ -137,7 +137,9 @@ def report(results: Mapping[str, Result]) -> str:
         "## The friction models",
         "",
     ]
-    for name, law in FRICTION_LAWS.items():
+    used = dict.fromkeys(results[case.preset].scenario.friction.model for case in CASES)
+    for name in used:
+        law = FRICTION_LAWS[name]
         lines.append(f"- **{name}**: {law.law}. {law.behaviour}")
 
     chv = results["pcomg2-mv"].scenario.friction.viscous_gain
