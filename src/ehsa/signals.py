@@ -38,7 +38,21 @@ class StepSignal(Table):
         return [self.time]
 
 
-class RampSignal(Table):
+class _ContinuousSignal(Table):
+    """A signal given by a formula ``_at(t)``, sampled at the grid times themselves."""
+
+    def sample(self, steps: int, dt: float) -> np.ndarray:
+        """Values at ``t[i] = i·dt`` for ``i = 0 … steps``."""
+        return self._at(np.arange(steps + 1) * dt)
+
+    def value(self, t: float) -> float:
+        return float(self._at(np.asarray(t)))
+
+    def _at(self, t: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class RampSignal(_ContinuousSignal):
     """``initial`` until ``time`` [s], then linear to ``amplitude`` (the final value)
     over ``duration`` [s], then constant."""
 
@@ -48,12 +62,6 @@ class RampSignal(Table):
     time: float = Field(ge=0, description="start of the ramp [s]")
     duration: float = Field(gt=0, description="length of the ramp [s]")
 
-    def sample(self, steps: int, dt: float) -> np.ndarray:
-        return self._at(np.arange(steps + 1) * dt)
-
-    def value(self, t: float) -> float:
-        return float(self._at(np.asarray(t)))
-
     def _at(self, t: np.ndarray) -> np.ndarray:
         fraction = np.clip((t - self.time) / self.duration, 0.0, 1.0)
         return self.initial + (self.amplitude - self.initial) * fraction
@@ -62,7 +70,7 @@ class RampSignal(Table):
         return [self.time, self.time + self.duration]
 
 
-class SineSignal(Table):
+class SineSignal(_ContinuousSignal):
     """``offset`` until ``time`` [s], then
     ``offset + amplitude·sin(2π·frequency·(t − time) + phase)``."""
 
@@ -72,12 +80,6 @@ class SineSignal(Table):
     frequency: float = Field(gt=0, description="frequency [Hz]")
     phase: float = Field(description="phase at the start [rad]")
     time: float = Field(ge=0, description="start [s]")
-
-    def sample(self, steps: int, dt: float) -> np.ndarray:
-        return self._at(np.arange(steps + 1) * dt)
-
-    def value(self, t: float) -> float:
-        return float(self._at(np.asarray(t)))
 
     def _at(self, t: np.ndarray) -> np.ndarray:
         started = t >= self.time
