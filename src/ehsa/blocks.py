@@ -133,4 +133,14 @@ FRICTION_LAWS = {
 SPOOL_DYNAMICS = {
     "instantaneous": kernel.SPOOL_INSTANTANEOUS,  # paper Eq. 1: XS = GM/KFS·Cor
     "first-order": kernel.SPOOL_FIRST_ORDER,  # dXS/dt = (GM/KFS·Cor − XS)/TS
+    "second-order": kernel.SPOOL_SECOND_ORDER,  # XS'' = WS²·(GM/KFS·Cor − XS) − 2·ZS·WS·XS'
+}
+
+#: Position control laws (paper §2.1), all saturated to ±CorMax.
+CONTROLLERS = {
+    "p": kernel.CONTROLLER_P,  # Cor = GAP·Err
+    "pi": kernel.CONTROLLER_PI,  # + integral, conditional integration (anti-windup)
+    "pd": kernel.CONTROLLER_PD,  # + filtered derivative GD·s/(1 + TF·s)·Err
+    "pid": kernel.CONTROLLER_PID,  # all three
+    "p-speed": kernel.CONTROLLER_P_SPEED,  # Cor = GAP·Err − GDJ·DXJ
 }

@@ -30,6 +30,7 @@ from scipy.integrate import solve_ivp
 
 from .result import Result
 from .scenario import MechanismScenario, Scenario
+from .trim import initial_state
 
 RTOL = 1e-10
 MAX_TRANSITIONS = 100_000
@@ -116,7 +117,8 @@ class _Plant:
     def active_force(self, t, y, mode: Mode) -> float:
         raise NotImplementedError
 
-    def load(self, t) -> float:
+    def load(self, t, y) -> float:
+        """The load the load-sensitive law sees [N]."""
         raise NotImplementedError
 
     def kinks(self, mode: Mode) -> list:
@@ -145,7 +147,7 @@ class _Plant:
     # shared: friction modes
     def friction_force(self, t, y, mode: Mode) -> float:
         if mode.slip:
-            return mode.slip * self.law.dynamic(mode.slip, self.load(t))
+            return mode.slip * self.law.dynamic(mode.slip, self.load(t, y))
         if mode.stop and _sign(self.active_force(t, y, mode)) == mode.stop:
             return 0.0
         return self.active_force(t, y, mode)
@@ -160,7 +162,7 @@ class _Plant:
         stop = self.on_stop(y)
         fatt = self.active_force(t, y, replace(mode, slip=0))
         d = _sign(fatt)
-        if d == 0 or (stop and d == stop) or abs(fatt) <= self.law.static(d, self.load(t)):
+        if d == 0 or (stop and d == stop) or abs(fatt) <= self.law.static(d, self.load(t, y)):
             return replace(mode, slip=0, stop=stop)
         return replace(mode, slip=d, stop=0)
 
@@ -181,7 +183,7 @@ class _Plant:
 
             def breaks(t, y, d=d):
                 fatt = self.active_force(t, y, mode)
-                return d * fatt - self.law.static(d, self.load(t))
+                return d * fatt - self.law.static(d, self.load(t, y))
 
             events.append((breaks, 1, "breakaway"))
         return events
@@ -205,10 +207,13 @@ class _ServoPlant(_Plant):
         self.kink_scale = max(scenario.controller.current_limit, v.supply_pressure, v.spool_limit)
 
     def initial_state(self):
-        return np.zeros(4 if self.first_order else 3)
+        start = initial_state(self.scenario)
+        state = [start.xj, start.v, 0.0]
+        return np.array([start.xs, *state] if self.first_order else state)
 
-    def load(self, t):
-        return self.fr(t)
+    def load(self, t, y):
+        """``FR = FR_signal + KA·XJ`` [N]."""
+        return self.fr(t) + self.scenario.actuator.aerodynamic_stiffness * y[self.xj_index]
 
     def relative_velocity(self, y):
         return y[self.velocity_index]
@@ -221,9 +226,15 @@ class _ServoPlant(_Plant):
     def error(self, t, y):
         return self.com(t) - y[self.xj_index]
 
-    def current(self, t, y):
+    def demand(self, t, y):
+        """The controller's output before saturation [A]: ``GAP·Err`` (``− GDJ·DXJ``)."""
         c = self.scenario.controller
-        return min(max(c.proportional_gain * self.error(t, y), -c.current_limit), c.current_limit)
+        speed = c.speed_gain * y[self.velocity_index] if c.kind == "p-speed" else 0.0
+        return c.proportional_gain * self.error(t, y) - speed
+
+    def current(self, t, y):
+        limit = self.scenario.controller.current_limit
+        return min(max(self.demand(t, y), -limit), limit)
 
     def spool_target(self, t, y):
         v = self.scenario.servovalve
@@ -235,14 +246,20 @@ class _ServoPlant(_Plant):
             return y[0]
         return min(max(self.spool_target(t, y), -xsm), xsm)
 
-    def pressure(self, t, y):
+    def unsaturated_pressure(self, t, y):
+        """``GP·(XS − AJ·DXJ/GQ)/(1 + GP·CL/GQ)`` [Pa]."""
         v, a = self.scenario.servovalve, self.scenario.actuator
-        p12 = v.pressure_gain * (self.spool(t, y) - a.piston_area * y[self.velocity_index] / v.flow_gain)
-        return min(max(p12, -v.supply_pressure), v.supply_pressure)
+        opening = self.spool(t, y) - a.piston_area * y[self.velocity_index] / v.flow_gain
+        return v.pressure_gain * opening / (1 + v.pressure_gain * a.leakage_coefficient / v.flow_gain)
+
+    def pressure(self, t, y):
+        ps = self.scenario.servovalve.supply_pressure
+        return min(max(self.unsaturated_pressure(t, y), -ps), ps)
 
     def active_force(self, t, y, mode):
         a = self.scenario.actuator
-        return a.piston_area * self.pressure(t, y) - self.fr(t) - a.viscous_coefficient * y[self.velocity_index]
+        return (a.piston_area * self.pressure(t, y) - self.load(t, y)
+                - a.viscous_coefficient * y[self.velocity_index])
 
     def derivatives(self, t, y, mode):
         dy = np.zeros_like(y)
@@ -258,13 +275,11 @@ class _ServoPlant(_Plant):
 
     def kinks(self, mode):
         c, v = self.scenario.controller, self.scenario.servovalve
-        a = self.scenario.actuator
         kinks = []
         for bound in (c.current_limit, -c.current_limit):
-            kinks.append(lambda t, y, b=bound: c.proportional_gain * self.error(t, y) - b)
+            kinks.append(lambda t, y, b=bound: self.demand(t, y) - b)
         for bound in (v.supply_pressure, -v.supply_pressure):
-            kinks.append(lambda t, y, b=bound: v.pressure_gain * (
-                self.spool(t, y) - a.piston_area * y[self.velocity_index] / v.flow_gain) - b)
+            kinks.append(lambda t, y, b=bound: self.unsaturated_pressure(t, y) - b)
         if not self.first_order:
             for bound in (v.spool_limit, -v.spool_limit):
                 kinks.append(lambda t, y, b=bound: self.spool_target(t, y) - b)
@@ -311,11 +326,11 @@ class _ServoPlant(_Plant):
         a = self.scenario.actuator
         rows = []
         for ti, y, mode in zip(t, Y, modes):
-            fatt = self.active_force(ti, y, mode)
+            fatt, p12 = self.active_force(ti, y, mode), self.pressure(ti, y)
             rows.append((
                 self.com(ti), y[self.xj_index], y[self.velocity_index], self.spool(ti, y),
-                self.pressure(ti, y), a.piston_area * y[self.velocity_index],
-                self.current(ti, y), self.fr(ti), fatt, self.friction_force(ti, y, mode),
+                p12, a.piston_area * y[self.velocity_index] + a.leakage_coefficient * p12,
+                self.current(ti, y), self.load(ti, y), fatt, self.friction_force(ti, y, mode),
             ))
         names = ("com", "xj", "dxj", "xs", "p12", "qj", "cor", "fr", "fatt", "ff")
         return dict(zip(names, np.array(rows).T))
@@ -339,7 +354,7 @@ class _MechanismPlant(_Plant):
     def initial_state(self):
         return np.array([self.m.initial_position, self.m.initial_velocity, 0.0])
 
-    def load(self, t):
+    def load(self, t, y):
         return -self.force(t)
 
     def relative_velocity(self, y):

@@ -22,12 +22,13 @@ import tomli_w
 from pydantic import BaseModel, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from ._table import Table
-from .blocks import FRICTION_LAWS, SPOOL_DYNAMICS
+from .blocks import CONTROLLERS, FRICTION_LAWS, SPOOL_DYNAMICS
 from .errors import ScenarioError
 from .signals import Signal
 
 FrictionModel = Literal[tuple(FRICTION_LAWS)]
 SpoolDynamics = Literal[tuple(SPOOL_DYNAMICS)]
+ControllerKind = Literal[tuple(CONTROLLERS)]
 REFERENCE_FILES = {"ehsa": "reference.toml", "mechanism": "reference-mechanism.toml"}
 
 
@@ -76,10 +77,24 @@ class Solver(Table):
         return self
 
 
-class Controller(Table):
-    """Proportional position control, ``Cor = GAP·Err`` saturated to ``±CorMax``."""
+class ServoSolver(Solver):
+    """The servomechanism's solver table: the grid, the method and the initial state."""
 
+    initial_state: Literal["given", "trim"] = Field(
+        description="start from the initial_* keys, or in equilibrium under the initial "
+        "command and load"
+    )
+
+
+class Controller(Table):
+    """Position control (:data:`ehsa.blocks.CONTROLLERS`), saturated to ``±CorMax``."""
+
+    kind: ControllerKind = Field(description="control law")
     proportional_gain: float = Field(ge=0, description="GAP [A/m]")
+    integral_gain: float = Field(ge=0, description="GI [A/(m·s)], pi and pid")
+    derivative_gain: float = Field(ge=0, description="GD [A·s/m], pd and pid")
+    derivative_filter_time: float = Field(ge=0, description="TF [s], pd and pid")
+    speed_gain: float = Field(ge=0, description="GDJ [A·s/m], p-speed")
     current_limit: float = Field(gt=0, description="CorMax [A]")
 
 
@@ -90,10 +105,22 @@ class Servovalve(Table):
     torque_motor_gain: float = Field(gt=0, description="GM [N/A]")
     feedback_spring: float = Field(gt=0, description="KFS [N/m]")
     time_constant: float = Field(gt=0, description="TS [s], first-order dynamics")
+    natural_frequency: float = Field(gt=0, description="ωS [rad/s], second-order dynamics")
+    damping_ratio: float = Field(ge=0, description="ζS [-], second-order dynamics")
     spool_limit: float = Field(gt=0, description="XSM [m]")
     pressure_gain: float = Field(gt=0, description="GP [Pa/m]")
     flow_gain: float = Field(gt=0, description="GQ [m²/s]")
     supply_pressure: float = Field(gt=0, description="PS [Pa]")
+    initial_position: float = Field(description="XS at t = 0 [m]")
+
+    @model_validator(mode="after")
+    def _spool_inside(self):
+        if abs(self.initial_position) > self.spool_limit:
+            raise ValueError(
+                f"servovalve.initial_position = {self.initial_position!r}: must lie within "
+                f"±servovalve.spool_limit = {self.spool_limit!r}"
+            )
+        return self
 
 
 class Actuator(Table):
@@ -102,7 +129,20 @@ class Actuator(Table):
     piston_area: float = Field(gt=0, description="AJ [m²]")
     mass: float = Field(gt=0, description="MJ [kg]")
     viscous_coefficient: float = Field(ge=0, description="CJ [N·s/m]")
+    leakage_coefficient: float = Field(ge=0, description="CL [m³/(s·Pa)], across the piston")
+    aerodynamic_stiffness: float = Field(description="KA [N/m]: the load grows by KA·XJ")
     stroke_limit: float = Field(gt=0, description="XJM [m]")
+    initial_position: float = Field(description="XJ at t = 0 [m]")
+    initial_velocity: float = Field(description="DXJ at t = 0 [m/s]")
+
+    @model_validator(mode="after")
+    def _jack_inside(self):
+        if abs(self.initial_position) > self.stroke_limit:
+            raise ValueError(
+                f"actuator.initial_position = {self.initial_position!r}: must lie within "
+                f"±actuator.stroke_limit = {self.stroke_limit!r}"
+            )
+        return self
 
 
 class Mechanism(Table):
@@ -256,7 +296,7 @@ class Scenario(_Scenario):
     """A complete, validated servomechanism scenario (SPEC §8)."""
 
     kind: Literal["ehsa"] = Field(description="scenario kind")
-    solver: Solver
+    solver: ServoSolver
     command: Signal = Field(description="commanded position Com [m]")
     load: Signal = Field(description="external load FR [N]")
     controller: Controller
@@ -270,9 +310,21 @@ class Scenario(_Scenario):
 
     @property
     def hydraulic_damping(self) -> float:
-        """``c = AJ²·GP/GQ + CJ`` [N·s/m], the damping the velocity update carries."""
-        a, v = self.actuator, self.servovalve
-        return a.piston_area**2 * v.pressure_gain / v.flow_gain + a.viscous_coefficient
+        """``c = AJ²·GP/(GQ + GP·CL) + CJ`` [N·s/m], the damping the velocity update
+        carries (``AJ²·GP/GQ + CJ`` without leakage); with an instantaneous spool the
+        speed loop adds ``AJ·GP·GM/KFS·GDJ/(1 + GP·CL/GQ)``."""
+        a, v, c = self.actuator, self.servovalve, self.controller
+        valve = v.pressure_gain / (v.flow_gain + v.pressure_gain * a.leakage_coefficient)
+        damping = a.piston_area**2 * valve + a.viscous_coefficient
+        if v.dynamics == "instantaneous" and c.kind == "p-speed":
+            damping += (a.piston_area * valve * v.flow_gain * v.torque_motor_gain
+                        / v.feedback_spring * c.speed_gain)
+        return damping
+
+    @property
+    def stiffness(self) -> float:
+        """The aerodynamic spring ``KA`` where it pulls the jack back [N/m]."""
+        return max(self.actuator.aerodynamic_stiffness, 0.0)
 
     @property
     def position_stiffness(self) -> float:
@@ -285,24 +337,62 @@ class Scenario(_Scenario):
         )
 
     def _dt_limit_formula(self) -> str:
-        if self.friction.added_stiffness() or self.friction.added_damping():
-            return (
-                "dt²·σ0/MJ + 2·dt·(AJ²·GP/GQ + CJ + σ1)/MJ < 4, the bound with the "
-                f"{self.friction.model} bristles,"
-            )
-        return "2·MJ/(AJ²·GP/GQ + CJ)"
+        plain = (not self.friction.added_stiffness() and not self.friction.added_damping()
+                 and not self.stiffness and self.actuator.leakage_coefficient == 0
+                 and self.hydraulic_damping == self.actuator.piston_area**2
+                 * self.servovalve.pressure_gain / self.servovalve.flow_gain
+                 + self.actuator.viscous_coefficient)
+        if plain:
+            return "2·MJ/(AJ²·GP/GQ + CJ)"
+        return ("dt²·k/MJ + 2·dt·c/MJ < 4 with c = AJ²·GP/(GQ + GP·CL) + CJ (+ σ1, + the "
+                "speed loop through an instantaneous spool) and k = KA (+ σ0),")
 
     @model_validator(mode="after")
     def _spool_step(self):
-        dt = self.solver.dt
-        if (
-            self.solver.method == "fixed-step"
-            and self.servovalve.dynamics == "first-order"
-            and dt >= 2 * self.servovalve.time_constant
-        ):
+        dt, v = self.solver.dt, self.servovalve
+        if self.solver.method != "fixed-step":
+            return self
+        if v.dynamics == "first-order" and dt >= 2 * v.time_constant:
             raise ValueError(
                 f"solver.dt = {dt!r}: must be below 2·servovalve.time_constant = "
-                f"{2 * self.servovalve.time_constant:.4g} s for first-order spool dynamics"
+                f"{2 * v.time_constant:.4g} s for first-order spool dynamics"
+            )
+        limit = 2 * (math.sqrt(1 + v.damping_ratio**2) - v.damping_ratio) / v.natural_frequency
+        if v.dynamics == "second-order" and dt >= limit:
+            raise ValueError(
+                f"solver.dt = {dt!r}: must be below 2·(√(1 + ζS²) − ζS)/ωS = {limit:.4g} s "
+                "for second-order spool dynamics"
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _trim_or_given(self):
+        if self.solver.initial_state != "trim":
+            return self
+        given = {"actuator.initial_position": self.actuator.initial_position,
+                 "actuator.initial_velocity": self.actuator.initial_velocity,
+                 "servovalve.initial_position": self.servovalve.initial_position}
+        for key, value in given.items():
+            if value != 0:
+                raise ValueError(
+                    f"{key} = {value!r}: must be 0 with solver.initial_state = 'trim', "
+                    "which computes the initial state"
+                )
+        return self
+
+    @model_validator(mode="after")
+    def _event_structure(self):
+        if self.solver.method != "event":
+            return self
+        if self.controller.kind not in ("p", "p-speed"):
+            raise ValueError(
+                f"controller.kind = {self.controller.kind!r}: solver.method = 'event' "
+                "solves the 'p' and 'p-speed' controllers"
+            )
+        if self.servovalve.dynamics == "second-order":
+            raise ValueError(
+                "servovalve.dynamics = 'second-order': solver.method = 'event' solves "
+                "'instantaneous' and 'first-order' spools"
             )
         return self
 

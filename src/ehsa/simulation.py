@@ -3,11 +3,12 @@
 import warnings
 from pathlib import Path
 
-from .blocks import FRICTION_LAWS, SPOOL_DYNAMICS
+from .blocks import CONTROLLERS, FRICTION_LAWS, SPOOL_DYNAMICS
 from .core import stepping as kernel
 from .errors import StabilityWarning
 from .result import Result
 from .scenario import MechanismScenario, Scenario, _Scenario, load_scenario
+from .trim import initial_state
 
 
 def simulate(scenario: Scenario | MechanismScenario | str | Path) -> Result:
@@ -96,21 +97,28 @@ def kernel_arguments(scenario: _Scenario) -> tuple:
             vb=m.belt_velocity, x0=m.initial_position, v0=m.initial_velocity,
         )
         return scenario.force.sample(steps, dt), dt, solver.output_every, mech, friction, stop_rule, fric
-    valve, jack = scenario.servovalve, scenario.actuator
+    control, valve, jack = scenario.controller, scenario.servovalve, scenario.actuator
     return (
         scenario.command.sample(steps, dt),
         scenario.load.sample(steps, dt),
         dt,
         solver.output_every,
+        CONTROLLERS[control.kind],
         kernel.ControllerCoeffs(
-            GAP=scenario.controller.proportional_gain,
-            CorMax=scenario.controller.current_limit,
+            GAP=control.proportional_gain,
+            GI=control.integral_gain,
+            GD=control.derivative_gain,
+            TF=control.derivative_filter_time,
+            GDJ=control.speed_gain,
+            CorMax=control.current_limit,
         ),
         SPOOL_DYNAMICS[valve.dynamics],
         kernel.ServovalveCoeffs(
             GM=valve.torque_motor_gain,
             KFS=valve.feedback_spring,
             TS=valve.time_constant,
+            WS=valve.natural_frequency,
+            ZS=valve.damping_ratio,
             XSM=valve.spool_limit,
             GP=valve.pressure_gain,
             GQ=valve.flow_gain,
@@ -123,8 +131,11 @@ def kernel_arguments(scenario: _Scenario) -> tuple:
             AJ=jack.piston_area,
             MJ=jack.mass,
             CJ=jack.viscous_coefficient,
+            CL=jack.leakage_coefficient,
+            KA=jack.aerodynamic_stiffness,
             XJM=jack.stroke_limit,
         ),
+        initial_state(scenario),
     )
 
 

@@ -32,8 +32,15 @@ from numba import njit
 
 # Kernel ids of the interchangeable blocks. Users never see these numbers: the
 # registries of ``ehsa.blocks`` map configuration names to them.
+CONTROLLER_P = 0
+CONTROLLER_PI = 1
+CONTROLLER_PD = 2
+CONTROLLER_PID = 3
+CONTROLLER_P_SPEED = 4
+
 SPOOL_INSTANTANEOUS = 0
 SPOOL_FIRST_ORDER = 1
+SPOOL_SECOND_ORDER = 2
 
 FRICTION_NONE = 0
 FRICTION_STICK_SLIP = 1
@@ -52,20 +59,29 @@ MECHANISM_CHANNELS = ("x", "v", "force", "fatt", "ff")
 
 
 class ControllerCoeffs(NamedTuple):
-    """Position controller: ``GAP`` [A/m] proportional gain, ``CorMax`` [A] current limit."""
+    """Position controller: proportional ``GAP`` [A/m], integral ``GI`` [A/(m·s)],
+    derivative ``GD`` [A·s/m] with filter time constant ``TF`` [s], speed-loop ``GDJ``
+    [A·s/m] gains and the current limit ``CorMax`` [A]."""
 
     GAP: float
+    GI: float
+    GD: float
+    TF: float
+    GDJ: float
     CorMax: float
 
 
 class ServovalveCoeffs(NamedTuple):
     """Servovalve: torque-motor gain ``GM`` [N/A], feedback spring ``KFS`` [N/m], spool
-    time constant ``TS`` [s], spool end stop ``XSM`` [m], pressure gain ``GP`` [Pa/m],
-    flow gain ``GQ`` [m²/s], supply pressure ``PS`` [Pa]."""
+    time constant ``TS`` [s], natural frequency ``WS`` [rad/s] and damping ratio ``ZS``
+    [-] (second order), spool end stop ``XSM`` [m], pressure gain ``GP`` [Pa/m], flow
+    gain ``GQ`` [m²/s], supply pressure ``PS`` [Pa]."""
 
     GM: float
     KFS: float
     TS: float
+    WS: float
+    ZS: float
     XSM: float
     GP: float
     GQ: float
@@ -74,12 +90,26 @@ class ServovalveCoeffs(NamedTuple):
 
 class ActuatorCoeffs(NamedTuple):
     """Jack: piston area ``AJ`` [m²], moving mass ``MJ`` [kg], viscous coefficient
-    ``CJ`` [N·s/m], end-stop position ``XJM`` [m]."""
+    ``CJ`` [N·s/m], leakage across the piston ``CL`` [m³/(s·Pa)], aerodynamic
+    stiffness ``KA`` [N/m] (the load grows by ``KA·XJ``), end-stop position ``XJM`` [m]."""
 
     AJ: float
     MJ: float
     CJ: float
+    CL: float
+    KA: float
     XJM: float
+
+
+class InitialState(NamedTuple):
+    """State at t = 0: spool position ``xs`` [m] and velocity ``dxs`` [m/s], jack
+    position ``xj`` [m] and velocity ``v`` [m/s], controller integral ``integral`` [A]."""
+
+    xs: float
+    dxs: float
+    xj: float
+    v: float
+    integral: float
 
 
 class FrictionCoeffs(NamedTuple):
@@ -132,36 +162,65 @@ def _sign(x):
 
 # ---------------------------------------------------------------- controller (§2.1)
 @njit(cache=True)
-def controller_current(err, c):
-    """Servovalve current ``Cor`` [A] for the position error ``Err`` [m].
+def controller_current(kind, err, err_prev, dxj, integral, derivative, dt, c):
+    """Servovalve current ``Cor`` [A], and the next integral [A] and filtered
+    derivative [A] states, for the position error ``Err`` [m].
 
-    Proportional law ``Cor = GAP·Err``, saturated to ``±CorMax``.
+    ``Cor = GAP·Err + I + D`` (P, PI, PD, PID), or ``GAP·Err − GDJ·DXJ`` (P with a
+    speed loop), saturated to ``±CorMax``. The derivative is filtered,
+    ``D = GD·s/(1 + TF·s)·Err``, discretised backwards (stable at any step); the
+    integral ``I' = I + dt·GI·Err`` is integrated only while the output is unsaturated
+    or the error drives it back (conditional integration, the anti-windup).
     """
-    return _clamp(c.GAP * err, -c.CorMax, c.CorMax)
+    u = c.GAP * err
+    if kind == CONTROLLER_P_SPEED:
+        u -= c.GDJ * dxj
+    if kind == CONTROLLER_PD or kind == CONTROLLER_PID:
+        derivative = (c.TF * derivative + c.GD * (err - err_prev)) / (c.TF + dt)
+        u += derivative
+    if kind == CONTROLLER_PI or kind == CONTROLLER_PID:
+        u += integral
+    cor = _clamp(u, -c.CorMax, c.CorMax)
+    if (kind == CONTROLLER_PI or kind == CONTROLLER_PID) and (cor == u or err * u < 0.0):
+        integral += dt * c.GI * err
+    return cor, integral, derivative
 
 
 # ------------------------------------------------- servovalve, spool (§2.2.1, Eq. 1)
 @njit(cache=True)
-def spool_position(kind, xs, cor, dt, c):
-    """Spool position ``XS[i+1]`` [m] one step after ``XS[i] = xs`` under current ``cor``.
+def spool_position(kind, xs, dxs, cor, dt, c):
+    """Spool position [m] and velocity [m/s] one step after ``(xs, dxs)`` under ``cor``.
 
     The torque motor balances the feedback spring at ``XS∞ = GM/KFS·Cor``;
     ``instantaneous`` (Eq. 1) jumps there, ``first-order`` follows
-    ``dXS/dt = (XS∞ - XS)/TS`` by one explicit step. The spool end stops hold ``|XS| ≤ XSM``.
+    ``dXS/dt = (XS∞ - XS)/TS`` by one explicit step, ``second-order`` follows
+    ``d²XS/dt² = WS²·(XS∞ - XS) - 2·ZS·WS·dXS/dt``, velocity first (the velocity is a
+    state of that order only). The spool end stops hold ``|XS| ≤ XSM`` and zero a
+    velocity pointing into them.
     """
     xs_target = c.GM / c.KFS * cor
     if kind == SPOOL_FIRST_ORDER:
-        xs = xs + dt * (xs_target - xs) / c.TS
+        xs, dxs = xs + dt * (xs_target - xs) / c.TS, 0.0
+    elif kind == SPOOL_SECOND_ORDER:
+        dxs = dxs + dt * (c.WS**2 * (xs_target - xs) - 2.0 * c.ZS * c.WS * dxs)
+        xs = xs + dt * dxs
     else:
-        xs = xs_target
-    return _clamp(xs, -c.XSM, c.XSM)
+        xs, dxs = xs_target, 0.0
+    if xs > c.XSM:
+        return c.XSM, min(dxs, 0.0)
+    if xs < -c.XSM:
+        return -c.XSM, max(dxs, 0.0)
+    return xs, dxs
 
 
 # ---------------------------------------------- servovalve, fluid dynamics (§2.2.2)
 @njit(cache=True)
-def differential_pressure(xs, dxj, AJ, c):
-    """Load pressure ``P12 = GP·(XS - QJ/GQ)`` [Pa], ``QJ = AJ·DXJ``, saturated to ``±PS``."""
-    return _clamp(c.GP * (xs - AJ * dxj / c.GQ), -c.PS, c.PS)
+def differential_pressure(xs, dxj, AJ, CL, c):
+    """Load pressure ``P12`` [Pa], saturated to ``±PS``, where the valve's linearised
+    flow ``GQ·(XS − P12/GP)`` feeds the piston, ``AJ·DXJ``, and the leakage across it,
+    ``CL·P12``: ``P12 = GP·(XS − AJ·DXJ/GQ)/(1 + GP·CL/GQ)``."""
+    p12 = c.GP * (xs - AJ * dxj / c.GQ) / (1.0 + c.GP * CL / c.GQ)
+    return _clamp(p12, -c.PS, c.PS)
 
 
 # --------------------------------------------------------------- friction (§2.4-2.5)
@@ -307,14 +366,16 @@ def inelastic_end_stops(xj, v, XJM):
 
 # ------------------------------------------------------------------- the loop (§4)
 @njit(cache=True)
-def run_steps(com, fr, dt, every, ctrl, spool, valve, friction, stop_rule, fric, jack):
-    """Step the servomechanism from rest over the grid ``t[i] = i·dt``, ``i = 0…N``.
+def run_steps(com, fr, dt, every, controller, ctrl, spool, valve, friction, stop_rule, fric,
+              jack, initial):
+    """Step the servomechanism from ``initial`` over the grid ``t[i] = i·dt``, ``i = 0…N``.
 
-    ``com`` and ``fr`` hold the command [m] and load [N] at every grid point (length
-    ``N + 1``); ``stop_rule`` says whether the friction law stops the jack on a
-    velocity reversal (SPEC §3, Eq. 5). Each step, from the state ``(XS[i], XJ[i], V[i])``:
+    ``com`` and ``fr`` hold the command [m] and the external load signal [N] at every
+    grid point (length ``N + 1``); ``stop_rule`` says whether the friction law stops the
+    jack on a velocity reversal (SPEC §3, Eq. 5). Each step, from the state
+    ``(XS[i], XJ[i], V[i])`` and the controller's:
 
-    1. ``Err = Com - XJ``; ``Cor`` from the controller;
+    1. ``Err = Com - XJ``; ``Cor`` from the controller; ``FR = FR_signal + KA·XJ``;
     2. ``XS[i+1]`` from the spool dynamics and the spool end stops;
     3. ``P12`` from ``XS[i+1]`` and ``V[i]``;
     4. ``Fatt = AJ·P12 - FR - CJ·V[i]``; ``FF`` from the friction law;
@@ -331,9 +392,10 @@ def run_steps(com, fr, dt, every, ctrl, spool, valve, friction, stop_rule, fric,
     n_steps = com.size - 1
     n_rows = n_steps // every + 1 + (1 if n_steps % every else 0)
     traces = np.empty((n_rows, len(TRACE_CHANNELS)))
-    AJ, MJ, CJ, XJM = jack
+    AJ, MJ, CJ, CL, KA, XJM = jack
 
-    xs, xj, v, z = 0.0, 0.0, 0.0, 0.0
+    xs, dxs, xj, v, integral = initial
+    z, derivative, err_prev = 0.0, 0.0, com[0] - xj
     row, next_row = 0, 0
     last_nonzero_err, sign_change, rest_start = 0.0, -1, 0
     reversals, power_sum = 0, 0.0
@@ -346,14 +408,17 @@ def run_steps(com, fr, dt, every, ctrl, spool, valve, friction, stop_rule, fric,
         if v != 0.0:
             rest_start = i + 1
 
-        cor = controller_current(err, ctrl)
-        xs_next = spool_position(spool, xs, cor, dt, valve)
-        p12 = differential_pressure(xs_next, v, AJ, valve)
-        fatt = AJ * p12 - fr[i] - CJ * v
+        cor, integral_next, derivative = controller_current(
+            controller, err, err_prev, v, integral, derivative, dt, ctrl
+        )
+        load = fr[i] + KA * xj
+        xs_next, dxs_next = spool_position(spool, xs, dxs, cor, dt, valve)
+        p12 = differential_pressure(xs_next, v, AJ, CL, valve)
+        fatt = AJ * p12 - load - CJ * v
         if pressed_on_stop(xj, v, fatt, XJM):
             ff = 0.0
         else:
-            ff = friction_force(friction, v, fatt, fr[i], z, fric)
+            ff = friction_force(friction, v, fatt, load, z, fric)
 
         if i == next_row or i == n_steps:
             traces[row, 0] = com[i]
@@ -361,9 +426,9 @@ def run_steps(com, fr, dt, every, ctrl, spool, valve, friction, stop_rule, fric,
             traces[row, 2] = v
             traces[row, 3] = xs
             traces[row, 4] = p12
-            traces[row, 5] = AJ * v
+            traces[row, 5] = AJ * v + CL * p12
             traces[row, 6] = cor
-            traces[row, 7] = fr[i]
+            traces[row, 7] = load
             traces[row, 8] = fatt
             traces[row, 9] = ff
             row += 1
@@ -380,7 +445,8 @@ def run_steps(com, fr, dt, every, ctrl, spool, valve, friction, stop_rule, fric,
             reversals += 1
         power_sum += ff * v
         z = friction_state(friction, z, v_next, dt, fric)
-        xs, xj, v = xs_next, xj_next, v_next
+        xs, dxs, xj, v = xs_next, dxs_next, xj_next, v_next
+        integral, err_prev = integral_next, err
 
     final_error = com[n_steps] - xj
     rest_index = rest_start if v == 0.0 else -1
