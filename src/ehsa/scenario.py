@@ -517,14 +517,18 @@ def _read_source(source: str | Path) -> dict[str, Any]:
         raise ScenarioError(f"scenario {name!r}: not valid TOML ({error})") from None
 
 
+#: Tables whose ``kind`` selects their keys (the signals' shapes).
+SHAPED_TABLES = {"command", "load", "force"}
+
+
 def _lay_over(base: dict[str, Any], layer: Mapping[str, Any]) -> None:
-    """Lay the tables of ``layer`` over ``base``, key by key; a table that changes its
-    ``kind`` (a signal's shape) replaces the base's table whole."""
+    """Lay the tables of ``layer`` over ``base``, key by key; a signal table that
+    changes its ``kind`` (its shape) replaces the base's table whole."""
     for name, table in layer.items():
         under = base.get(name)
-        if isinstance(table, Mapping) and isinstance(under, dict) and table.get(
-            "kind", under.get("kind")
-        ) == under.get("kind"):
+        reshaped = name in SHAPED_TABLES and isinstance(table, Mapping) and isinstance(
+            under, dict) and table.get("kind", under.get("kind")) != under.get("kind")
+        if isinstance(table, Mapping) and isinstance(under, dict) and not reshaped:
             under.update(table)
         else:
             base[name] = dict(table) if isinstance(table, Mapping) else table

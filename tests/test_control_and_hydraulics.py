@@ -1,0 +1,177 @@
+"""Controller variants, spool dynamics, leakage, the aerodynamic spring, initial state
+and trim (beyond the paper's linear model)."""
+
+import numpy as np
+import pytest
+
+import ehsa
+from ehsa.blocks import CONTROLLERS
+from ehsa.core import stepping as kernel
+from ehsa.trim import force_per_current
+from tests.conftest import EVERY_STEP
+
+COEFFS = kernel.ControllerCoeffs(GAP=15.0, GI=225.0, GD=0.015, TF=1e-4, GDJ=0.01, CorMax=0.01)
+DT = 1e-6
+
+
+def current(kind, err, err_prev=0.0, dxj=0.0, integral=0.0, derivative=0.0):
+    return kernel.controller_current(CONTROLLERS[kind], err, err_prev, dxj, integral,
+                                     derivative, DT, COEFFS)
+
+
+def test_proportional_and_speed_loop():
+    assert current("p", 1e-4)[0] == pytest.approx(1.5e-3)
+    assert current("p-speed", 1e-4, dxj=0.02)[0] == pytest.approx(1.5e-3 - 2e-4)
+    assert current("p", 1.0)[0] == 0.01  # saturated
+
+
+def test_integral_with_conditional_integration():
+    cor, integral, _ = current("pi", 1e-4, integral=1e-3)
+    assert cor == pytest.approx(2.5e-3)
+    assert integral == pytest.approx(1e-3 + DT * 225.0 * 1e-4)
+    # saturated and the error drives further into saturation: the integral holds
+    cor, held, _ = current("pi", 1e-3, integral=5e-3)
+    assert cor == 0.01 and held == 5e-3
+    # saturated but the error drives back out: it integrates
+    cor, back, _ = current("pi", -1e-3, integral=0.03)
+    assert cor == 0.01 and back < 0.03
+
+
+def test_filtered_derivative_follows_a_ramp_error():
+    """For ``Err = r·t`` the filtered derivative tends to ``GD·r`` with time constant TF."""
+    rate, derivative, err_prev = 0.01, 0.0, 0.0
+    for i in range(1, 2001):  # 20 TF
+        err = rate * i * DT
+        _, _, derivative = current("pd", err, err_prev=err_prev, derivative=derivative)
+        err_prev = err
+    assert derivative == pytest.approx(COEFFS.GD * rate, rel=1e-6)
+
+
+def test_pi_leaves_no_steady_error_under_a_constant_load(run):
+    p = run("pcarg2", {"friction.model": "none", "solver.duration": 0.5})
+    pi = run("pcarg2", {"friction.model": "none", "controller.kind": "pi", "solver.duration": 0.5})
+    assert p.metrics["final_error"] == pytest.approx(8000 / 1.05e9, rel=1e-3)
+    assert abs(pi.metrics["final_error"]) < 1e-3 * abs(p.metrics["final_error"])
+
+
+def test_anti_windup_limits_the_overshoot(run):
+    """A 10 mm step saturates the current for ~0.1 s; conditional integration keeps
+    the integral from winding up, so the overshoot stays small."""
+    r = run("pcomg2", {"friction.model": "none", "controller.kind": "pi",
+                       "command.amplitude": 0.01, "solver.duration": 0.4})
+    assert np.any(np.abs(r.cor) == r.scenario.controller.current_limit)
+    assert np.max(r.xj) < 1.02 * 0.01
+    assert abs(r.metrics["final_error"]) < 1e-4 * 0.01
+
+
+def test_speed_loop_current_in_the_traces(run):
+    r = run("pcomg2", {**EVERY_STEP, "controller.kind": "p-speed", "solver.duration": 0.01})
+    c = r.scenario.controller
+    expected = np.clip(c.proportional_gain * r.err - c.speed_gain * r.dxj, -0.01, 0.01)
+    assert np.allclose(r.cor, expected, rtol=1e-12, atol=1e-18)
+
+
+def test_pd_damps_the_approach(run):
+    p = run("pcomg2", {"friction.model": "none", "solver.duration": 0.03})
+    pd = run("pcomg2", {"friction.model": "none", "controller.kind": "pd", "solver.duration": 0.03})
+    assert np.max(pd.xj) < np.max(p.xj)  # less overshoot
+
+
+def test_second_order_spool_rings_then_settles(run):
+    r = run("pcomg2", {**EVERY_STEP, "servovalve.dynamics": "second-order",
+                       "solver.duration": 0.02})
+    v = r.scenario.servovalve
+    dt = r.scenario.solver.dt
+    velocity = np.diff(r.xs) / dt
+    target = v.torque_motor_gain / v.feedback_spring * r.cor
+    acceleration = v.natural_frequency**2 * (target[1:-1] - r.xs[1:-1]) \
+        - 2 * v.damping_ratio * v.natural_frequency * velocity[:-1]
+    assert np.allclose(np.diff(velocity) / dt, acceleration, rtol=1e-6,
+                       atol=1e-9 * np.max(np.abs(acceleration)))
+
+
+def test_leakage_and_aerodynamic_spring_move_the_rest_position(run):
+    """Frictionless equilibrium: ``g·GAP·(Com − XJ) = FR + KA·XJ``, with ``g`` the force
+    per ampere (leakage lowers it: P12 = GP·XS/(1 + GP·CL/GQ))."""
+    overrides = {"friction.model": "none", "actuator.leakage_coefficient": 5e-12,
+                 "actuator.aerodynamic_stiffness": 3e8, "solver.duration": 0.3}
+    r = run("pcarg2", overrides)
+    s = r.scenario
+    k = force_per_current(s) * s.controller.proportional_gain
+    assert force_per_current(s) < 1e-3 * 1.4e12 * 0.05  # leakage softens the valve
+    xj = (k * 0.0 - 8000.0) / (k + 3e8)
+    assert r.xj[-1] == pytest.approx(xj, rel=1e-6)
+    assert r.qj[-1] == pytest.approx(5e-12 * r.p12[-1], rel=1e-6)  # the leakage flow
+    assert r.fr[-1] == pytest.approx(8000.0 + 3e8 * r.xj[-1])
+
+
+def test_given_initial_state(run):
+    r = run("pcomg2", {"actuator.initial_position": 2e-4, "actuator.initial_velocity": 0.0,
+                       "solver.duration": 0.01})
+    assert r.xj[0] == 2e-4
+    assert np.all(r.xj == 2e-4)  # at the command, no force, static friction holds it
+    moving = run("pcomg2", {"actuator.initial_velocity": 0.01, "friction.model": "none",
+                            "solver.duration": 0.001})
+    assert moving.dxj[0] == 0.01 and moving.xj[1] > 0
+
+
+@pytest.mark.parametrize("kind", ["p", "pi", "pid", "p-speed"])
+def test_trim_starts_in_equilibrium(run, kind):
+    """No start-up transient: a trimmed frictionless servo under load stays put."""
+    r = run("pcarg2", {"friction.model": "none", "solver.initial_state": "trim",
+                       "controller.kind": kind, "solver.duration": 0.02})
+    assert np.max(np.abs(r.xj - r.xj[0])) < 1e-15
+    assert np.max(np.abs(r.dxj)) < 1e-12
+    expected = 0.0 if kind in ("pi", "pid") else -8000 / 1.05e9
+    assert r.xj[0] == pytest.approx(expected, abs=1e-15)
+
+
+def test_trim_refuses_what_cannot_be_held():
+    with pytest.raises(ehsa.ScenarioError, match=r"solver\.initial_state = 'trim': no equilibrium, the load reaches the supply pressure's force AJ·PS"):
+        ehsa.simulate(ehsa.load_scenario("pcarg2", {"solver.initial_state": "trim",
+                                                    "load.amplitude": 30000.0}))
+    with pytest.raises(ehsa.ScenarioError, match=r"no equilibrium, the current 0\.02 A reaches controller\.current_limit"):
+        ehsa.simulate(ehsa.load_scenario("pcarg2", {"solver.initial_state": "trim",
+                                                    "controller.kind": "pi",
+                                                    "servovalve.torque_motor_gain": 0.5,
+                                                    "load.amplitude": 14000.0}))
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"solver.initial_state": "trim", "actuator.initial_position": 1e-3},
+     r"actuator\.initial_position = 0\.001: must be 0 with solver\.initial_state = 'trim'"),
+    ({"actuator.initial_position": 0.06},
+     r"actuator\.initial_position = 0\.06: must lie within ±actuator\.stroke_limit = 0\.05"),
+    ({"servovalve.initial_position": 1e-3},
+     r"servovalve\.initial_position = 0\.001: must lie within ±servovalve\.spool_limit"),
+    ({"controller.kind": "lqr"}, r"controller\.kind = 'lqr': Input should be 'p', 'pi', 'pd', 'pid' or 'p-speed'"),
+    ({"controller.integral_gain": -1.0}, r"controller\.integral_gain = -1\.0: Input should be greater than or equal to 0"),
+    ({"actuator.leakage_coefficient": -1e-12}, r"actuator\.leakage_coefficient = -1e-12: Input should be greater than or equal to 0"),
+    ({"servovalve.dynamics": "second-order", "servovalve.natural_frequency": 2e6},
+     r"solver\.dt = 1e-06: must be below 2·\(√\(1 \+ ζS²\) − ζS\)/ωS = 5\.\d+e-07 s for second-order spool dynamics"),
+    ({"solver.method": "event", "controller.kind": "pi"},
+     r"controller\.kind = 'pi': solver\.method = 'event' solves the 'p' and 'p-speed' controllers"),
+    ({"solver.method": "event", "servovalve.dynamics": "second-order"},
+     r"servovalve\.dynamics = 'second-order': solver\.method = 'event' solves"),
+    ({"actuator.leakage_coefficient": 1e-9, "solver.dt": 2.9e-6, "solver.output_dt": 2.9e-6},
+     None),  # leakage lowers the damping: the step limit grows past 2.857e-6 s
+])
+def test_control_and_hydraulics_errors(overrides, message):
+    if message is None:
+        assert ehsa.load_scenario("pcomg2", overrides).dt_limit > 2.9e-6
+        return
+    with pytest.raises(ehsa.ScenarioError, match=message):
+        ehsa.load_scenario("pcomg2", overrides)
+
+
+@pytest.mark.parametrize("overrides", [
+    {"actuator.leakage_coefficient": 2e-12},
+    {"actuator.aerodynamic_stiffness": 2e8},
+    {"controller.kind": "p-speed"},
+    {"solver.initial_state": "trim", "load.initial": 4000.0, "load.time": 0.005},
+])
+def test_event_reference_covers_leakage_spring_speed_loop_and_trim(run, overrides):
+    reference = run("pcarg2", {**overrides, "solver.method": "event"})
+    errors = [np.max(np.abs(run("pcarg2", {**overrides, "solver.dt": dt}).xj - reference.xj))
+              for dt in (1e-6, 2.5e-7)]
+    assert errors[1] < errors[0] / 3
