@@ -1,16 +1,11 @@
 """Shared fixtures: runs are cached per (scenario, overrides), since many tests read the
 same paper cases."""
 
-import functools
-
 import pytest
 
 import ehsa
 
-
-@functools.cache
-def _simulate(source: str, overrides: tuple) -> "ehsa.Result":
-    return ehsa.simulate(ehsa.load_scenario(source, dict(overrides)))
+_RESULTS: dict[tuple[str, str], "ehsa.Result"] = {}
 
 
 @pytest.fixture(scope="session")
@@ -18,7 +13,10 @@ def run():
     """``run(source, overrides=None)``: the cached result of a scenario."""
 
     def run(source: str, overrides: dict | None = None):
-        return _simulate(source, tuple((overrides or {}).items()))
+        key = (source, repr(list((overrides or {}).items())))
+        if key not in _RESULTS:
+            _RESULTS[key] = ehsa.simulate(ehsa.load_scenario(source, overrides))
+        return _RESULTS[key]
 
     return run
 

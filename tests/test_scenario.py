@@ -110,7 +110,7 @@ BAD_OVERRIDES = [
     ({"friction.model": 3}, r"friction\.model = 3: Input should be 'stick-slip'"),
     ({"servovalve.dynamics": "third-order"},
      r"servovalve\.dynamics = 'third-order': Input should be 'instantaneous', 'first-order' or 'second-order'"),
-    ({"command.kind": "square"}, r"command\.kind = 'square': Input should be 'step', 'ramp', 'sine'"),
+    ({"command.kind": "pulse"}, r"command\.kind = 'pulse': Input should be 'step', 'ramp', 'sine', 'chirp', 'square', 'table'"),
     ({"command.kind": "sine"}, r"command\.offset: missing .*; command\.amplitude: missing"),
     ({"friction.velocity_threshold": -1.0}, r"friction\.velocity_threshold = -1\.0: must be > 0 \[m/s\] or 'auto'"),
     ({"friction.sigma2": 10.0}, r"friction\.sigma2: unknown key; LuGre's viscous term σ2 is actuator\.viscous_coefficient"),

@@ -14,7 +14,7 @@ def test_step_switches_at_the_rounded_grid_index():
     values = s.sample(2000, 1e-6)
     assert np.flatnonzero(values == 3.0)[0] == 1050
     assert s.value(0.00104) == 1.0 and s.value(0.00105) == 3.0
-    assert s.breakpoints() == [0.00105]
+    assert s.breakpoints(1.0) == [0.00105]
 
 
 def test_ramp():
@@ -22,7 +22,7 @@ def test_ramp():
     t = np.array([0.0, 1.0, 1.5, 2.0, 3.0, 4.0])
     assert r.sample(4, 1.0).tolist() == [2.0, 2.0, 7.0, 12.0, 12.0]
     assert [r.value(x) for x in t] == [2.0, 2.0, 4.5, 7.0, 12.0, 12.0]
-    assert r.breakpoints() == [1.0, 3.0]
+    assert r.breakpoints(5.0) == [1.0, 3.0]
 
 
 def test_sine():
@@ -53,3 +53,70 @@ def test_signal_errors_name_the_key():
                                       "load.amplitude": 1.0, "load.time": 0.0, "load.duration": 0.0})
     with pytest.raises(ehsa.ScenarioError, match=r"load\.rate: unknown key \(allowed: kind, initial, amplitude, time, duration\)"):
         ehsa.load_scenario("pcarg2", {"load.kind": "ramp", "load.rate": 3.0})
+
+
+def test_chirp_sweeps_its_frequency():
+    from ehsa.signals import ChirpSignal
+
+    c = ChirpSignal(kind="chirp", offset=0.0, amplitude=1.0, start_frequency=1.0,
+                    end_frequency=21.0, duration=2.0, time=0.5)
+    assert c.value(0.4) == 0.0 and c.value(2.6) == 0.0
+    # instantaneous frequency f0 + (f1 − f0)·τ/T: the phase at τ is 2π(τ + 5τ²)
+    assert c.value(0.5 + 0.3) == pytest.approx(math.sin(2 * math.pi * (0.3 + 5 * 0.09)))
+
+
+def test_square_wave_levels_and_edges():
+    from ehsa.signals import SquareSignal
+
+    q = SquareSignal(kind="square", offset=1.0, amplitude=2.0, frequency=10.0, duty=0.25, time=0.1)
+    assert q.value(0.05) == 1.0
+    assert q.value(0.11) == 3.0 and q.value(0.13) == -1.0 and q.value(0.21) == 3.0
+    assert q.breakpoints(0.3)[:4] == pytest.approx([0.1, 0.125, 0.2, 0.225])
+
+
+def test_tabulated_step_reproduces_the_step_preset_exactly(run):
+    step = run("pcomg2", {"solver.output_dt": 1e-6})
+    table = run("pcomg2", {"solver.output_dt": 1e-6, "command.kind": "table",
+                           "command.times": [0.0, 1.0], "command.values": [2e-4, 2e-4]})
+    assert np.array_equal(step.xj, table.xj) and np.array_equal(step.ff, table.ff)
+    assert step.metrics == table.metrics
+
+
+def test_tabulated_load_from_a_csv_file_interpolates(tmp_path):
+    (tmp_path / "load.csv").write_text("# time [s], load [N]\n0.0, 0.0\n0.01, 8000.0\n0.06, 8000.0\n")
+    scenario_file = tmp_path / "case.toml"
+    scenario_file.write_text('[load]\nkind = "table"\nfile = "load.csv"\n')
+    s = ehsa.load_scenario(scenario_file)
+    assert s.load.file == str(tmp_path / "load.csv")  # taken from the scenario's folder
+    assert s.load.value(0.005) == pytest.approx(4000.0)
+    ramp = ehsa.load_scenario("pcarg2", {"load.kind": "ramp", "load.initial": 0.0,
+                                         "load.amplitude": 8000.0, "load.time": 0.0,
+                                         "load.duration": 0.01})
+    a, b = ehsa.simulate(s), ehsa.simulate(ramp)
+    assert np.allclose(a.xj, b.xj, rtol=0, atol=1e-12 * np.max(np.abs(b.xj)))
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"command.kind": "table"}, r"command: a table signal needs either times and values, or file"),
+    ({"command.kind": "table", "command.times": [0.0, 0.0], "command.values": [1.0, 2.0]},
+     r"command: table signal: times must increase strictly"),
+    ({"command.kind": "table", "command.times": [0.0], "command.values": [1.0]},
+     r"command: table signal: times and values must have the same length ≥ 2 \(got 1 and 1\)"),
+    ({"command.kind": "table", "command.file": "/nonexistent/load.csv"},
+     r"command: table signal file '/nonexistent/load\.csv'"),
+    ({"command.kind": "square", "command.offset": 0.0, "command.amplitude": 1.0,
+      "command.frequency": 1.0, "command.duty": 1.5, "command.time": 0.0},
+     r"command\.duty = 1\.5: Input should be less than 1"),
+])
+def test_tabulated_and_periodic_signal_errors(overrides, message):
+    with pytest.raises(ehsa.ScenarioError, match=message):
+        ehsa.load_scenario("pcomg2", overrides)
+
+
+def test_event_reference_follows_a_square_command(run):
+    square = {"command.kind": "square", "command.offset": 0.0, "command.amplitude": 1e-4,
+              "command.frequency": 50.0, "command.duty": 0.5, "command.time": 0.0}
+    exact = run("pcomg2", {**square, "solver.method": "event"})
+    errors = [np.max(np.abs(run("pcomg2", {**square, "solver.dt": dt}).xj - exact.xj))
+              for dt in (1e-6, 2.5e-7)]
+    assert errors[1] < errors[0] / 3

@@ -396,7 +396,7 @@ def solve_events(scenario) -> Result:
     solver = scenario.solver
     end = solver.steps * solver.dt
     signals = [scenario.force] if isinstance(scenario, MechanismScenario) else [scenario.command, scenario.load]
-    breaks = sorted({b for s in signals for b in s.breakpoints() if 0 < b < end} | {end})
+    breaks = sorted({b for s in signals for b in s.breakpoints(end) if 0 < b < end} | {end})
 
     t, y = 0.0, plant.initial_state()
     mode = plant.settle(t, y, Mode(slip=0, sides=(1,) * len(plant.kinks(Mode(0)))))

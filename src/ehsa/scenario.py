@@ -512,9 +512,21 @@ def _read_source(source: str | Path) -> dict[str, Any]:
         except UnicodeDecodeError as error:
             raise ScenarioError(f"scenario {str(source)!r}: not UTF-8 text ({error})") from None
     try:
-        return tomllib.loads(text)
+        layer = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"scenario {name!r}: not valid TOML ({error})") from None
+    if not (isinstance(source, str) and source in presets()):
+        _anchor_files(layer, Path(source).resolve().parent)
+    return layer
+
+
+def _anchor_files(layer: dict[str, Any], folder: Path) -> None:
+    """Take a tabulated signal's relative ``file`` from the scenario file's folder."""
+    for name in SHAPED_TABLES:
+        table = layer.get(name)
+        if isinstance(table, dict) and isinstance(table.get("file"), str):
+            path = Path(table["file"])
+            table["file"] = str(path if path.is_absolute() else folder / path)
 
 
 #: Tables whose ``kind`` selects their keys (the signals' shapes).
@@ -585,7 +597,8 @@ def _describe(error: Mapping[str, Any], model: type[_Scenario]) -> str:
         what = "top-level key" if table is model else "key"
         return f"{key}: unknown {what} (allowed: {allowed})"
     if error["type"] == "value_error":
-        return str(error["ctx"]["error"])
+        message = str(error["ctx"]["error"])
+        return message if not key or message.startswith(key.split(".")[0]) else f"{key}: {message}"
     if error["type"] == "missing":
         return f"{key}: missing (a required key here)"
     if error["type"] == "union_tag_invalid":

@@ -6,10 +6,11 @@ kinks (``breakpoints``), where an exact solver must restart.
 """
 
 import math
+from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, PrivateAttr, model_validator
 
 from ._table import Table
 
@@ -34,7 +35,7 @@ class StepSignal(Table):
     def value(self, t: float) -> float:
         return self.amplitude if t >= self.time else self.initial
 
-    def breakpoints(self) -> list[float]:
+    def breakpoints(self, until: float) -> list[float]:
         return [self.time]
 
 
@@ -66,7 +67,7 @@ class RampSignal(_ContinuousSignal):
         fraction = np.clip((t - self.time) / self.duration, 0.0, 1.0)
         return self.initial + (self.amplitude - self.initial) * fraction
 
-    def breakpoints(self) -> list[float]:
+    def breakpoints(self, until: float) -> list[float]:
         return [self.time, self.time + self.duration]
 
 
@@ -86,8 +87,108 @@ class SineSignal(_ContinuousSignal):
         wave = np.sin(2 * math.pi * self.frequency * (t - self.time) + self.phase)
         return self.offset + np.where(started, self.amplitude * wave, 0.0)
 
-    def breakpoints(self) -> list[float]:
+    def breakpoints(self, until: float) -> list[float]:
         return [self.time]
 
 
-Signal = Annotated[StepSignal | RampSignal | SineSignal, Field(discriminator="kind")]
+class ChirpSignal(_ContinuousSignal):
+    """A linear frequency sweep from ``start_frequency`` to ``end_frequency`` [Hz] over
+    ``duration`` [s] from ``time`` [s]: ``offset + amplitude·sin(2π·(f0·τ + (f1 −
+    f0)·τ²/(2·duration)))``, ``τ = t − time``; ``offset`` outside the sweep."""
+
+    kind: Literal["chirp"] = Field(description="signal shape")
+    offset: float = Field(description="mean value")
+    amplitude: float = Field(description="amplitude")
+    start_frequency: float = Field(gt=0, description="f0 [Hz]")
+    end_frequency: float = Field(gt=0, description="f1 [Hz]")
+    duration: float = Field(gt=0, description="sweep length [s]")
+    time: float = Field(ge=0, description="start [s]")
+
+    def _at(self, t):
+        tau = t - self.time
+        inside = (tau >= 0) & (tau <= self.duration)
+        rate = (self.end_frequency - self.start_frequency) / (2 * self.duration)
+        wave = np.sin(2 * math.pi * (self.start_frequency * tau + rate * tau**2))
+        return self.offset + np.where(inside, self.amplitude * wave, 0.0)
+
+    def breakpoints(self, until: float) -> list[float]:
+        return [self.time, self.time + self.duration]
+
+
+class SquareSignal(_ContinuousSignal):
+    """From ``time`` [s], ``offset + amplitude`` for the first ``duty`` fraction of each
+    period ``1/frequency``, ``offset − amplitude`` for the rest; ``offset`` before."""
+
+    kind: Literal["square"] = Field(description="signal shape")
+    offset: float = Field(description="mean level")
+    amplitude: float = Field(description="half the peak-to-peak")
+    frequency: float = Field(gt=0, description="[Hz]")
+    duty: float = Field(gt=0, lt=1, description="fraction of the period at the high level")
+    time: float = Field(ge=0, description="start [s]")
+
+    def _at(self, t):
+        phase = np.mod((t - self.time) * self.frequency, 1.0)
+        level = np.where(phase < self.duty, self.amplitude, -self.amplitude)
+        return self.offset + np.where(t >= self.time, level, 0.0)
+
+    def breakpoints(self, until: float) -> list[float]:
+        periods = max(0, math.ceil((until - self.time) * self.frequency)) + 1
+        starts = self.time + np.arange(periods) / self.frequency
+        return sorted([*starts, *(starts + self.duty / self.frequency)])
+
+
+class TableSignal(_ContinuousSignal):
+    """A tabulated time series, linearly interpolated and held at its ends: inline
+    ``times`` [s] and ``values``, or ``file``, a CSV of two columns (time, value;
+    ``#`` lines are comments; a relative path is taken from the scenario's folder)."""
+
+    kind: Literal["table"] = Field(description="signal shape")
+    times: list[float] | None = Field(default=None, description="sample times [s], increasing")
+    values: list[float] | None = Field(default=None, description="sample values")
+    file: str | None = Field(default=None, description="CSV file (time, value)")
+
+    _table: tuple = PrivateAttr(default=())
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        inline = self.times is not None or self.values is not None
+        if inline == (self.file is not None):
+            raise ValueError("a table signal needs either times and values, or file")
+        times, values = self._read()
+        if len(times) != len(values) or len(times) < 2:
+            raise ValueError(
+                f"table signal: times and values must have the same length ≥ 2 "
+                f"(got {len(times)} and {len(values)})"
+            )
+        if not np.all(np.isfinite(values)) or not np.all(np.diff(times) > 0):
+            raise ValueError("table signal: times must increase strictly and values be finite")
+        self._table = (times, values)
+        return self
+
+    def data(self) -> tuple[np.ndarray, np.ndarray]:
+        """The table's (times [s], values)."""
+        return self._table
+
+    def _read(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.file is None:
+            return np.asarray(self.times, float), np.asarray(self.values, float)
+        try:
+            table = np.loadtxt(Path(self.file), delimiter=",", comments="#", ndmin=2)
+        except (OSError, ValueError) as error:
+            raise ValueError(f"table signal file {self.file!r}: {error}") from None
+        if table.shape[1] != 2:
+            raise ValueError(f"table signal file {self.file!r}: needs 2 columns (time, value)")
+        return table[:, 0].copy(), table[:, 1].copy()
+
+    def _at(self, t):
+        times, values = self.data()
+        return np.interp(t, times, values)
+
+    def breakpoints(self, until: float) -> list[float]:
+        return list(self.data()[0])
+
+
+Signal = Annotated[
+    StepSignal | RampSignal | SineSignal | ChirpSignal | SquareSignal | TableSignal,
+    Field(discriminator="kind"),
+]
