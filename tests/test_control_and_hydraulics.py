@@ -127,10 +127,10 @@ def test_trim_starts_in_equilibrium(run, kind):
 
 
 def test_trim_refuses_what_cannot_be_held():
-    with pytest.raises(ehsa.ScenarioError, match=r"solver\.initial_state = 'trim': no equilibrium, the load reaches the supply pressure's force AJ·PS"):
+    with pytest.raises(ehsa.ScenarioError, match=r"solver\.initial_state = 'trim': no equilibrium within the current, stroke and pressure limits for a load of 3e\+04 N"):
         ehsa.simulate(ehsa.load_scenario("pcarg2", {"solver.initial_state": "trim",
                                                     "load.amplitude": 30000.0}))
-    with pytest.raises(ehsa.ScenarioError, match=r"no equilibrium, the current 0\.02 A reaches controller\.current_limit"):
+    with pytest.raises(ehsa.ScenarioError, match=r"no equilibrium within the current, stroke and pressure limits for a load of 1\.4e\+04 N"):
         ehsa.simulate(ehsa.load_scenario("pcarg2", {"solver.initial_state": "trim",
                                                     "controller.kind": "pi",
                                                     "servovalve.torque_motor_gain": 0.5,
@@ -175,3 +175,89 @@ def test_event_reference_covers_leakage_spring_speed_loop_and_trim(run, override
     errors = [np.max(np.abs(run("pcarg2", {**overrides, "solver.dt": dt}).xj - reference.xj))
               for dt in (1e-6, 2.5e-7)]
     assert errors[1] < errors[0] / 3
+
+
+class TestOrificeCharacteristic:
+    """A critically centred four-way valve (Merritt, Hydraulic Control Systems, 1967,
+    §5): ``QL = KV·XS·√((PS − PR − sgn(XS)·PL)/2) − CN·PL``."""
+
+    def setup_method(self):
+        from ehsa.simulation import servovalve_coefficients
+
+        self.valve = ehsa.load_scenario("pcomg2", {"servovalve.characteristic": "orifice"}).servovalve
+        self.coeffs = servovalve_coefficients(self.valve)
+
+    def test_rated_flow_at_full_opening_and_rated_drop(self):
+        from ehsa.simulation import servovalve_coefficients
+
+        rated = self.valve.model_copy(update={"supply_pressure": self.valve.rated_pressure_drop})
+        flow = kernel.orifice_load_flow(self.valve.spool_limit, 0.0, servovalve_coefficients(rated))
+        assert flow == pytest.approx(self.valve.rated_flow, rel=1e-12)
+
+    def test_gains_at_null_are_the_linear_ones(self):
+        gp, gq = self.valve.null_gains
+        assert gq == pytest.approx(0.2, rel=1e-4) and gp == pytest.approx(1.4e12, rel=1e-4)
+        dx = 1e-9  # numerical slopes at null
+        slope_q = kernel.orifice_load_flow(dx, 0.0, self.coeffs) / dx
+        slope_p = kernel.orifice_pressure(dx, 0.0, 0.0, self.coeffs) / dx
+        assert slope_q == pytest.approx(gq, rel=1e-9)
+        assert slope_p == pytest.approx(gp, rel=1e-4)
+
+    def test_reduces_to_the_linear_characteristic_near_null(self):
+        """Small openings and flows (|P12| ≲ 1 % of PS): P12 within 1 % of the linear
+        formula; the deviation is the √ of the edges' pressure drops, ~|P12|/(2·PS)."""
+        c = self.coeffs
+        for xs, velocity in [(2e-7, 0.0), (1e-7, 1e-5), (-1.5e-7, -1e-5)]:
+            linear = kernel.differential_pressure(kernel.VALVE_LINEAR, xs, velocity, 1e-3, 0.0, c)
+            orifice = kernel.differential_pressure(kernel.VALVE_ORIFICE, xs, velocity, 1e-3, 0.0, c)
+            assert orifice == pytest.approx(linear, rel=0.01)
+
+    def test_pressure_solves_the_flow_balance(self):
+        c = self.coeffs
+        for xs in (-4e-4, -1e-5, 3e-6, 2e-4):
+            for flow in (-5e-5, 0.0, 2e-5):
+                p = kernel.orifice_pressure(xs, flow, 1e-13, c)
+                span = c.PS - c.PR
+                if abs(p) < span:
+                    assert kernel.orifice_load_flow(xs, p, c) - 1e-13 * p == pytest.approx(
+                        flow, abs=1e-12 * 1e-4)
+
+    def test_blocked_load_pressure_saturates_towards_supply(self):
+        assert kernel.orifice_pressure(self.valve.spool_limit, 0.0, 0.0, self.coeffs) == pytest.approx(
+            self.valve.supply_pressure, rel=1e-3)
+
+    def test_servo_with_the_orifice_valve_rests_close_to_the_linear_one(self, run):
+        linear, orifice = run("pcomg2"), run("pcomg2", {"servovalve.characteristic": "orifice"})
+        assert orifice.metrics["rest_time"] == pytest.approx(linear.metrics["rest_time"], abs=2e-3)
+        assert np.max(np.abs(orifice.xj - linear.xj)) < 0.02 * 2e-4
+
+    def test_trim_with_the_orifice_valve(self, run):
+        r = run("pcarg2", {"servovalve.characteristic": "orifice", "friction.model": "none",
+                           "solver.initial_state": "trim", "solver.duration": 0.01})
+        assert np.max(np.abs(r.xj - r.xj[0])) < 1e-14
+        assert r.scenario.actuator.piston_area * r.p12[0] == pytest.approx(8000.0, rel=1e-9)
+
+
+def test_valve_curves_command(tmp_path):
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "ehsa", "valve-curves", "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    gp = float(out.stdout.split("GP = ")[1].split()[0])
+    gq = float(out.stdout.split("GQ = ")[1].split()[0])
+    assert gp == pytest.approx(1.4e12, rel=1e-4) and gq == pytest.approx(0.2, rel=1e-4)
+    assert (tmp_path / "valve-curves.png").exists()
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"servovalve.characteristic": "spline"}, r"servovalve\.characteristic = 'spline': Input should be 'linear' or 'orifice'"),
+    ({"servovalve.return_pressure": 3e7}, r"servovalve\.return_pressure = 30000000\.0: must be below servovalve\.supply_pressure"),
+    ({"servovalve.null_leakage": 0.0}, r"servovalve\.null_leakage = 0\.0: Input should be greater than 0"),
+    ({"servovalve.characteristic": "orifice", "solver.method": "event"},
+     r"servovalve\.characteristic = 'orifice': solver\.method = 'event' solves the 'linear'"),
+])
+def test_orifice_errors(overrides, message):
+    with pytest.raises(ehsa.ScenarioError, match=message):
+        ehsa.load_scenario("pcomg2", overrides)

@@ -136,6 +136,12 @@ SPOOL_DYNAMICS = {
     "second-order": kernel.SPOOL_SECOND_ORDER,  # XS'' = WS²·(GM/KFS·Cor − XS) − 2·ZS·WS·XS'
 }
 
+#: Pressure–flow characteristics of the servovalve's second stage (paper §2.2.2, Fig. 4).
+VALVE_CHARACTERISTICS = {
+    "linear": kernel.VALVE_LINEAR,  # the paper's linearised gains GP, GQ
+    "orifice": kernel.VALVE_ORIFICE,  # critically centred four-way valve, √Δp edges
+}
+
 #: Position control laws (paper §2.1), all saturated to ±CorMax.
 CONTROLLERS = {
     "p": kernel.CONTROLLER_P,  # Cor = GAP·Err

@@ -211,6 +211,30 @@ def friction_map(
     typer.echo(f"wrote {path}")
 
 
+@app.command("valve-curves")
+def valve_curves(
+    scenario: Annotated[str, typer.Argument(help="preset or TOML file (its [servovalve])")] = "pcomg2",
+    set_: SetOption = None,
+    out: OutOption = Path("results"),
+) -> None:
+    """Plot DePC–XS and QJ–XS of the orifice valve beside the linear gains (paper
+    Fig. 4) and print the gains at null the orifice model implies."""
+    from .plotting import plot_valve_curves, save_figure
+    from .result import provenance
+    from .scenario import load_scenario
+    from .studies import valve_curves as study
+
+    resolved = load_scenario(scenario, _overrides(set_))
+    curves = study(resolved)
+    v = resolved.servovalve
+    typer.echo(f"orifice valve at null: GP = {curves.null_pressure_gain:.6g} Pa/m, "
+               f"GQ = {curves.null_flow_gain:.6g} m²/s")
+    typer.echo(f"linear gains:          GP = {v.pressure_gain:.6g} Pa/m, GQ = {v.flow_gain:.6g} m²/s")
+    path = out / "valve-curves.png"
+    save_figure(plot_valve_curves(curves), path, provenance(resolved))
+    typer.echo(f"wrote {path}")
+
+
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> str:
     return f"warning: {message}\n"
 

@@ -226,6 +226,27 @@ def plot_friction_map(friction_map) -> Figure:
     return figure
 
 
+def plot_valve_curves(curves) -> Figure:
+    """The blocked-load pressure and no-load flow against the spool position, orifice
+    and linearised, as in the paper's Fig. 4."""
+    figure = Figure(figsize=(12, 4.8), layout="constrained")
+    left, right = figure.subplots(1, 2)
+    left.plot(curves.xs * MM, curves.orifice_pressure * MPA, "r", label="orifice")
+    left.plot(curves.xs * MM, curves.linear_pressure * MPA, "k", label="linear, GP")
+    left.set_ylabel("DePC, blocked load [MPa]")
+    left.set_title(f"pressure gain at null {curves.null_pressure_gain:.4g} Pa/m")
+    right.plot(curves.xs * MM, curves.orifice_flow * 6e4, "r", label="orifice")
+    right.plot(curves.xs * MM, curves.linear_flow * 6e4, "k", label="linear, GQ")
+    right.set_ylabel("QJ, no load [L/min]")
+    right.set_title(f"flow gain at null {curves.null_flow_gain:.4g} m²/s")
+    for ax in (left, right):
+        ax.set_xlabel("XS [mm]")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+    figure.suptitle("servovalve characteristic (paper Fig. 4)")
+    return figure
+
+
 def save_figure(figure: Figure, path: str | Path, provenance: str) -> Path:
     """Save ``figure`` as PNG, whole or not at all; ``provenance`` (ehsa version and the
     resolved scenario) goes into the PNG's text chunks and its first line on the canvas."""

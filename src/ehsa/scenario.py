@@ -22,13 +22,14 @@ import tomli_w
 from pydantic import BaseModel, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from ._table import Table
-from .blocks import CONTROLLERS, FRICTION_LAWS, SPOOL_DYNAMICS
+from .blocks import CONTROLLERS, FRICTION_LAWS, SPOOL_DYNAMICS, VALVE_CHARACTERISTICS
 from .errors import ScenarioError
 from .signals import Signal
 
 FrictionModel = Literal[tuple(FRICTION_LAWS)]
 SpoolDynamics = Literal[tuple(SPOOL_DYNAMICS)]
 ControllerKind = Literal[tuple(CONTROLLERS)]
+ValveCharacteristic = Literal[tuple(VALVE_CHARACTERISTICS)]
 REFERENCE_FILES = {"ehsa": "reference.toml", "mechanism": "reference-mechanism.toml"}
 
 
@@ -111,16 +112,40 @@ class Servovalve(Table):
     pressure_gain: float = Field(gt=0, description="GP [Pa/m]")
     flow_gain: float = Field(gt=0, description="GQ [m²/s]")
     supply_pressure: float = Field(gt=0, description="PS [Pa]")
+    characteristic: ValveCharacteristic = Field(description="pressure–flow characteristic")
+    return_pressure: float = Field(ge=0, description="PR [Pa], orifice")
+    rated_flow: float = Field(gt=0, description="Qr [m³/s] at full opening and the rated drop, orifice")
+    rated_pressure_drop: float = Field(gt=0, description="Δpr [Pa] across the valve, orifice")
+    null_leakage: float = Field(gt=0, description="CN [m³/(s·Pa)], laminar, orifice")
     initial_position: float = Field(description="XS at t = 0 [m]")
 
     @model_validator(mode="after")
-    def _spool_inside(self):
+    def _consistent(self):
         if abs(self.initial_position) > self.spool_limit:
             raise ValueError(
                 f"servovalve.initial_position = {self.initial_position!r}: must lie within "
                 f"±servovalve.spool_limit = {self.spool_limit!r}"
             )
+        if self.return_pressure >= self.supply_pressure:
+            raise ValueError(
+                f"servovalve.return_pressure = {self.return_pressure!r}: must be below "
+                f"servovalve.supply_pressure = {self.supply_pressure!r}"
+            )
         return self
+
+    @property
+    def orifice_coefficient(self) -> float:
+        """``KV = Qr/(XSM·√(Δpr/2))`` [m²/(s·√Pa)]: each edge drops half the rated drop."""
+        return self.rated_flow / (self.spool_limit * math.sqrt(self.rated_pressure_drop / 2))
+
+    @property
+    def null_gains(self) -> tuple[float, float]:
+        """``(GP, GQ)`` at null [Pa/m, m²/s]: the linear gains, or those the orifice
+        characteristic implies: ``GQ = KV·√((PS − PR)/2)``, ``GP = GQ/CN``."""
+        if self.characteristic == "linear":
+            return self.pressure_gain, self.flow_gain
+        flow = self.orifice_coefficient * math.sqrt((self.supply_pressure - self.return_pressure) / 2)
+        return flow / self.null_leakage, flow
 
 
 class Actuator(Table):
@@ -311,13 +336,15 @@ class Scenario(_Scenario):
     @property
     def hydraulic_damping(self) -> float:
         """``c = AJ²·GP/(GQ + GP·CL) + CJ`` [N·s/m], the damping the velocity update
-        carries (``AJ²·GP/GQ + CJ`` without leakage); with an instantaneous spool the
-        speed loop adds ``AJ·GP·GM/KFS·GDJ/(1 + GP·CL/GQ)``."""
+        carries (``AJ²·GP/GQ + CJ`` without leakage; GP, GQ at null, where the orifice
+        characteristic is stiffest); with an instantaneous spool the speed loop adds
+        ``AJ·GP·GM/KFS·GDJ/(1 + GP·CL/GQ)``."""
         a, v, c = self.actuator, self.servovalve, self.controller
-        valve = v.pressure_gain / (v.flow_gain + v.pressure_gain * a.leakage_coefficient)
+        gp, gq = v.null_gains
+        valve = gp / (gq + gp * a.leakage_coefficient)
         damping = a.piston_area**2 * valve + a.viscous_coefficient
         if v.dynamics == "instantaneous" and c.kind == "p-speed":
-            damping += (a.piston_area * valve * v.flow_gain * v.torque_motor_gain
+            damping += (a.piston_area * valve * gq * v.torque_motor_gain
                         / v.feedback_spring * c.speed_gain)
         return damping
 
@@ -393,6 +420,11 @@ class Scenario(_Scenario):
             raise ValueError(
                 "servovalve.dynamics = 'second-order': solver.method = 'event' solves "
                 "'instantaneous' and 'first-order' spools"
+            )
+        if self.servovalve.characteristic != "linear":
+            raise ValueError(
+                f"servovalve.characteristic = {self.servovalve.characteristic!r}: "
+                "solver.method = 'event' solves the 'linear' characteristic"
             )
         return self
 

@@ -3,7 +3,7 @@
 import warnings
 from pathlib import Path
 
-from .blocks import CONTROLLERS, FRICTION_LAWS, SPOOL_DYNAMICS
+from .blocks import CONTROLLERS, FRICTION_LAWS, SPOOL_DYNAMICS, VALVE_CHARACTERISTICS
 from .core import stepping as kernel
 from .errors import StabilityWarning
 from .result import Result
@@ -113,17 +113,8 @@ def kernel_arguments(scenario: _Scenario) -> tuple:
             CorMax=control.current_limit,
         ),
         SPOOL_DYNAMICS[valve.dynamics],
-        kernel.ServovalveCoeffs(
-            GM=valve.torque_motor_gain,
-            KFS=valve.feedback_spring,
-            TS=valve.time_constant,
-            WS=valve.natural_frequency,
-            ZS=valve.damping_ratio,
-            XSM=valve.spool_limit,
-            GP=valve.pressure_gain,
-            GQ=valve.flow_gain,
-            PS=valve.supply_pressure,
-        ),
+        VALVE_CHARACTERISTICS[valve.characteristic],
+        servovalve_coefficients(valve),
         friction,
         stop_rule,
         fric,
@@ -136,6 +127,24 @@ def kernel_arguments(scenario: _Scenario) -> tuple:
             XJM=jack.stroke_limit,
         ),
         initial_state(scenario),
+    )
+
+
+def servovalve_coefficients(valve) -> kernel.ServovalveCoeffs:
+    """The kernel's servovalve coefficients of a ``[servovalve]`` table."""
+    return kernel.ServovalveCoeffs(
+        GM=valve.torque_motor_gain,
+        KFS=valve.feedback_spring,
+        TS=valve.time_constant,
+        WS=valve.natural_frequency,
+        ZS=valve.damping_ratio,
+        XSM=valve.spool_limit,
+        GP=valve.pressure_gain,
+        GQ=valve.flow_gain,
+        PS=valve.supply_pressure,
+        PR=valve.return_pressure,
+        KV=valve.orifice_coefficient,
+        CN=valve.null_leakage,
     )
 
 

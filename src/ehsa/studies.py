@@ -187,3 +187,33 @@ def friction_map(scenario, amplitudes: Sequence[float], frequency: float, period
         last = t >= t[-1] - 1 / frequency
         loops[amplitude] = (x[last], v[last], ff[last])
     return FrictionMap(f.model, velocity, steady, float(static), loops)
+
+
+@dataclass(frozen=True)
+class ValveCurves:
+    """The servovalve's characteristic over the spool stroke (paper Fig. 4): the
+    blocked-load pressure ``DePC`` (zero load flow) [Pa] and the no-load flow ``QJ``
+    (zero load pressure) [m³/s] against ``XS`` [m], orifice and linearised."""
+
+    xs: np.ndarray
+    orifice_pressure: np.ndarray
+    orifice_flow: np.ndarray
+    linear_pressure: np.ndarray
+    linear_flow: np.ndarray
+    null_pressure_gain: float
+    null_flow_gain: float
+
+
+def valve_curves(scenario, points: int = 801) -> ValveCurves:
+    """The orifice characteristic of ``scenario``'s valve beside its linear gains."""
+    from .simulation import servovalve_coefficients
+
+    v = scenario.servovalve
+    coeffs = servovalve_coefficients(v)
+    xs = np.linspace(-v.spool_limit, v.spool_limit, points)
+    pressure = np.array([kernel.orifice_pressure(x, 0.0, 0.0, coeffs) for x in xs])
+    flow = np.array([kernel.orifice_load_flow(x, 0.0, coeffs) for x in xs])
+    gp, gq = v.model_copy(update={"characteristic": "orifice"}).null_gains
+    span = v.supply_pressure - v.return_pressure
+    return ValveCurves(xs, pressure, flow, np.clip(v.pressure_gain * xs, -span, span),
+                       v.flow_gain * xs, gp, gq)

@@ -1,53 +1,73 @@
 """The servomechanism's initial state: as given, or trimmed to equilibrium.
 
 Trim (``solver.initial_state = "trim"``) finds the rest state under the command and the
-load at t = 0, with no friction force needed (``Fatt = 0``): ``DXJ = 0``, the spool at
-its target ``XS = GM/KFS·Cor``, and the jack force ``AJ·P12 = FR + KA·XJ`` with
-``P12 = GP·XS/(1 + GP·CL/GQ)``. With an integral term the error is zero and the integral
-holds the current; without one the jack settles where ``g·GAP·(Com − XJ) = FR + KA·XJ``,
-``g = AJ·GP·GM/KFS/(1 + GP·CL/GQ)`` [N/A].
+load at t = 0 with no friction force needed (``Fatt = 0``): ``DXJ = 0``, the spool at
+its target ``XS = GM/KFS·Cor``, and the jack force balancing the load,
+``AJ·P12(XS) = FR + KA·XJ``, where ``P12(XS)`` is the valve's pressure at zero piston
+flow (its characteristic, leakage included). With an integral term the error is zero and
+the integral holds the current; without one the jack settles where the proportional
+current makes that balance. Both are one-dimensional roots (scipy's brentq).
 """
 
-from .core.stepping import InitialState
+from scipy.optimize import brentq
+
+from .blocks import VALVE_CHARACTERISTICS
+from .core import stepping as kernel
 from .errors import ScenarioError
 
 
+def _static_force(scenario, cor: float) -> float:
+    """``AJ·P12`` [N] at rest with the spool settled at ``GM/KFS·cor``."""
+    from .simulation import servovalve_coefficients
+
+    v, a = scenario.servovalve, scenario.actuator
+    xs = v.torque_motor_gain / v.feedback_spring * cor
+    p12 = kernel.differential_pressure(VALVE_CHARACTERISTICS[v.characteristic], xs, 0.0,
+                                       a.piston_area, a.leakage_coefficient,
+                                       servovalve_coefficients(v))
+    return a.piston_area * p12
+
+
 def force_per_current(scenario) -> float:
-    """``g`` [N/A]: the jack force at rest per ampere of settled servovalve current."""
-    v, a = scenario.servovalve, scenario.actuator
-    valve = v.pressure_gain / (1 + v.pressure_gain * a.leakage_coefficient / v.flow_gain)
-    return a.piston_area * valve * v.torque_motor_gain / v.feedback_spring
+    """The jack force at rest per ampere of settled current near null [N/A]."""
+    small = 1e-6 * scenario.controller.current_limit
+    return _static_force(scenario, small) / small
 
 
-def initial_state(scenario) -> InitialState:
+def initial_state(scenario) -> kernel.InitialState:
     """The state at t = 0 of a servomechanism scenario."""
-    v, a = scenario.servovalve, scenario.actuator
+    v, a, c = scenario.servovalve, scenario.actuator, scenario.controller
     if scenario.solver.initial_state == "given":
-        return InitialState(xs=v.initial_position, dxs=0.0, xj=a.initial_position,
-                            v=a.initial_velocity, integral=0.0)
-    com, fr = scenario.command.value(0.0), scenario.load.value(0.0)
-    c, g, ka = scenario.controller, force_per_current(scenario), a.aerodynamic_stiffness
+        return kernel.InitialState(xs=v.initial_position, dxs=0.0, xj=a.initial_position,
+                                   v=a.initial_velocity, integral=0.0)
+    com, fr, ka = scenario.command.value(0.0), scenario.load.value(0.0), a.aerodynamic_stiffness
+    limit = c.current_limit
     if c.kind in ("pi", "pid"):
         xj = com
-        cor = (fr + ka * xj) / g
-        integral = cor
+        residual = lambda cor: _static_force(scenario, cor) - fr - ka * xj  # noqa: E731
+        bracket = (-limit, limit)
     else:
-        if g * c.proportional_gain + ka == 0:
-            raise ScenarioError(
-                "solver.initial_state = 'trim': no equilibrium, the loop stiffness "
-                "g·GAP + KA is zero (controller.proportional_gain = 0 and no aerodynamic spring)"
-            )
-        xj = (g * c.proportional_gain * com - fr) / (g * c.proportional_gain + ka)
-        cor, integral = c.proportional_gain * (com - xj), 0.0
+        def residual(xj):
+            cor = min(max(c.proportional_gain * (com - xj), -limit), limit)
+            return _static_force(scenario, cor) - fr - ka * xj
+
+        bracket = (-a.stroke_limit, a.stroke_limit)
+    low, high = residual(bracket[0]), residual(bracket[1])
+    if low * high > 0 or abs(fr + ka * com) >= a.piston_area * (v.supply_pressure - v.return_pressure):
+        raise ScenarioError(
+            "solver.initial_state = 'trim': no equilibrium within the current, stroke and "
+            f"pressure limits for a load of {fr + ka * com:.4g} N"
+        )
+    root = brentq(residual, *bracket, xtol=1e-300, rtol=8.9e-16, maxiter=500)
+    if c.kind in ("pi", "pid"):
+        cor, integral = root, root
+    else:
+        xj, integral = root, 0.0
+        cor = c.proportional_gain * (com - xj)
+    if abs(cor) >= limit:
+        raise ScenarioError(
+            f"solver.initial_state = 'trim': no equilibrium, the current {cor:.4g} A "
+            "reaches controller.current_limit"
+        )
     xs = v.torque_motor_gain / v.feedback_spring * cor
-    checks = [
-        (abs(cor) < c.current_limit, f"the current {cor:.4g} A reaches controller.current_limit"),
-        (abs(xs) < v.spool_limit, f"the spool {xs:.4g} m reaches servovalve.spool_limit"),
-        (abs(xj) < a.stroke_limit, f"the jack {xj:.4g} m reaches actuator.stroke_limit"),
-        (abs(fr + ka * xj) < a.piston_area * v.supply_pressure,
-         "the load reaches the supply pressure's force AJ·PS"),
-    ]
-    for ok, why in checks:
-        if not ok:
-            raise ScenarioError(f"solver.initial_state = 'trim': no equilibrium, {why}")
-    return InitialState(xs=xs, dxs=0.0, xj=xj, v=0.0, integral=integral)
+    return kernel.InitialState(xs=xs, dxs=0.0, xj=xj, v=0.0, integral=integral)

@@ -42,6 +42,9 @@ SPOOL_INSTANTANEOUS = 0
 SPOOL_FIRST_ORDER = 1
 SPOOL_SECOND_ORDER = 2
 
+VALVE_LINEAR = 0
+VALVE_ORIFICE = 1
+
 FRICTION_NONE = 0
 FRICTION_STICK_SLIP = 1
 FRICTION_LOAD_SENSITIVE = 2
@@ -75,7 +78,9 @@ class ServovalveCoeffs(NamedTuple):
     """Servovalve: torque-motor gain ``GM`` [N/A], feedback spring ``KFS`` [N/m], spool
     time constant ``TS`` [s], natural frequency ``WS`` [rad/s] and damping ratio ``ZS``
     [-] (second order), spool end stop ``XSM`` [m], pressure gain ``GP`` [Pa/m], flow
-    gain ``GQ`` [m²/s], supply pressure ``PS`` [Pa]."""
+    gain ``GQ`` [m²/s], supply ``PS`` and return ``PR`` pressures [Pa], orifice
+    coefficient ``KV`` [m²/(s·√Pa)] and laminar null leakage ``CN`` [m³/(s·Pa)] (orifice
+    characteristic)."""
 
     GM: float
     KFS: float
@@ -86,6 +91,9 @@ class ServovalveCoeffs(NamedTuple):
     GP: float
     GQ: float
     PS: float
+    PR: float
+    KV: float
+    CN: float
 
 
 class ActuatorCoeffs(NamedTuple):
@@ -215,10 +223,51 @@ def spool_position(kind, xs, dxs, cor, dt, c):
 
 # ---------------------------------------------- servovalve, fluid dynamics (§2.2.2)
 @njit(cache=True)
-def differential_pressure(xs, dxj, AJ, CL, c):
-    """Load pressure ``P12`` [Pa], saturated to ``±PS``, where the valve's linearised
-    flow ``GQ·(XS − P12/GP)`` feeds the piston, ``AJ·DXJ``, and the leakage across it,
-    ``CL·P12``: ``P12 = GP·(XS − AJ·DXJ/GQ)/(1 + GP·CL/GQ)``."""
+def orifice_load_flow(xs, p12, c):
+    """Load flow [m³/s] of a critically centred four-way valve with matched orifices:
+    ``KV·XS·√((PS − PR − sgn(XS)·P12)/2) − CN·P12`` (each metering edge passes a flow
+    proportional to its opening and to the square root of its pressure drop; the
+    laminar null leakage ``CN`` keeps the pressure gain at null finite)."""
+    drop = 0.5 * (c.PS - c.PR - _sign(xs) * p12)
+    return c.KV * xs * np.sqrt(max(drop, 0.0)) - c.CN * p12
+
+
+@njit(cache=True)
+def orifice_pressure(xs, flow, CL, c):
+    """The load pressure [Pa] at which the orifice valve passes ``flow + CL·P12``
+    (safeguarded Newton on the decreasing balance; saturated at ±(PS − PR))."""
+    limit = c.PS - c.PR
+    lo, hi = -limit, limit
+    if orifice_load_flow(xs, hi, c) - flow - CL * hi >= 0.0:
+        return hi
+    if orifice_load_flow(xs, lo, c) - flow - CL * lo <= 0.0:
+        return lo
+    p = 0.0
+    for _ in range(100):
+        balance = orifice_load_flow(xs, p, c) - flow - CL * p
+        if balance > 0.0:
+            lo = p
+        else:
+            hi = p
+        drop = max(0.5 * (c.PS - c.PR - _sign(xs) * p), 1e-300)
+        slope = -0.25 * c.KV * abs(xs) / np.sqrt(drop) - c.CN - CL
+        step = p - balance / slope
+        if not lo < step < hi:
+            step = 0.5 * (lo + hi)
+        if abs(step - p) <= 1e-13 * limit:
+            return step
+        p = step
+    return p
+
+
+@njit(cache=True)
+def differential_pressure(characteristic, xs, dxj, AJ, CL, c):
+    """Load pressure ``P12`` [Pa] at which the valve feeds the piston, ``AJ·DXJ``, and
+    the leakage across it, ``CL·P12``. Linear: the flow ``GQ·(XS − P12/GP)`` gives
+    ``P12 = GP·(XS − AJ·DXJ/GQ)/(1 + GP·CL/GQ)``, saturated to ``±PS``; orifice: the
+    root of :func:`orifice_load_flow`."""
+    if characteristic == VALVE_ORIFICE:
+        return orifice_pressure(xs, AJ * dxj, CL, c)
     p12 = c.GP * (xs - AJ * dxj / c.GQ) / (1.0 + c.GP * CL / c.GQ)
     return _clamp(p12, -c.PS, c.PS)
 
@@ -366,8 +415,8 @@ def inelastic_end_stops(xj, v, XJM):
 
 # ------------------------------------------------------------------- the loop (§4)
 @njit(cache=True)
-def run_steps(com, fr, dt, every, controller, ctrl, spool, valve, friction, stop_rule, fric,
-              jack, initial):
+def run_steps(com, fr, dt, every, controller, ctrl, spool, characteristic, valve, friction,
+              stop_rule, fric, jack, initial):
     """Step the servomechanism from ``initial`` over the grid ``t[i] = i·dt``, ``i = 0…N``.
 
     ``com`` and ``fr`` hold the command [m] and the external load signal [N] at every
@@ -413,7 +462,7 @@ def run_steps(com, fr, dt, every, controller, ctrl, spool, valve, friction, stop
         )
         load = fr[i] + KA * xj
         xs_next, dxs_next = spool_position(spool, xs, dxs, cor, dt, valve)
-        p12 = differential_pressure(xs_next, v, AJ, CL, valve)
+        p12 = differential_pressure(characteristic, xs_next, v, AJ, CL, valve)
         fatt = AJ * p12 - load - CJ * v
         if pressed_on_stop(xj, v, fatt, XJM):
             ff = 0.0
