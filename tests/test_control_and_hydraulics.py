@@ -261,3 +261,73 @@ def test_valve_curves_command(tmp_path):
 def test_orifice_errors(overrides, message):
     with pytest.raises(ehsa.ScenarioError, match=message):
         ehsa.load_scenario("pcomg2", overrides)
+
+
+class TestCompressibleFluid:
+    """Chamber pressures as states, ``dP1,2/dt = ±β/V1,2·(Q − AJ·DXJ − CL·P12)``
+    (Merritt, Hydraulic Control Systems, 1967, §6); as ``β → ∞`` the jack moves as with
+    the incompressible fluid."""
+
+    FRICTIONLESS = {"friction.model": "none", "solver.duration": 0.03}
+
+    def test_converges_to_the_incompressible_model_as_the_bulk_modulus_grows(self, run):
+        rigid = run("pcomg2", self.FRICTIONLESS)
+        errors = [np.max(np.abs(run("pcomg2", {**self.FRICTIONLESS, "actuator.fluid": "compressible",
+                                                "actuator.bulk_modulus": beta}).xj - rigid.xj))
+                  for beta in (1e9, 1e10, 1e11)]
+        assert errors[0] > 5 * errors[1] > 25 * errors[2]
+        assert errors[2] < 1e-3 * 2e-4
+
+    def test_hydraulic_resonance_frequency(self, run):
+        """Released from an offset in the chambers' spring with the valve shut (no
+        controller gain), the jack oscillates at ``ωh = √(Kh/MJ)``,
+        ``Kh = 2·β·AJ²/V0`` near the centre."""
+        r = run("pcomg2", {"friction.model": "none", "actuator.fluid": "compressible",
+                           "controller.proportional_gain": 0.0, "actuator.viscous_coefficient": 0.0,
+                           "actuator.initial_velocity": 1e-3, "command.amplitude": 0.0,
+                           "solver.output_dt": 1e-6, "solver.duration": 0.02})
+        a = r.scenario.actuator
+        omega = np.sqrt(2 * a.bulk_modulus * a.piston_area**2 / a.chamber_volume / a.mass)
+        crossings = np.flatnonzero(np.diff(np.sign(r.dxj)) != 0)
+        period = 2 * np.mean(np.diff(r.t[crossings]))
+        assert 2 * np.pi / period == pytest.approx(omega, rel=0.01)
+
+    def test_trim_holds_with_the_compressible_fluid(self, run):
+        r = run("pcarg2", {"friction.model": "none", "actuator.fluid": "compressible",
+                           "solver.initial_state": "trim", "solver.duration": 0.01})
+        assert np.max(np.abs(r.xj - r.xj[0])) < 1e-14
+        assert r.p12[0] * r.scenario.actuator.piston_area == pytest.approx(8000.0, rel=1e-9)
+
+    def test_own_stability_bound(self):
+        s = ehsa.load_scenario("pcomg2", {"actuator.fluid": "compressible",
+                                          "actuator.bulk_modulus": 1e12})
+        limit = s.dt_limit
+        assert 1e-6 < limit < 1e-4
+        dt = float(f"{1.01 * limit:.3e}")
+        with pytest.raises(ehsa.ScenarioError, match=r"solver\.dt = .*: must be below the stability limit 4 − 2a − 2l − e \+ a·l > 0"):
+            ehsa.load_scenario("pcomg2", {"actuator.fluid": "compressible", "actuator.bulk_modulus": 1e12,
+                                          "solver.dt": dt, "solver.output_dt": dt,
+                                          "servovalve.dynamics": "instantaneous"})
+
+    def test_bound_is_the_edge_of_stability(self):
+        from ehsa.scenario import compressible_step_limit
+
+        m, c, k, lam = 10.0, 500.0, 3e10, 5e3
+        limit = compressible_step_limit(m, c, k, lam)
+        for factor, grows in [(0.98, False), (1.02, True)]:
+            dt, v, p = factor * limit, 1.0, 0.0
+            for _ in range(20000):  # the velocity, then the pressure with the new velocity
+                v += dt * (p - c * v) / m
+                p += dt * (-lam * p - k * v)
+            assert (not abs(v) <= 10.0) == grows
+
+    @pytest.mark.parametrize("overrides, message", [
+        ({"actuator.fluid": "gas"}, r"actuator\.fluid = 'gas': Input should be 'incompressible' or 'compressible'"),
+        ({"actuator.chamber_volume": 4e-5}, r"actuator\.chamber_volume = 4e-05: must exceed the swept volume AJ·XJM = 5e-05 m³"),
+        ({"actuator.bulk_modulus": 0.0}, r"actuator\.bulk_modulus = 0\.0: Input should be greater than 0"),
+        ({"actuator.fluid": "compressible", "solver.method": "event"},
+         r"actuator\.fluid = 'compressible': solver\.method = 'event' solves the 'incompressible' fluid"),
+    ])
+    def test_errors(self, overrides, message):
+        with pytest.raises(ehsa.ScenarioError, match=message):
+            ehsa.load_scenario("pcomg2", overrides)

@@ -142,6 +142,12 @@ VALVE_CHARACTERISTICS = {
     "orifice": kernel.VALVE_ORIFICE,  # critically centred four-way valve, √Δp edges
 }
 
+#: The hydraulic fluid: rigid, or a spring of bulk modulus β in each chamber.
+FLUIDS = {
+    "incompressible": kernel.FLUID_INCOMPRESSIBLE,  # P12 from the flow balance
+    "compressible": kernel.FLUID_COMPRESSIBLE,  # chamber pressures are states
+}
+
 #: Position control laws (paper §2.1), all saturated to ±CorMax.
 CONTROLLERS = {
     "p": kernel.CONTROLLER_P,  # Cor = GAP·Err

@@ -22,7 +22,7 @@ import tomli_w
 from pydantic import BaseModel, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from ._table import Table
-from .blocks import CONTROLLERS, FRICTION_LAWS, SPOOL_DYNAMICS, VALVE_CHARACTERISTICS
+from .blocks import CONTROLLERS, FLUIDS, FRICTION_LAWS, SPOOL_DYNAMICS, VALVE_CHARACTERISTICS
 from .errors import ScenarioError
 from .signals import Signal
 
@@ -30,7 +30,26 @@ FrictionModel = Literal[tuple(FRICTION_LAWS)]
 SpoolDynamics = Literal[tuple(SPOOL_DYNAMICS)]
 ControllerKind = Literal[tuple(CONTROLLERS)]
 ValveCharacteristic = Literal[tuple(VALVE_CHARACTERISTICS)]
+Fluid = Literal[tuple(FLUIDS)]
 REFERENCE_FILES = {"ehsa": "reference.toml", "mechanism": "reference-mechanism.toml"}
+
+
+def compressible_step_limit(mass: float, damping: float, stiffness: float, decay: float) -> float:
+    """Largest stable step [s] of the velocity update coupled to a pressure state: with
+    ``a = dt·c/m``, ``l = dt·λ`` (the pressure's own decay rate [1/s]) and
+    ``e = dt²·k/m`` (``k`` the hydraulic and other stiffness [N/m]), Jury's test on the
+    two-step recurrence asks ``4 − 2a − 2l − e + a·l > 0`` and ``|(1 − a)(1 − l)| < 1``."""
+    def stable(dt):
+        a, l, e = dt * damping / mass, dt * decay, dt * dt * stiffness / mass
+        return 4 - 2 * a - 2 * l - e + a * l > 0 and abs((1 - a) * (1 - l)) < 1
+
+    low, high = 0.0, 1.0
+    while stable(high):
+        high *= 2
+    for _ in range(200):
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if stable(middle) else (low, middle)
+    return low
 
 
 def explicit_step_limit(mass: float, damping: float, stiffness: float) -> float:
@@ -157,6 +176,9 @@ class Actuator(Table):
     leakage_coefficient: float = Field(ge=0, description="CL [m³/(s·Pa)], across the piston")
     aerodynamic_stiffness: float = Field(description="KA [N/m]: the load grows by KA·XJ")
     stroke_limit: float = Field(gt=0, description="XJM [m]")
+    fluid: Fluid = Field(description="incompressible, or compressible chambers")
+    bulk_modulus: float = Field(gt=0, description="β [Pa], compressible")
+    chamber_volume: float = Field(gt=0, description="V0 [m³], each chamber with its lines, jack centred")
     initial_position: float = Field(description="XJ at t = 0 [m]")
     initial_velocity: float = Field(description="DXJ at t = 0 [m/s]")
 
@@ -167,7 +189,19 @@ class Actuator(Table):
                 f"actuator.initial_position = {self.initial_position!r}: must lie within "
                 f"±actuator.stroke_limit = {self.stroke_limit!r}"
             )
+        if self.chamber_volume <= self.piston_area * self.stroke_limit:
+            raise ValueError(
+                f"actuator.chamber_volume = {self.chamber_volume!r}: must exceed the swept "
+                f"volume AJ·XJM = {self.piston_area * self.stroke_limit:.4g} m³, so that no "
+                "chamber empties at an end stop"
+            )
         return self
+
+    def hydraulic_stiffness(self) -> float:
+        """``Kh = β·AJ²·(1/V1 + 1/V2)`` [N/m] at the end of the stroke, where it peaks."""
+        swept = self.piston_area * self.stroke_limit
+        return self.bulk_modulus * self.piston_area**2 * (
+            1 / (self.chamber_volume - swept) + 1 / (self.chamber_volume + swept))
 
 
 class Mechanism(Table):
@@ -354,6 +388,28 @@ class Scenario(_Scenario):
         return max(self.actuator.aerodynamic_stiffness, 0.0)
 
     @property
+    def dt_limit(self) -> float:
+        """Largest stable step [s]: incompressible, SPEC §4's bound with what the laws
+        add; compressible, the velocity coupled to the chamber pressures
+        (:func:`compressible_step_limit`), at the stroke end and the valve's largest
+        flow–pressure coefficient."""
+        a = self.actuator
+        if a.fluid == "incompressible":
+            return super().dt_limit
+        v, f = self.servovalve, self.friction
+        if v.characteristic == "linear":
+            flow_pressure = v.flow_gain / v.pressure_gain
+        else:  # widest open, half the supply across each edge
+            flow_pressure = v.orifice_coefficient * v.spool_limit / (
+                4 * math.sqrt((v.supply_pressure - v.return_pressure) / 2)) + v.null_leakage
+        swept = a.piston_area * a.stroke_limit
+        decay = a.bulk_modulus * (flow_pressure + a.leakage_coefficient) * (
+            1 / (a.chamber_volume - swept) + 1 / (a.chamber_volume + swept))
+        return compressible_step_limit(
+            a.mass, a.viscous_coefficient + f.added_damping(),
+            a.hydraulic_stiffness() + self.stiffness + f.added_stiffness(), decay)
+
+    @property
     def position_stiffness(self) -> float:
         """``K = AJ·GP·GM·GAP/KFS`` [N/m]: the force on a jack at rest per metre of
         position error once the spool has settled (valve and current unsaturated)."""
@@ -364,6 +420,9 @@ class Scenario(_Scenario):
         )
 
     def _dt_limit_formula(self) -> str:
+        if self.actuator.fluid == "compressible":
+            return ("4 − 2a − 2l − e + a·l > 0 (a = dt·(CJ + σ1)/MJ, l = dt·λ the chambers' "
+                    "pressure decay, e = dt²·(Kh + KA + σ0)/MJ, Kh = β·AJ²·(1/V1 + 1/V2))")
         plain = (not self.friction.added_stiffness() and not self.friction.added_damping()
                  and not self.stiffness and self.actuator.leakage_coefficient == 0
                  and self.hydraulic_damping == self.actuator.piston_area**2
@@ -420,6 +479,11 @@ class Scenario(_Scenario):
             raise ValueError(
                 "servovalve.dynamics = 'second-order': solver.method = 'event' solves "
                 "'instantaneous' and 'first-order' spools"
+            )
+        if self.actuator.fluid != "incompressible":
+            raise ValueError(
+                f"actuator.fluid = {self.actuator.fluid!r}: solver.method = 'event' solves "
+                "the 'incompressible' fluid"
             )
         if self.servovalve.characteristic != "linear":
             raise ValueError(

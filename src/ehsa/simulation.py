@@ -3,7 +3,7 @@
 import warnings
 from pathlib import Path
 
-from .blocks import CONTROLLERS, FRICTION_LAWS, SPOOL_DYNAMICS, VALVE_CHARACTERISTICS
+from .blocks import CONTROLLERS, FLUIDS, FRICTION_LAWS, SPOOL_DYNAMICS, VALVE_CHARACTERISTICS
 from .core import stepping as kernel
 from .errors import StabilityWarning
 from .result import Result
@@ -118,6 +118,7 @@ def kernel_arguments(scenario: _Scenario) -> tuple:
         friction,
         stop_rule,
         fric,
+        FLUIDS[jack.fluid],
         kernel.ActuatorCoeffs(
             AJ=jack.piston_area,
             MJ=jack.mass,
@@ -125,6 +126,8 @@ def kernel_arguments(scenario: _Scenario) -> tuple:
             CL=jack.leakage_coefficient,
             KA=jack.aerodynamic_stiffness,
             XJM=jack.stroke_limit,
+            BETA=jack.bulk_modulus,
+            V0=jack.chamber_volume,
         ),
         initial_state(scenario),
     )

@@ -6,7 +6,8 @@ its target ``XS = GM/KFS·Cor``, and the jack force balancing the load,
 ``AJ·P12(XS) = FR + KA·XJ``, where ``P12(XS)`` is the valve's pressure at zero piston
 flow (its characteristic, leakage included). With an integral term the error is zero and
 the integral holds the current; without one the jack settles where the proportional
-current makes that balance. Both are one-dimensional roots (scipy's brentq).
+current makes that balance. Both are one-dimensional roots (scipy's brentq). A
+compressible fluid starts with the chambers at ``(PS + PR)/2 ± P12/2``.
 """
 
 from scipy.optimize import brentq
@@ -37,9 +38,10 @@ def force_per_current(scenario) -> float:
 def initial_state(scenario) -> kernel.InitialState:
     """The state at t = 0 of a servomechanism scenario."""
     v, a, c = scenario.servovalve, scenario.actuator, scenario.controller
+    middle = 0.5 * (v.supply_pressure + v.return_pressure)
     if scenario.solver.initial_state == "given":
         return kernel.InitialState(xs=v.initial_position, dxs=0.0, xj=a.initial_position,
-                                   v=a.initial_velocity, integral=0.0)
+                                   v=a.initial_velocity, integral=0.0, p1=middle, p2=middle)
     com, fr, ka = scenario.command.value(0.0), scenario.load.value(0.0), a.aerodynamic_stiffness
     limit = c.current_limit
     if c.kind in ("pi", "pid"):
@@ -70,4 +72,6 @@ def initial_state(scenario) -> kernel.InitialState:
             "reaches controller.current_limit"
         )
     xs = v.torque_motor_gain / v.feedback_spring * cor
-    return kernel.InitialState(xs=xs, dxs=0.0, xj=xj, v=0.0, integral=integral)
+    p12 = _static_force(scenario, cor) / a.piston_area
+    return kernel.InitialState(xs=xs, dxs=0.0, xj=xj, v=0.0, integral=integral,
+                               p1=middle + p12 / 2, p2=middle - p12 / 2)

@@ -45,6 +45,9 @@ SPOOL_SECOND_ORDER = 2
 VALVE_LINEAR = 0
 VALVE_ORIFICE = 1
 
+FLUID_INCOMPRESSIBLE = 0
+FLUID_COMPRESSIBLE = 1
+
 FRICTION_NONE = 0
 FRICTION_STICK_SLIP = 1
 FRICTION_LOAD_SENSITIVE = 2
@@ -99,7 +102,9 @@ class ServovalveCoeffs(NamedTuple):
 class ActuatorCoeffs(NamedTuple):
     """Jack: piston area ``AJ`` [m²], moving mass ``MJ`` [kg], viscous coefficient
     ``CJ`` [N·s/m], leakage across the piston ``CL`` [m³/(s·Pa)], aerodynamic
-    stiffness ``KA`` [N/m] (the load grows by ``KA·XJ``), end-stop position ``XJM`` [m]."""
+    stiffness ``KA`` [N/m] (the load grows by ``KA·XJ``), end-stop position ``XJM`` [m],
+    fluid bulk modulus ``BETA`` [Pa] and chamber volume ``V0`` [m³] (jack centred,
+    lines included; compressible fluid)."""
 
     AJ: float
     MJ: float
@@ -107,17 +112,22 @@ class ActuatorCoeffs(NamedTuple):
     CL: float
     KA: float
     XJM: float
+    BETA: float
+    V0: float
 
 
 class InitialState(NamedTuple):
     """State at t = 0: spool position ``xs`` [m] and velocity ``dxs`` [m/s], jack
-    position ``xj`` [m] and velocity ``v`` [m/s], controller integral ``integral`` [A]."""
+    position ``xj`` [m] and velocity ``v`` [m/s], controller integral ``integral`` [A],
+    chamber pressures ``p1``, ``p2`` [Pa] (compressible fluid)."""
 
     xs: float
     dxs: float
     xj: float
     v: float
     integral: float
+    p1: float
+    p2: float
 
 
 class FrictionCoeffs(NamedTuple):
@@ -272,6 +282,24 @@ def differential_pressure(characteristic, xs, dxj, AJ, CL, c):
     return _clamp(p12, -c.PS, c.PS)
 
 
+@njit(cache=True)
+def chamber_flows(characteristic, xs, p1, p2, c):
+    """Flows [m³/s] into chamber 1 and out of chamber 2 at chamber pressures ``p1``,
+    ``p2`` [Pa] (compressible fluid). Linear: both ``GQ·XS − (GQ/GP)·(P1 − P2)``.
+    Orifice: each metering edge ``KV·|XS|·√Δp`` (supply → 1 and 2 → return for
+    ``XS > 0``, the other pair for ``XS < 0``), less the null leakage ``CN·(P1 − P2)``."""
+    if characteristic == VALVE_LINEAR:
+        flow = c.GQ * xs - c.GQ / c.GP * (p1 - p2)
+        return flow, flow
+    leak = c.CN * (p1 - p2)
+    opening = c.KV * abs(xs)
+    if xs >= 0.0:
+        return (opening * np.sqrt(max(c.PS - p1, 0.0)) - leak,
+                opening * np.sqrt(max(p2 - c.PR, 0.0)) - leak)
+    return (-opening * np.sqrt(max(p1 - c.PR, 0.0)) - leak,
+            -opening * np.sqrt(max(c.PS - p2, 0.0)) - leak)
+
+
 # --------------------------------------------------------------- friction (§2.4-2.5)
 @njit(cache=True)
 def coulomb_stick_slip(v, fatt, FSJ, FDJ):
@@ -416,7 +444,7 @@ def inelastic_end_stops(xj, v, XJM):
 # ------------------------------------------------------------------- the loop (§4)
 @njit(cache=True)
 def run_steps(com, fr, dt, every, controller, ctrl, spool, characteristic, valve, friction,
-              stop_rule, fric, jack, initial):
+              stop_rule, fric, fluid, jack, initial):
     """Step the servomechanism from ``initial`` over the grid ``t[i] = i·dt``, ``i = 0…N``.
 
     ``com`` and ``fr`` hold the command [m] and the external load signal [N] at every
@@ -426,11 +454,14 @@ def run_steps(com, fr, dt, every, controller, ctrl, spool, characteristic, valve
 
     1. ``Err = Com - XJ``; ``Cor`` from the controller; ``FR = FR_signal + KA·XJ``;
     2. ``XS[i+1]`` from the spool dynamics and the spool end stops;
-    3. ``P12`` from ``XS[i+1]`` and ``V[i]``;
+    3. ``P12`` from ``XS[i+1]`` and ``V[i]`` (incompressible), or ``P1[i] − P2[i]``;
     4. ``Fatt = AJ·P12 - FR - CJ·V[i]``; ``FF`` from the friction law;
     5. ``V' = V[i] + dt·(Fatt - FF)/MJ``, zeroed on a reversal where the law says so;
     6. ``XJ[i+1] = XJ[i] + dt·V[i+1]``;
-    7. inelastic end stops; the friction state (LuGre, Dahl) follows ``V[i+1]``.
+    7. inelastic end stops; the friction state (LuGre, Dahl) follows ``V[i+1]``;
+       a compressible fluid's chamber pressures follow
+       ``dP1/dt = β/V1·(Q1 − AJ·V − CL·P12)``, ``dP2/dt = β/V2·(AJ·V + CL·P12 − Q2)``
+       with ``V[i+1]``, ``V1,2 = V0 ± AJ·XJ[i]``, held within [PR, PS].
 
     Returns the traces (rows ``0, every, 2·every, …`` and always ``N``; columns
     :data:`TRACE_CHANNELS`) and the metrics of SPEC §5 computed on every step:
@@ -441,9 +472,9 @@ def run_steps(com, fr, dt, every, controller, ctrl, spool, characteristic, valve
     n_steps = com.size - 1
     n_rows = n_steps // every + 1 + (1 if n_steps % every else 0)
     traces = np.empty((n_rows, len(TRACE_CHANNELS)))
-    AJ, MJ, CJ, CL, KA, XJM = jack
+    AJ, MJ, CJ, CL, KA, XJM, BETA, V0 = jack
 
-    xs, dxs, xj, v, integral = initial
+    xs, dxs, xj, v, integral, p1, p2 = initial
     z, derivative, err_prev = 0.0, 0.0, com[0] - xj
     row, next_row = 0, 0
     last_nonzero_err, sign_change, rest_start = 0.0, -1, 0
@@ -462,7 +493,12 @@ def run_steps(com, fr, dt, every, controller, ctrl, spool, characteristic, valve
         )
         load = fr[i] + KA * xj
         xs_next, dxs_next = spool_position(spool, xs, dxs, cor, dt, valve)
-        p12 = differential_pressure(characteristic, xs_next, v, AJ, CL, valve)
+        if fluid == FLUID_COMPRESSIBLE:
+            p12 = p1 - p2
+            q1, q2 = chamber_flows(characteristic, xs_next, p1, p2, valve)
+        else:
+            p12 = differential_pressure(characteristic, xs_next, v, AJ, CL, valve)
+            q1 = AJ * v + CL * p12
         fatt = AJ * p12 - load - CJ * v
         if pressed_on_stop(xj, v, fatt, XJM):
             ff = 0.0
@@ -475,7 +511,7 @@ def run_steps(com, fr, dt, every, controller, ctrl, spool, characteristic, valve
             traces[row, 2] = v
             traces[row, 3] = xs
             traces[row, 4] = p12
-            traces[row, 5] = AJ * v + CL * p12
+            traces[row, 5] = q1
             traces[row, 6] = cor
             traces[row, 7] = load
             traces[row, 8] = fatt
@@ -494,6 +530,10 @@ def run_steps(com, fr, dt, every, controller, ctrl, spool, characteristic, valve
             reversals += 1
         power_sum += ff * v
         z = friction_state(friction, z, v_next, dt, fric)
+        if fluid == FLUID_COMPRESSIBLE:
+            piston = AJ * v_next + CL * p12
+            p1 = _clamp(p1 + dt * BETA / (V0 + AJ * xj) * (q1 - piston), valve.PR, valve.PS)
+            p2 = _clamp(p2 + dt * BETA / (V0 - AJ * xj) * (piston - q2), valve.PR, valve.PS)
         xs, dxs, xj, v = xs_next, dxs_next, xj_next, v_next
         integral, err_prev = integral_next, err
 
