@@ -331,3 +331,85 @@ class TestCompressibleFluid:
     def test_errors(self, overrides, message):
         with pytest.raises(ehsa.ScenarioError, match=message):
             ehsa.load_scenario("pcomg2", overrides)
+
+
+class TestDigitalLoopAndImperfections:
+    """Sampled control with a zero-order hold and a computation delay; a delayed, noisy,
+    quantised position sensor; the torque motor's threshold and hysteresis; elastic
+    end stops."""
+
+    def test_zero_order_hold(self, run):
+        r = run("pcomg2", {**EVERY_STEP, "controller.sample_time": 1e-4, "solver.duration": 0.01})
+        blocks = r.cor.reshape(-1)[:10000].reshape(100, 100)
+        assert np.all(blocks == blocks[:, :1])  # constant within each sample period
+        assert np.any(np.diff(blocks[:, 0]) != 0)
+
+    def test_computation_delay_shifts_the_current(self, run):
+        """A command step at 1 ms reaches the valve 50 steps later."""
+        step = {**EVERY_STEP, "command.time": 1e-3, "solver.duration": 0.003}
+        plain = run("pcomg2", step)
+        late = run("pcomg2", {**step, "controller.delay": 5e-5})
+        assert plain.cor[999] == 0.0 and plain.cor[1000] > 0.0
+        assert np.all(late.cor[:1050] == 0.0) and late.cor[1050] == plain.cor[1000]
+
+    def test_sensor_delay_and_quantisation(self, run):
+        r = run("pcomg2", {**EVERY_STEP, "sensor.quantum": 1e-5, "friction.model": "none",
+                           "solver.duration": 0.05})
+        sensed = 1e-5 * np.round(r.xj / 1e-5)
+        gap = r.scenario.controller.proportional_gain
+        assert np.allclose(r.cor, np.clip(gap * (r.com - sensed), -0.01, 0.01), rtol=0, atol=1e-15)
+        late = run("pcomg2", {**EVERY_STEP, "sensor.delay": 2e-5, "solver.duration": 0.005})
+        assert np.allclose(late.cor[20:], np.clip(gap * (late.com[20:] - late.xj[:-20]), -0.01, 0.01),
+                           rtol=0, atol=1e-15)
+
+    def test_sensor_noise_is_seeded(self, run):
+        a = run("pcomg2", {"sensor.noise": 1e-7, "sensor.seed": 7})
+        b = ehsa.simulate(ehsa.load_scenario("pcomg2", {"sensor.noise": 1e-7, "sensor.seed": 7}))
+        c = run("pcomg2", {"sensor.noise": 1e-7, "sensor.seed": 8})
+        assert np.array_equal(a.xj, b.xj) and not np.array_equal(a.xj, c.xj)
+        clean = run("pcomg2")
+        assert not np.array_equal(a.cor, clean.cor)
+
+    def test_threshold_dead_band_keeps_the_spool_shut(self, run):
+        """A 0.1 mm command asks for 1.5 mA; a 2 mA threshold leaves the spool at rest."""
+        r = run("pcomg2", {"command.amplitude": 1e-4, "servovalve.threshold": 2e-3,
+                           "friction.model": "none", "solver.duration": 0.01})
+        assert np.all(r.xs == 0.0) and np.all(r.xj == 0.0)
+
+    def test_hysteresis_plays_before_the_spool_moves_back(self):
+        c = ehsa.simulation.servovalve_coefficients(
+            ehsa.load_scenario("pcomg2", {"servovalve.hysteresis": 1e-3}).servovalve)
+        acting, magnet = kernel.torque_motor_current(5e-3, 0.0, c)
+        assert acting == pytest.approx(4.5e-3)  # dragged to within half the play
+        back, magnet = kernel.torque_motor_current(4.2e-3, magnet, c)
+        assert back == pytest.approx(4.5e-3)  # inside the play: no change
+        further, _ = kernel.torque_motor_current(3e-3, magnet, c)
+        assert further == pytest.approx(3.5e-3)
+
+    def test_elastic_stops_take_the_load_with_a_small_penetration(self, run):
+        r = run("pcomg2", {"command.amplitude": 2e-4, "actuator.stroke_limit": 1e-4,
+                           "actuator.end_stops": "elastic", "friction.model": "none",
+                           "solver.duration": 0.05})
+        a = r.scenario.actuator
+        penetration = r.xj[-1] - a.stroke_limit
+        assert 0 < penetration < 1.01 * a.piston_area * r.scenario.servovalve.supply_pressure / a.stop_stiffness
+        # at rest the stop carries the jack force: KS·δ = AJ·P12
+        assert a.stop_stiffness * penetration == pytest.approx(a.piston_area * r.p12[-1], rel=1e-3)
+
+    def test_elastic_stops_enter_the_stability_bound(self):
+        soft = ehsa.load_scenario("pcomg2")
+        hard = ehsa.load_scenario("pcomg2", {"actuator.end_stops": "elastic",
+                                             "actuator.stop_stiffness": 1e13})
+        assert hard.dt_limit < soft.dt_limit
+
+    @pytest.mark.parametrize("overrides, message", [
+        ({"controller.sample_time": 1.5e-6}, r"controller\.sample_time = 1\.5e-06: must be a whole multiple of solver\.dt"),
+        ({"sensor.delay": 2.5e-6}, r"sensor\.delay = 2\.5e-06: must be a whole multiple of solver\.dt"),
+        ({"sensor.seed": -1}, r"sensor\.seed = -1: Input should be greater than or equal to 0"),
+        ({"sensor.noise": 1e-7, "solver.method": "event"}, r"sensor\.noise = 1e-07: solver\.method = 'event' needs it 0"),
+        ({"actuator.end_stops": "rubber"}, r"actuator\.end_stops = 'rubber': Input should be 'inelastic' or 'elastic'"),
+        ({"servovalve.hysteresis": -1e-3}, r"servovalve\.hysteresis = -0\.001: Input should be greater than or equal to 0"),
+    ])
+    def test_errors(self, overrides, message):
+        with pytest.raises(ehsa.ScenarioError, match=message):
+            ehsa.load_scenario("pcomg2", overrides)

@@ -148,6 +148,12 @@ FLUIDS = {
     "compressible": kernel.FLUID_COMPRESSIBLE,  # chamber pressures are states
 }
 
+#: End stops of the jack: rigid and inelastic (SPEC §4), or a stiff damped contact.
+END_STOPS = {
+    "inelastic": kernel.STOPS_INELASTIC,
+    "elastic": kernel.STOPS_ELASTIC,
+}
+
 #: Position control laws (paper §2.1), all saturated to ±CorMax.
 CONTROLLERS = {
     "p": kernel.CONTROLLER_P,  # Cor = GAP·Err

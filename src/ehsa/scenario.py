@@ -116,6 +116,17 @@ class Controller(Table):
     derivative_filter_time: float = Field(ge=0, description="TF [s], pd and pid")
     speed_gain: float = Field(ge=0, description="GDJ [A·s/m], p-speed")
     current_limit: float = Field(gt=0, description="CorMax [A]")
+    sample_time: float = Field(ge=0, description="[s], k·dt; 0: the controller runs every step")
+    delay: float = Field(ge=0, description="computation delay [s], k·dt")
+
+
+class Sensor(Table):
+    """The position sensor the controller reads: delay, noise (seeded), quantisation."""
+
+    noise: float = Field(ge=0, description="standard deviation of white noise [m]")
+    seed: int = Field(ge=0, description="seed of the noise generator")
+    quantum: float = Field(ge=0, description="resolution [m]; 0: none")
+    delay: float = Field(ge=0, description="[s], k·dt")
 
 
 class Servovalve(Table):
@@ -136,6 +147,8 @@ class Servovalve(Table):
     rated_flow: float = Field(gt=0, description="Qr [m³/s] at full opening and the rated drop, orifice")
     rated_pressure_drop: float = Field(gt=0, description="Δpr [Pa] across the valve, orifice")
     null_leakage: float = Field(gt=0, description="CN [m³/(s·Pa)], laminar, orifice")
+    threshold: float = Field(ge=0, description="torque-motor dead band [A]")
+    hysteresis: float = Field(ge=0, description="torque-motor hysteresis width [A]")
     initial_position: float = Field(description="XS at t = 0 [m]")
 
     @model_validator(mode="after")
@@ -176,6 +189,9 @@ class Actuator(Table):
     leakage_coefficient: float = Field(ge=0, description="CL [m³/(s·Pa)], across the piston")
     aerodynamic_stiffness: float = Field(description="KA [N/m]: the load grows by KA·XJ")
     stroke_limit: float = Field(gt=0, description="XJM [m]")
+    end_stops: Literal["inelastic", "elastic"] = Field(description="end-stop model")
+    stop_stiffness: float = Field(gt=0, description="KS [N/m], elastic stops")
+    stop_damping: float = Field(ge=0, description="CS [N·s/m], elastic stops")
     fluid: Fluid = Field(description="incompressible, or compressible chambers")
     bulk_modulus: float = Field(gt=0, description="β [Pa], compressible")
     chamber_volume: float = Field(gt=0, description="V0 [m³], each chamber with its lines, jack centred")
@@ -359,6 +375,7 @@ class Scenario(_Scenario):
     command: Signal = Field(description="commanded position Com [m]")
     load: Signal = Field(description="external load FR [N]")
     controller: Controller
+    sensor: Sensor
     servovalve: Servovalve
     actuator: Actuator
     friction: Friction
@@ -366,6 +383,11 @@ class Scenario(_Scenario):
     @property
     def moving_mass(self) -> float:
         return self.actuator.mass
+
+    def steps_of(self, key: str) -> int:
+        """A duration key as a whole number of steps (validated)."""
+        table, name = key.split(".")
+        return round(getattr(getattr(self, table), name) / self.solver.dt)
 
     @property
     def hydraulic_damping(self) -> float:
@@ -376,7 +398,7 @@ class Scenario(_Scenario):
         a, v, c = self.actuator, self.servovalve, self.controller
         gp, gq = v.null_gains
         valve = gp / (gq + gp * a.leakage_coefficient)
-        damping = a.piston_area**2 * valve + a.viscous_coefficient
+        damping = a.piston_area**2 * valve + a.viscous_coefficient + self.stop_damping
         if v.dynamics == "instantaneous" and c.kind == "p-speed":
             damping += (a.piston_area * valve * gq * v.torque_motor_gain
                         / v.feedback_spring * c.speed_gain)
@@ -384,8 +406,17 @@ class Scenario(_Scenario):
 
     @property
     def stiffness(self) -> float:
-        """The aerodynamic spring ``KA`` where it pulls the jack back [N/m]."""
-        return max(self.actuator.aerodynamic_stiffness, 0.0)
+        """The aerodynamic spring ``KA`` where it pulls the jack back, and the elastic
+        stops' stiffness [N/m]."""
+        a = self.actuator
+        stops = a.stop_stiffness if a.end_stops == "elastic" else 0.0
+        return max(a.aerodynamic_stiffness, 0.0) + stops
+
+    @property
+    def stop_damping(self) -> float:
+        """The elastic stops' damping [N·s/m] (0 for inelastic stops)."""
+        a = self.actuator
+        return a.stop_damping if a.end_stops == "elastic" else 0.0
 
     @property
     def dt_limit(self) -> float:
@@ -406,7 +437,7 @@ class Scenario(_Scenario):
         decay = a.bulk_modulus * (flow_pressure + a.leakage_coefficient) * (
             1 / (a.chamber_volume - swept) + 1 / (a.chamber_volume + swept))
         return compressible_step_limit(
-            a.mass, a.viscous_coefficient + f.added_damping(),
+            a.mass, a.viscous_coefficient + self.stop_damping + f.added_damping(),
             a.hydraulic_stiffness() + self.stiffness + f.added_stiffness(), decay)
 
     @property
@@ -452,6 +483,17 @@ class Scenario(_Scenario):
         return self
 
     @model_validator(mode="after")
+    def _whole_steps(self):
+        for key in ("controller.sample_time", "controller.delay", "sensor.delay"):
+            table, name = key.split(".")
+            value = getattr(getattr(self, table), name)
+            k = round(value / self.solver.dt)
+            if value and not math.isclose(k * self.solver.dt, value, rel_tol=1e-9):
+                raise ValueError(f"{key} = {value!r}: must be a whole multiple of solver.dt = "
+                                 f"{self.solver.dt!r}")
+        return self
+
+    @model_validator(mode="after")
     def _trim_or_given(self):
         if self.solver.initial_state != "trim":
             return self
@@ -480,6 +522,22 @@ class Scenario(_Scenario):
                 "servovalve.dynamics = 'second-order': solver.method = 'event' solves "
                 "'instantaneous' and 'first-order' spools"
             )
+        imperfect = {
+            "servovalve.threshold": self.servovalve.threshold,
+            "servovalve.hysteresis": self.servovalve.hysteresis,
+            "controller.sample_time": self.controller.sample_time,
+            "controller.delay": self.controller.delay,
+            "sensor.noise": self.sensor.noise,
+            "sensor.quantum": self.sensor.quantum,
+            "sensor.delay": self.sensor.delay,
+        }
+        for key, value in imperfect.items():
+            if value:
+                raise ValueError(f"{key} = {value!r}: solver.method = 'event' needs it 0 "
+                                 "(a continuous, ideal loop)")
+        if self.actuator.end_stops != "inelastic":
+            raise ValueError("actuator.end_stops = 'elastic': solver.method = 'event' "
+                             "solves the 'inelastic' stops")
         if self.actuator.fluid != "incompressible":
             raise ValueError(
                 f"actuator.fluid = {self.actuator.fluid!r}: solver.method = 'event' solves "

@@ -3,7 +3,9 @@
 import warnings
 from pathlib import Path
 
-from .blocks import CONTROLLERS, FLUIDS, FRICTION_LAWS, SPOOL_DYNAMICS, VALVE_CHARACTERISTICS
+import numpy as np
+
+from .blocks import CONTROLLERS, END_STOPS, FLUIDS, FRICTION_LAWS, SPOOL_DYNAMICS, VALVE_CHARACTERISTICS
 from .core import stepping as kernel
 from .errors import StabilityWarning
 from .result import Result
@@ -112,6 +114,13 @@ def kernel_arguments(scenario: _Scenario) -> tuple:
             GDJ=control.speed_gain,
             CorMax=control.current_limit,
         ),
+        kernel.DigitalCoeffs(
+            sample_every=max(scenario.steps_of("controller.sample_time"), 1),
+            delay=scenario.steps_of("controller.delay"),
+            sensor_delay=scenario.steps_of("sensor.delay"),
+            quantum=scenario.sensor.quantum,
+        ),
+        sensor_noise(scenario),
         SPOOL_DYNAMICS[valve.dynamics],
         VALVE_CHARACTERISTICS[valve.characteristic],
         servovalve_coefficients(valve),
@@ -119,6 +128,7 @@ def kernel_arguments(scenario: _Scenario) -> tuple:
         stop_rule,
         fric,
         FLUIDS[jack.fluid],
+        END_STOPS[jack.end_stops],
         kernel.ActuatorCoeffs(
             AJ=jack.piston_area,
             MJ=jack.mass,
@@ -128,6 +138,8 @@ def kernel_arguments(scenario: _Scenario) -> tuple:
             XJM=jack.stroke_limit,
             BETA=jack.bulk_modulus,
             V0=jack.chamber_volume,
+            KS=jack.stop_stiffness,
+            CS=jack.stop_damping,
         ),
         initial_state(scenario),
     )
@@ -148,7 +160,18 @@ def servovalve_coefficients(valve) -> kernel.ServovalveCoeffs:
         PR=valve.return_pressure,
         KV=valve.orifice_coefficient,
         CN=valve.null_leakage,
+        ITH=valve.threshold,
+        IHY=valve.hysteresis,
     )
+
+
+def sensor_noise(scenario) -> np.ndarray:
+    """The sensor's white noise [m] at every step, from its seed (empty: no noise)."""
+    sensor = scenario.sensor
+    if sensor.noise == 0:
+        return np.empty(0)
+    rng = np.random.default_rng(sensor.seed)
+    return rng.normal(0.0, sensor.noise, scenario.solver.steps + 1)
 
 
 def _warn_if_chattering(scenario: _Scenario) -> None:

@@ -48,6 +48,9 @@ VALVE_ORIFICE = 1
 FLUID_INCOMPRESSIBLE = 0
 FLUID_COMPRESSIBLE = 1
 
+STOPS_INELASTIC = 0
+STOPS_ELASTIC = 1
+
 FRICTION_NONE = 0
 FRICTION_STICK_SLIP = 1
 FRICTION_LOAD_SENSITIVE = 2
@@ -83,7 +86,7 @@ class ServovalveCoeffs(NamedTuple):
     [-] (second order), spool end stop ``XSM`` [m], pressure gain ``GP`` [Pa/m], flow
     gain ``GQ`` [m²/s], supply ``PS`` and return ``PR`` pressures [Pa], orifice
     coefficient ``KV`` [m²/(s·√Pa)] and laminar null leakage ``CN`` [m³/(s·Pa)] (orifice
-    characteristic)."""
+    characteristic), the torque motor's threshold ``ITH`` [A] and hysteresis ``IHY`` [A]."""
 
     GM: float
     KFS: float
@@ -97,6 +100,8 @@ class ServovalveCoeffs(NamedTuple):
     PR: float
     KV: float
     CN: float
+    ITH: float
+    IHY: float
 
 
 class ActuatorCoeffs(NamedTuple):
@@ -104,7 +109,8 @@ class ActuatorCoeffs(NamedTuple):
     ``CJ`` [N·s/m], leakage across the piston ``CL`` [m³/(s·Pa)], aerodynamic
     stiffness ``KA`` [N/m] (the load grows by ``KA·XJ``), end-stop position ``XJM`` [m],
     fluid bulk modulus ``BETA`` [Pa] and chamber volume ``V0`` [m³] (jack centred,
-    lines included; compressible fluid)."""
+    lines included; compressible fluid), end-stop stiffness ``KS`` [N/m] and damping
+    ``CS`` [N·s/m] (elastic stops)."""
 
     AJ: float
     MJ: float
@@ -114,6 +120,20 @@ class ActuatorCoeffs(NamedTuple):
     XJM: float
     BETA: float
     V0: float
+    KS: float
+    CS: float
+
+
+class DigitalCoeffs(NamedTuple):
+    """Sampled control and sensing: the controller runs every ``sample_every`` steps
+    and holds its output (zero-order hold), which reaches the valve ``delay`` steps
+    later; the position sensor reads ``sensor_delay`` steps late, adds noise (an array
+    given to the loop) and rounds to ``quantum`` [m] (0: no rounding)."""
+
+    sample_every: int
+    delay: int
+    sensor_delay: int
+    quantum: float
 
 
 class InitialState(NamedTuple):
@@ -202,6 +222,16 @@ def controller_current(kind, err, err_prev, dxj, integral, derivative, dt, c):
     if (kind == CONTROLLER_PI or kind == CONTROLLER_PID) and (cor == u or err * u < 0.0):
         integral += dt * c.GI * err
     return cor, integral, derivative
+
+
+# ------------------------------------------------------ torque motor imperfections
+@njit(cache=True)
+def torque_motor_current(cor, magnet, c):
+    """The current the torque motor acts on [A], and its hysteresis state [A]: a play
+    of width ``IHY`` (the state follows ``cor`` within ±IHY/2), then a threshold dead
+    band ``±ITH`` (the paper names both as assumptions it leaves out)."""
+    magnet = _clamp(magnet, cor - 0.5 * c.IHY, cor + 0.5 * c.IHY)
+    return _sign(magnet) * max(abs(magnet) - c.ITH, 0.0), magnet
 
 
 # ------------------------------------------------- servovalve, spool (§2.2.1, Eq. 1)
@@ -432,6 +462,17 @@ def pressed_on_stop(xj, v, fatt, XJM):
 
 
 @njit(cache=True)
+def elastic_stop_force(xj, v, c):
+    """Contact force of elastic end stops [N]: ``−KS·δ − CS·DXJ`` beyond ``±XJM`` (``δ``
+    the penetration), pushing only, never pulling."""
+    if xj > c.XJM:
+        return min(-c.KS * (xj - c.XJM) - c.CS * v, 0.0)
+    if xj < -c.XJM:
+        return max(-c.KS * (xj + c.XJM) - c.CS * v, 0.0)
+    return 0.0
+
+
+@njit(cache=True)
 def inelastic_end_stops(xj, v, XJM):
     """Clamp ``XJ`` to ``±XJM`` [m]; a velocity pointing into the stop is zeroed."""
     if xj > XJM:
@@ -443,8 +484,8 @@ def inelastic_end_stops(xj, v, XJM):
 
 # ------------------------------------------------------------------- the loop (§4)
 @njit(cache=True)
-def run_steps(com, fr, dt, every, controller, ctrl, spool, characteristic, valve, friction,
-              stop_rule, fric, fluid, jack, initial):
+def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, characteristic,
+              valve, friction, stop_rule, fric, fluid, stops, jack, initial):
     """Step the servomechanism from ``initial`` over the grid ``t[i] = i·dt``, ``i = 0…N``.
 
     ``com`` and ``fr`` hold the command [m] and the external load signal [N] at every
@@ -452,13 +493,17 @@ def run_steps(com, fr, dt, every, controller, ctrl, spool, characteristic, valve
     jack on a velocity reversal (SPEC §3, Eq. 5). Each step, from the state
     ``(XS[i], XJ[i], V[i])`` and the controller's:
 
-    1. ``Err = Com - XJ``; ``Cor`` from the controller; ``FR = FR_signal + KA·XJ``;
+    1. ``Err = Com - XJ``; the controller sees the sensed position (delayed, noisy,
+       quantised) at its sample instants; its held, delayed ``Cor`` goes through the
+       torque motor's hysteresis and threshold; ``FR = FR_signal + KA·XJ``;
     2. ``XS[i+1]`` from the spool dynamics and the spool end stops;
     3. ``P12`` from ``XS[i+1]`` and ``V[i]`` (incompressible), or ``P1[i] − P2[i]``;
-    4. ``Fatt = AJ·P12 - FR - CJ·V[i]``; ``FF`` from the friction law;
+    4. ``Fatt = AJ·P12 - FR - CJ·V[i]`` (+ the elastic stops' contact force); ``FF``
+       from the friction law;
     5. ``V' = V[i] + dt·(Fatt - FF)/MJ``, zeroed on a reversal where the law says so;
     6. ``XJ[i+1] = XJ[i] + dt·V[i+1]``;
-    7. inelastic end stops; the friction state (LuGre, Dahl) follows ``V[i+1]``;
+    7. inelastic end stops (elastic ones act in step 4); the friction state (LuGre,
+       Dahl) follows ``V[i+1]``;
        a compressible fluid's chamber pressures follow
        ``dP1/dt = β/V1·(Q1 − AJ·V − CL·P12)``, ``dP2/dt = β/V2·(AJ·V + CL·P12 − Q2)``
        with ``V[i+1]``, ``V1,2 = V0 ± AJ·XJ[i]``, held within [PR, PS].
@@ -472,10 +517,14 @@ def run_steps(com, fr, dt, every, controller, ctrl, spool, characteristic, valve
     n_steps = com.size - 1
     n_rows = n_steps // every + 1 + (1 if n_steps % every else 0)
     traces = np.empty((n_rows, len(TRACE_CHANNELS)))
-    AJ, MJ, CJ, CL, KA, XJM, BETA, V0 = jack
+    AJ, MJ, CJ, CL, KA, XJM = jack.AJ, jack.MJ, jack.CJ, jack.CL, jack.KA, jack.XJM
+    BETA, V0 = jack.BETA, jack.V0
 
     xs, dxs, xj, v, integral, p1, p2 = initial
     z, derivative, err_prev = 0.0, 0.0, com[0] - xj
+    sensed = np.full(digital.sensor_delay + 1, xj)
+    outputs = np.empty(digital.delay + 1)
+    held, magnet = 0.0, 0.0
     row, next_row = 0, 0
     last_nonzero_err, sign_change, rest_start = 0.0, -1, 0
     reversals, power_sum = 0, 0.0
@@ -488,11 +537,24 @@ def run_steps(com, fr, dt, every, controller, ctrl, spool, characteristic, valve
         if v != 0.0:
             rest_start = i + 1
 
-        cor, integral_next, derivative = controller_current(
-            controller, err, err_prev, v, integral, derivative, dt, ctrl
-        )
+        sensed[i % sensed.size] = xj
+        measured = sensed[(i + 1) % sensed.size] + (noise[i] if noise.size else 0.0)
+        if digital.quantum > 0.0:
+            measured = digital.quantum * np.round(measured / digital.quantum)
+        if i % digital.sample_every == 0:
+            held, integral, derivative = controller_current(
+                controller, com[i] - measured, err_prev, v, integral, derivative,
+                dt * digital.sample_every, ctrl
+            )
+            err_prev = com[i] - measured
+        if i == 0:
+            outputs[:] = held
+            magnet = held
+        outputs[i % outputs.size] = held
+        cor = outputs[(i + 1) % outputs.size]
+        acting, magnet = torque_motor_current(cor, magnet, valve)
         load = fr[i] + KA * xj
-        xs_next, dxs_next = spool_position(spool, xs, dxs, cor, dt, valve)
+        xs_next, dxs_next = spool_position(spool, xs, dxs, acting, dt, valve)
         if fluid == FLUID_COMPRESSIBLE:
             p12 = p1 - p2
             q1, q2 = chamber_flows(characteristic, xs_next, p1, p2, valve)
@@ -500,7 +562,10 @@ def run_steps(com, fr, dt, every, controller, ctrl, spool, characteristic, valve
             p12 = differential_pressure(characteristic, xs_next, v, AJ, CL, valve)
             q1 = AJ * v + CL * p12
         fatt = AJ * p12 - load - CJ * v
-        if pressed_on_stop(xj, v, fatt, XJM):
+        if stops == STOPS_ELASTIC:
+            fatt += elastic_stop_force(xj, v, jack)
+            ff = friction_force(friction, v, fatt, load, z, fric)
+        elif pressed_on_stop(xj, v, fatt, XJM):
             ff = 0.0
         else:
             ff = friction_force(friction, v, fatt, load, z, fric)
@@ -524,7 +589,10 @@ def run_steps(com, fr, dt, every, controller, ctrl, spool, characteristic, valve
         v_next = v + dt * (fatt - ff) / MJ
         if stop_rule and v != 0.0 and v_next * v <= 0.0:
             v_next = 0.0
-        xj_next, v_next = inelastic_end_stops(xj + dt * v_next, v_next, XJM)
+        if stops == STOPS_ELASTIC:
+            xj_next = xj + dt * v_next
+        else:
+            xj_next, v_next = inelastic_end_stops(xj + dt * v_next, v_next, XJM)
 
         if v * v_next < 0.0:
             reversals += 1
@@ -535,7 +603,6 @@ def run_steps(com, fr, dt, every, controller, ctrl, spool, characteristic, valve
             p1 = _clamp(p1 + dt * BETA / (V0 + AJ * xj) * (q1 - piston), valve.PR, valve.PS)
             p2 = _clamp(p2 + dt * BETA / (V0 - AJ * xj) * (piston - q2), valve.PR, valve.PS)
         xs, dxs, xj, v = xs_next, dxs_next, xj_next, v_next
-        integral, err_prev = integral_next, err
 
     final_error = com[n_steps] - xj
     rest_index = rest_start if v == 0.0 else -1
