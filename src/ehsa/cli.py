@@ -211,6 +211,52 @@ def friction_map(
     typer.echo(f"wrote {path}")
 
 
+@app.command()
+def bode(
+    scenario: ScenarioArg,
+    amplitude: Annotated[float, typer.Option(help="command amplitude [m]")] = 1e-4,
+    frequencies: Annotated[str | None, typer.Option(help="comma-separated [Hz]; default 1 … 300 Hz")] = None,
+    at: Annotated[float, typer.Option(help="report the phase at this frequency [Hz]")] = 10.0,
+    set_: SetOption = None,
+    out: OutOption = Path("results"),
+) -> None:
+    """Frequency response XJ/Com from sine sweeps of the nonlinear model at one
+    amplitude, beside the linearised model; −3 dB bandwidth and the phase at --at."""
+    import numpy as np
+
+    from .errors import ScenarioError
+    from .plotting import plot_bode, save_figure
+    from .result import provenance
+    from .scenario import load_scenario
+    from .studies import bode as study
+
+    resolved = load_scenario(scenario, _overrides(set_))
+    if resolved.kind != "ehsa":
+        raise ScenarioError(f"scenario {scenario!r}: bode needs a servomechanism (kind = 'ehsa')")
+    try:
+        grid = ([float(f) for f in frequencies.split(",")] if frequencies
+                else list(np.logspace(0, np.log10(300), 12)))
+    except ValueError:
+        raise ScenarioError(f"--frequencies = {frequencies!r}: expected numbers [Hz], e.g. 1,10,100") from None
+    if not at > 0:
+        raise ScenarioError(f"--at = {at!r}: must be > 0 [Hz]")
+    result = study(resolved, amplitude, grid)
+    _print_table(
+        ["f [Hz]", "gain [dB]", "phase [deg]", "linear gain [dB]", "linear phase [deg]"],
+        [[f"{f:.4g}", f"{g:.3f}", f"{p:.2f}", f"{lg:.3f}", f"{lp:.2f}"]
+         for f, g, p, lg, lp in zip(result.frequency, result.db(result.gain), result.phase,
+                                    result.db(result.linear_gain), result.linear_phase)])
+    for name, linear in (("nonlinear", False), ("linearised", True)):
+        band = result.bandwidth(linear)
+        typer.echo(f"{name}: −3 dB bandwidth {_g(band)} Hz, phase at {at:g} Hz "
+                   f"{result.phase_at(at, linear):.2f} deg")
+    stem = Path(scenario).stem
+    path = out / f"{stem}-bode.png"
+    save_figure(plot_bode(result, f"{stem}: XJ/Com, dt = {resolved.solver.dt:g} s"), path,
+                provenance(resolved))
+    typer.echo(f"wrote {path}")
+
+
 @app.command("valve-curves")
 def valve_curves(
     scenario: Annotated[str, typer.Argument(help="preset or TOML file (its [servovalve])")] = "pcomg2",

@@ -247,6 +247,31 @@ def plot_valve_curves(curves) -> Figure:
     return figure
 
 
+def plot_bode(bode, title: str) -> Figure:
+    """Gain [dB] and phase [deg] of XJ/Com: the nonlinear sweep beside the linearised
+    model, with the −3 dB bandwidths marked."""
+    figure = Figure(figsize=(9, 7.5), layout="constrained")
+    gain, phase = figure.subplots(2, 1, sharex=True)
+    label = f"nonlinear, amplitude {bode.amplitude * MM:g} mm"
+    gain.semilogx(bode.frequency, bode.db(bode.gain), "o-", label=label)
+    gain.semilogx(bode.frequency, bode.db(bode.linear_gain), "k--", label="linearised")
+    phase.semilogx(bode.frequency, bode.phase, "o-", label=label)
+    phase.semilogx(bode.frequency, bode.linear_phase, "k--", label="linearised")
+    for linear, style in ((False, "C0:"), (True, "k:")):
+        band = bode.bandwidth(linear)
+        if band:
+            gain.axvline(band, color=style[:-1], ls=":", lw=1)
+    gain.axhline(bode.db(bode.gain)[0] - 3, color="grey", lw=0.8)
+    gain.set_ylabel("|XJ/Com| [dB]")
+    phase.set_ylabel("phase [deg]")
+    phase.set_xlabel("frequency [Hz]")
+    for ax in (gain, phase):
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    figure.suptitle(title)
+    return figure
+
+
 def save_figure(figure: Figure, path: str | Path, provenance: str) -> Path:
     """Save ``figure`` as PNG, whole or not at all; ``provenance`` (ehsa version and the
     resolved scenario) goes into the PNG's text chunks and its first line on the canvas."""

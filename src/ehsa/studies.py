@@ -217,3 +217,74 @@ def valve_curves(scenario, points: int = 801) -> ValveCurves:
     span = v.supply_pressure - v.return_pressure
     return ValveCurves(xs, pressure, flow, np.clip(v.pressure_gain * xs, -span, span),
                        v.flow_gain * xs, gp, gq)
+
+
+@dataclass(frozen=True)
+class Bode:
+    """Frequency response of ``XJ/Com``: the nonlinear model from sine sweeps at one
+    amplitude, and the linearised model."""
+
+    frequency: np.ndarray  # [Hz]
+    amplitude: float  # [m]
+    gain: np.ndarray  # nonlinear, |XJ₁|/A (first harmonic)
+    phase: np.ndarray  # nonlinear [deg]
+    linear_gain: np.ndarray
+    linear_phase: np.ndarray  # [deg]
+
+    @staticmethod
+    def db(gain: np.ndarray) -> np.ndarray:
+        return 20 * np.log10(gain)
+
+    def bandwidth(self, linear: bool = False) -> float | None:
+        """The first frequency where the gain falls 3 dB below its low-frequency value
+        [Hz] (log-interpolated); None if it never does within the sweep."""
+        db = self.db(self.linear_gain if linear else self.gain)
+        below = np.flatnonzero(db < db[0] - 3)
+        if not below.size:
+            return None
+        j = below[0]
+        if j == 0:
+            return float(self.frequency[0])
+        f0, f1 = np.log10(self.frequency[j - 1]), np.log10(self.frequency[j])
+        fraction = (db[0] - 3 - db[j - 1]) / (db[j] - db[j - 1])
+        return float(10 ** (f0 + fraction * (f1 - f0)))
+
+    def phase_at(self, frequency: float, linear: bool = False) -> float:
+        """The phase [deg] at ``frequency`` [Hz], log-interpolated."""
+        phase = np.unwrap(np.radians(self.linear_phase if linear else self.phase))
+        return float(np.degrees(np.interp(np.log10(frequency), np.log10(self.frequency), phase)))
+
+
+def bode(scenario, amplitude: float, frequencies: Sequence[float], settle: float = 0.05,
+         measure: int = 3) -> Bode:
+    """Sine sweeps of the command (``offset`` = the scenario's initial command) at each
+    frequency: the first ``settle`` seconds (at least four periods) are discarded, the
+    first harmonic of XJ over the next ``measure`` periods is fitted by least squares."""
+    from .linear import command_response
+
+    if not amplitude > 0:
+        raise ScenarioError(f"--amplitude = {amplitude!r}: must be > 0 [m]")
+    frequencies = np.asarray(sorted(frequencies), float)
+    if not frequencies.size or np.any(frequencies <= 0):
+        raise ScenarioError(f"--frequencies: must be positive [Hz], got {frequencies.tolist()}")
+    dt = scenario.solver.dt
+    offset = scenario.command.value(0.0)
+    gains, phases = [], []
+    for f in frequencies:
+        every = max(1, int(1 / (f * 400 * dt)))
+        start = max(settle, 4 / f)
+        steps = every * int(np.ceil((start + measure / f) / dt / every))
+        result = simulate(scenario.updated({
+            "command.kind": "sine", "command.offset": offset, "command.amplitude": amplitude,
+            "command.frequency": float(f), "command.phase": 0.0, "command.time": 0.0,
+            "solver.duration": steps * dt, "solver.output_dt": every * dt,
+        }))
+        keep = result.t >= start
+        t, xj = result.t[keep], result.xj[keep]
+        basis = np.column_stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t), np.ones_like(t)])
+        (s, c, _), *_ = np.linalg.lstsq(basis, xj, rcond=None)
+        gains.append(np.hypot(s, c) / amplitude)
+        phases.append(np.degrees(np.arctan2(c, s)))
+    linear = command_response(scenario, frequencies)
+    return Bode(frequencies, amplitude, np.array(gains), np.degrees(np.unwrap(np.radians(phases))),
+                np.abs(linear), np.degrees(np.unwrap(np.angle(linear))))

@@ -96,3 +96,38 @@ def test_stepping_converges_at_first_order(run, case, variant):
               for dt in (4e-7, 2e-7, 1e-7)]
     ratios = [errors[0] / errors[1], errors[1] / errors[2]]
     assert ratios == pytest.approx([2.0, 2.0], abs=0.05)
+
+
+LIBRARY_VARIANTS = {
+    "pi": {"controller.kind": "pi"},
+    "pid": {"controller.kind": "pid", "command.kind": "ramp", "command.initial": 0.0,
+            "command.amplitude": 2e-4, "command.time": 0.0, "command.duration": 0.01},
+    "compressible": {"actuator.fluid": "compressible"},
+    "orifice at null": {"servovalve.characteristic": "orifice", "command.amplitude": 1e-6},
+}
+
+
+@pytest.mark.parametrize("variant", LIBRARY_VARIANTS)
+def test_library_linearisation_matches_the_stepping(run, variant):
+    """ehsa.linear's LTI (controller states, compressible pressure, gains at null)
+    against the fixed-step model, frictionless and unsaturated (the PID follows a ramp:
+    a step would kick its derivative into saturation)."""
+    from ehsa.linear import linear_system as library
+
+    r = run("pcomg2", {**FRICTIONLESS, **LIBRARY_VARIANTS[variant], "solver.dt": 1e-7})
+    _, xj, _ = signal.lsim(library(r.scenario), np.column_stack([r.com, np.zeros_like(r.t)]), r.t)
+    tolerance = 2e-3 if variant == "orifice at null" else 1e-4
+    assert np.max(np.abs(r.xj - xj)) < tolerance * np.max(np.abs(r.xj))
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_library_linearisation_equals_the_hand_derived_system(variant):
+    import ehsa
+    from ehsa.linear import command_response
+
+    s = ehsa.load_scenario("pcomg2", VARIANTS[variant])
+    hand = linear_system(s)
+    frequencies = np.logspace(-1, 3, 20)
+    expected = [(hand.C @ np.linalg.solve(2j * np.pi * f * np.eye(len(hand.A)) - hand.A,
+                                          hand.B[:, 0]))[0] for f in frequencies]
+    assert np.allclose(command_response(s, frequencies), expected, rtol=1e-9)

@@ -1,0 +1,109 @@
+"""The linearised servomechanism: the frictionless, unsaturated model as an LTI system.
+
+Inputs ``(Com, FR)`` [m, N], output ``XJ`` [m]; the valve's gains at null (``GP``, ``GQ``;
+the orifice characteristic's implied ones), piston leakage, the aerodynamic spring and
+each controller, spool and fluid option. The states are assembled by name, each
+derivative a linear combination of states and inputs::
+
+    controller   u = GAP·E + I + D − GDJ·DXJ,  E = Com − XJ
+                 dI/dt = GI·E (pi, pid);  D = GD·(E − w)/TF, dw/dt = (E − w)/TF (pd, pid;
+                 with TF = 0, D = −GD·DXJ)
+    spool        XS = K·u;  dXS/dt = (K·u − XS)/TS;  or  d²XS/dt² = ωS²·(K·u − XS) − 2ζS·ωS·dXS/dt
+    jack         MJ·dDXJ/dt = AJ·P12 − CJ·DXJ − FR − KA·XJ
+    pressure     P12 = GP·(XS − AJ·DXJ/GQ)/(1 + GP·CL/GQ)   (incompressible)
+                 dP12/dt = (2β/V0)·(GQ·XS − (GQ/GP + CL)·P12 − AJ·DXJ)   (compressible)
+
+with ``K = GM/KFS``. Digital sampling, sensor effects and the torque motor's
+imperfections are left out (they are not linear time-invariant).
+"""
+
+from collections import defaultdict
+
+import numpy as np
+from scipy import signal
+
+Expression = dict  # name → coefficient; names are states or the inputs "com", "fr"
+
+
+def _scaled(expression: Expression, factor: float) -> Expression:
+    return {name: factor * value for name, value in expression.items()}
+
+
+def _sum(*expressions: Expression) -> Expression:
+    total = defaultdict(float)
+    for expression in expressions:
+        for name, value in expression.items():
+            total[name] += value
+    return dict(total)
+
+
+def linear_system(scenario) -> signal.StateSpace:
+    """The LTI system of a servomechanism scenario, from ``(Com, FR)`` to ``XJ``."""
+    c, v, a = scenario.controller, scenario.servovalve, scenario.actuator
+    gp, gq = v.null_gains
+    derivatives: dict[str, Expression] = {}
+    error = {"com": 1.0, "xj": -1.0}
+
+    current = _scaled(error, c.proportional_gain)
+    if c.kind == "p-speed":
+        current = _sum(current, {"v": -c.speed_gain})
+    if c.kind in ("pi", "pid"):
+        derivatives["integral"] = _scaled(error, c.integral_gain)
+        current = _sum(current, {"integral": 1.0})
+    if c.kind in ("pd", "pid"):
+        if c.derivative_filter_time > 0:
+            lag = _sum(error, {"filter": -1.0})
+            derivatives["filter"] = _scaled(lag, 1 / c.derivative_filter_time)
+            current = _sum(current, _scaled(lag, c.derivative_gain / c.derivative_filter_time))
+        else:
+            current = _sum(current, {"v": -c.derivative_gain})
+
+    target = _scaled(current, v.torque_motor_gain / v.feedback_spring)
+    if v.dynamics == "instantaneous":
+        spool = target
+    elif v.dynamics == "first-order":
+        derivatives["xs"] = _scaled(_sum(target, {"xs": -1.0}), 1 / v.time_constant)
+        spool = {"xs": 1.0}
+    else:
+        w, z = v.natural_frequency, v.damping_ratio
+        derivatives["xs"] = {"dxs": 1.0}
+        derivatives["dxs"] = _sum(_scaled(_sum(target, {"xs": -1.0}), w**2), {"dxs": -2 * z * w})
+        spool = {"xs": 1.0}
+
+    if a.fluid == "compressible":
+        k = 2 * a.bulk_modulus / a.chamber_volume
+        derivatives["p12"] = _sum(_scaled(spool, k * gq),
+                                  {"p12": -k * (gq / gp + a.leakage_coefficient),
+                                   "v": -k * a.piston_area})
+        pressure = {"p12": 1.0}
+    else:
+        gain = gp / (1 + gp * a.leakage_coefficient / gq)
+        pressure = _sum(_scaled(spool, gain), {"v": -gain * a.piston_area / gq})
+    derivatives["xj"] = {"v": 1.0}
+    derivatives["v"] = _scaled(_sum(_scaled(pressure, a.piston_area),
+                                    {"v": -a.viscous_coefficient, "fr": -1.0,
+                                     "xj": -a.aerodynamic_stiffness}), 1 / a.mass)
+
+    states = list(derivatives)
+    A = np.zeros((len(states), len(states)))
+    B = np.zeros((len(states), 2))
+    for i, state in enumerate(states):
+        for name, value in derivatives[state].items():
+            if name in ("com", "fr"):
+                B[i, ("com", "fr").index(name)] += value
+            else:
+                A[i, states.index(name)] += value
+    C = np.zeros((1, len(states)))
+    C[0, states.index("xj")] = 1.0
+    return signal.StateSpace(A, B, C, np.zeros((1, 2)))
+
+
+def command_response(scenario, frequencies_hz: np.ndarray) -> np.ndarray:
+    """The complex frequency response ``XJ/Com = C·(jω·I − A)⁻¹·B`` at
+    ``frequencies_hz`` (solved directly: no transfer-function polynomials)."""
+    system = linear_system(scenario)
+    identity = np.eye(system.A.shape[0])
+    return np.array([
+        (system.C @ np.linalg.solve(2j * np.pi * f * identity - system.A, system.B[:, 0]))[0]
+        for f in np.asarray(frequencies_hz)
+    ])
