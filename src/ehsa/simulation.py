@@ -114,12 +114,7 @@ def kernel_arguments(scenario: _Scenario) -> tuple:
             GDJ=control.speed_gain,
             CorMax=control.current_limit,
         ),
-        kernel.DigitalCoeffs(
-            sample_every=max(scenario.steps_of("controller.sample_time"), 1),
-            delay=scenario.steps_of("controller.delay"),
-            sensor_delay=scenario.steps_of("sensor.delay"),
-            quantum=scenario.sensor.quantum,
-        ),
+        digital_loop(scenario),
         sensor_noise(scenario),
         SPOOL_DYNAMICS[valve.dynamics],
         VALVE_CHARACTERISTICS[valve.characteristic],
@@ -163,6 +158,18 @@ def servovalve_coefficients(valve) -> kernel.ServovalveCoeffs:
         ITH=valve.threshold,
         IHY=valve.hysteresis,
     )
+
+
+def digital_loop(scenario) -> kernel.DigitalCoeffs | None:
+    """The sampling, delays and quantisation of the loop; None for the ideal loop."""
+    digital = kernel.DigitalCoeffs(
+        sample_every=max(scenario.steps_of("controller.sample_time"), 1),
+        delay=scenario.steps_of("controller.delay"),
+        sensor_delay=scenario.steps_of("sensor.delay"),
+        quantum=scenario.sensor.quantum,
+    )
+    ideal = digital == (1, 0, 0, 0.0) and scenario.sensor.noise == 0
+    return None if ideal else digital
 
 
 def sensor_noise(scenario) -> np.ndarray:

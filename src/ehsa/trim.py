@@ -10,8 +10,6 @@ current makes that balance. Both are one-dimensional roots (scipy's brentq). A
 compressible fluid starts with the chambers at ``(PS + PR)/2 ± P12/2``.
 """
 
-from scipy.optimize import brentq
-
 from .blocks import VALVE_CHARACTERISTICS
 from .core import stepping as kernel
 from .errors import ScenarioError
@@ -42,6 +40,8 @@ def initial_state(scenario) -> kernel.InitialState:
     if scenario.solver.initial_state == "given":
         return kernel.InitialState(xs=v.initial_position, dxs=0.0, xj=a.initial_position,
                                    v=a.initial_velocity, integral=0.0, p1=middle, p2=middle)
+    from scipy.optimize import brentq  # only trimming needs scipy: keep start-up light
+
     com, fr, ka = scenario.command.value(0.0), scenario.load.value(0.0), a.aerodynamic_stiffness
     limit = c.current_limit
     if c.kind in ("pi", "pid"):

@@ -128,7 +128,8 @@ class DigitalCoeffs(NamedTuple):
     """Sampled control and sensing: the controller runs every ``sample_every`` steps
     and holds its output (zero-order hold), which reaches the valve ``delay`` steps
     later; the position sensor reads ``sensor_delay`` steps late, adds noise (an array
-    given to the loop) and rounds to ``quantum`` [m] (0: no rounding)."""
+    given to the loop) and rounds to ``quantum`` [m] (0: no rounding). The loop takes
+    ``None`` for the ideal, continuous loop, and numba compiles that case without it."""
 
     sample_every: int
     delay: int
@@ -224,12 +225,30 @@ def controller_current(kind, err, err_prev, dxj, integral, derivative, dt, c):
     return cor, integral, derivative
 
 
+# ---------------------------------------------------- position sensor (digital loop)
+@njit(cache=True)
+def sensed_position(xj, i, sensed, slot, noise, digital):
+    """The position the controller reads at step ``i`` [m], and the ring buffer's next
+    slot: ``XJ`` from ``sensor_delay`` steps ago (``sensed`` holds them), plus noise,
+    rounded to ``quantum``."""
+    sensed[slot] = xj
+    slot = slot + 1 if slot + 1 < sensed.size else 0
+    measured = sensed[slot]
+    if noise.size:
+        measured += noise[i]
+    if digital.quantum > 0.0:
+        measured = digital.quantum * np.round(measured / digital.quantum)
+    return measured, slot
+
+
 # ------------------------------------------------------ torque motor imperfections
 @njit(cache=True)
 def torque_motor_current(cor, magnet, c):
     """The current the torque motor acts on [A], and its hysteresis state [A]: a play
     of width ``IHY`` (the state follows ``cor`` within ±IHY/2), then a threshold dead
     band ``±ITH`` (the paper names both as assumptions it leaves out)."""
+    if c.IHY == 0.0 and c.ITH == 0.0:
+        return cor, cor
     magnet = _clamp(magnet, cor - 0.5 * c.IHY, cor + 0.5 * c.IHY)
     return _sign(magnet) * max(abs(magnet) - c.ITH, 0.0), magnet
 
@@ -308,7 +327,9 @@ def differential_pressure(characteristic, xs, dxj, AJ, CL, c):
     root of :func:`orifice_load_flow`."""
     if characteristic == VALVE_ORIFICE:
         return orifice_pressure(xs, AJ * dxj, CL, c)
-    p12 = c.GP * (xs - AJ * dxj / c.GQ) / (1.0 + c.GP * CL / c.GQ)
+    p12 = c.GP * (xs - AJ * dxj / c.GQ)
+    if CL != 0.0:
+        p12 /= 1.0 + c.GP * CL / c.GQ
     return _clamp(p12, -c.PS, c.PS)
 
 
@@ -522,9 +543,10 @@ def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, chara
 
     xs, dxs, xj, v, integral, p1, p2 = initial
     z, derivative, err_prev = 0.0, 0.0, com[0] - xj
-    sensed = np.full(digital.sensor_delay + 1, xj)
-    outputs = np.empty(digital.delay + 1)
+    sensed = np.full(1 if digital is None else digital.sensor_delay + 1, xj)
+    outputs = np.empty(1 if digital is None else digital.delay + 1)
     held, magnet = 0.0, 0.0
+    sensor_slot, output_slot, countdown = 0, 0, 0
     row, next_row = 0, 0
     last_nonzero_err, sign_change, rest_start = 0.0, -1, 0
     reversals, power_sum = 0, 0.0
@@ -537,23 +559,31 @@ def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, chara
         if v != 0.0:
             rest_start = i + 1
 
-        sensed[i % sensed.size] = xj
-        measured = sensed[(i + 1) % sensed.size] + (noise[i] if noise.size else 0.0)
-        if digital.quantum > 0.0:
-            measured = digital.quantum * np.round(measured / digital.quantum)
-        if i % digital.sample_every == 0:
-            held, integral, derivative = controller_current(
-                controller, com[i] - measured, err_prev, v, integral, derivative,
-                dt * digital.sample_every, ctrl
+        # ring buffers: write at the slot, read the oldest value, which comes next
+        if digital is None:  # the ideal loop: numba prunes the other branch
+            cor, integral, derivative = controller_current(
+                controller, com[i] - xj, err_prev, v, integral, derivative, dt, ctrl
             )
-            err_prev = com[i] - measured
+            err_prev = com[i] - xj
+        else:
+            measured, sensor_slot = sensed_position(xj, i, sensed, sensor_slot, noise, digital)
+            if countdown == 0:
+                held, integral, derivative = controller_current(
+                    controller, com[i] - measured, err_prev, v, integral, derivative,
+                    dt * digital.sample_every, ctrl
+                )
+                err_prev = com[i] - measured
+                countdown = digital.sample_every
+            countdown -= 1
+            if i == 0:
+                outputs[:] = held
+            outputs[output_slot] = held
+            output_slot = output_slot + 1 if output_slot + 1 < outputs.size else 0
+            cor = outputs[output_slot]
         if i == 0:
-            outputs[:] = held
-            magnet = held
-        outputs[i % outputs.size] = held
-        cor = outputs[(i + 1) % outputs.size]
+            magnet = cor
         acting, magnet = torque_motor_current(cor, magnet, valve)
-        load = fr[i] + KA * xj
+        load = fr[i] + KA * xj if KA != 0.0 else fr[i]
         xs_next, dxs_next = spool_position(spool, xs, dxs, acting, dt, valve)
         if fluid == FLUID_COMPRESSIBLE:
             p12 = p1 - p2
