@@ -22,7 +22,6 @@ grid, so they compare row by row with a fixed-step run; ``steps`` counts the
 integrator's accepted steps.
 """
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np

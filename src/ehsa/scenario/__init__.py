@@ -1,0 +1,39 @@
+"""Scenarios: the configuration contract of SPEC §8, its validation and its sources.
+
+A scenario is a reference parameter set laid under a preset or a TOML file, then
+dotted-key overrides. Two kinds exist, chosen by the top-level ``kind`` key: ``"ehsa"``
+(the servomechanism, the default; reference set ``presets/reference.toml``, SPEC §7) and
+``"mechanism"`` (the friction test bench; ``presets/reference-mechanism.toml``). Every
+key is checked: unknown keys, wrong types, values outside their range and a step above
+the stability limit of the explicit stepping (SPEC §4) are
+:class:`~ehsa.errors.ScenarioError`.
+
+``tables`` holds the keys, ``kinds`` the two scenario classes and their cross-key
+checks, ``stability`` the step limits, ``loading`` the sources and error messages.
+"""
+
+from .kinds import SCENARIO_KINDS, MechanismScenario, Scenario, _Scenario
+from .loading import (
+    SHAPED_TABLES,
+    load_scenario,
+    parse_override,
+    preset_description,
+    presets,
+    reference_scenario,
+)
+from .stability import compressible_step_limit, explicit_step_limit
+
+__all__ = [
+    "SCENARIO_KINDS",
+    "SHAPED_TABLES",
+    "MechanismScenario",
+    "Scenario",
+    "_Scenario",
+    "compressible_step_limit",
+    "explicit_step_limit",
+    "load_scenario",
+    "parse_override",
+    "preset_description",
+    "presets",
+    "reference_scenario",
+]
