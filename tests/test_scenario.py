@@ -118,7 +118,7 @@ BAD_OVERRIDES = [
      r"solver\.method = 'event': needs friction\.model in stick-slip, load-sensitive, discontinuous, none, not 'lugre'"),
     ({"solver.method": "rk4"}, r"solver\.method = 'rk4': Input should be 'fixed-step' or 'event'"),
     ({"friction.model": "lugre", "solver.dt": 2.84e-6, "solver.output_dt": 2.84e-6},
-     r"solver\.dt = 2\.84e-06: must be below the stability limit dt²·k/MJ \+ 2·dt·c/MJ < 4 with c = AJ²·GP/\(GQ \+ GP·CL\) \+ CJ \(\+ σ1.*\) and k = KA \(\+ σ0\), = 2\.832e-06 s"),
+     r"solver\.dt = 2\.84e-06: must be below the stability limit dt²·k/MJ \+ 2·dt·c/MJ < 4 with c = AJ²·GP/\(GQ \+ GP·CL\) \+ CJ \(\+ σ1.*\) and k = KA \(\+ σ0, \+ the stops\), = 2\.832e-06 s"),
     ({"load.time": -0.1}, r"load\.time = -0\.1: Input should be greater than or equal to 0"),
     ({"friction.colour": "red"}, r"friction\.colour: unknown key \(allowed: model, static_force, dynamic_force"),
     ({"valve.gain": 1.0}, r"override 'valve\.gain': unknown table 'valve' \(allowed: solver, command, load"),

@@ -196,15 +196,13 @@ class Scenario(_Scenario):
         if self.actuator.fluid == "compressible":
             return ("4 − 2a − 2l − e + a·l > 0 (a = dt·(CJ + σ1)/MJ, l = dt·λ the chambers' "
                     "pressure decay, e = dt²·(Kh + KA + σ0)/MJ, Kh = β·AJ²·(1/V1 + 1/V2))")
-        plain = (not self.friction.added_stiffness() and not self.friction.added_damping()
-                 and not self.stiffness and self.actuator.leakage_coefficient == 0
-                 and self.hydraulic_damping == self.actuator.piston_area**2
-                 * self.servovalve.pressure_gain / self.servovalve.flow_gain
-                 + self.actuator.viscous_coefficient)
-        if plain:
+        a, v = self.actuator, self.servovalve
+        paper = explicit_step_limit(
+            a.mass, a.piston_area**2 * v.pressure_gain / v.flow_gain + a.viscous_coefficient, 0.0)
+        if self.dt_limit == paper:  # nothing beyond the paper's model changes the bound
             return "2·MJ/(AJ²·GP/GQ + CJ)"
         return ("dt²·k/MJ + 2·dt·c/MJ < 4 with c = AJ²·GP/(GQ + GP·CL) + CJ (+ σ1, + the "
-                "speed loop through an instantaneous spool) and k = KA (+ σ0),")
+                "stops' and the speed loop's damping) and k = KA (+ σ0, + the stops),")
 
     @model_validator(mode="after")
     def _spool_step(self):
