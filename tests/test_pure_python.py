@@ -24,7 +24,14 @@ json.dump(out, sys.stdout)
 """
 
 ARITHMETIC = [("pcomg2", {}), ("pcarg2-ls", {}), ("pcarg2-md", {}),
-              ("pcarg2", {"friction.model": "karnopp"}), ("coulomb-oscillator", {})]
+              ("pcarg2", {"friction.model": "karnopp"}), ("coulomb-oscillator", {}),
+              ("pcomg2", {"controller.kind": "pid", "controller.sample_time": 1e-5,
+                          "controller.delay": 2e-6, "sensor.delay": 3e-6, "sensor.quantum": 1e-7,
+                          "servovalve.hysteresis": 1e-4, "servovalve.threshold": 1e-5}),
+              ("pcarg2", {"servovalve.characteristic": "orifice", "actuator.fluid": "compressible",
+                          "servovalve.dynamics": "second-order", "actuator.end_stops": "elastic",
+                          "actuator.stroke_limit": 5e-6, "solver.initial_state": "trim",
+                          "load.initial": 1000.0, "load.time": 0.001})]
 TRANSCENDENTAL = [("pcomg2", {"friction.model": "lugre"}),
                   ("belt-stick-slip", {"friction.model": "dahl"}),
                   ("belt-stick-slip", {"friction.model": "stribeck"})]
