@@ -257,6 +257,39 @@ def bode(
     typer.echo(f"wrote {path}")
 
 
+@app.command()
+def sweep(
+    path: Annotated[Path, typer.Argument(help="sweep file (TOML)")],
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("sweep"),
+    workers: Annotated[int, typer.Option(help="processes; 0: all cores")] = 0,
+    resume: Annotated[bool, typer.Option(help="complete an interrupted sweep in --out")] = False,
+) -> None:
+    """Run a parameter sweep or Monte Carlo study into OUT/runs.parquet."""
+    import os
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from .errors import ScenarioError
+    from .sweep import finished_runs, load_sweep, run_sweep
+
+    if workers < 0:
+        raise ScenarioError(f"--workers = {workers}: must be ≥ 0 (0: all cores)")
+    plan = load_sweep(path)
+    done = len(finished_runs(out)) if resume else 0
+    columns = (TextColumn("runs"), BarColumn(), MofNCompleteColumn(),
+               TextColumn("{task.fields[rate]:.1f} runs/s"), TimeRemainingColumn())
+    with Progress(*columns, transient=True) as bar:
+        task = bar.add_task("sweep", total=plan.runs, completed=done, rate=0.0)
+
+        def advance(runs: int) -> None:
+            bar.advance(task, runs)
+            elapsed = bar.tasks[0].elapsed or 1e-9
+            bar.update(task, rate=(bar.tasks[0].completed - done) / elapsed)
+
+        table = run_sweep(plan, out, workers or os.cpu_count() or 1, resume, progress=advance)
+    typer.echo(f"{plan.runs} runs in {table}")
+
+
 @app.command("valve-curves")
 def valve_curves(
     scenario: Annotated[str, typer.Argument(help="preset or TOML file (its [servovalve])")] = "pcomg2",

@@ -199,7 +199,7 @@ class Scenario(_Scenario):
         a, v = self.actuator, self.servovalve
         paper = explicit_step_limit(
             a.mass, a.piston_area**2 * v.pressure_gain / v.flow_gain + a.viscous_coefficient, 0.0)
-        if self.dt_limit == paper:  # nothing beyond the paper's model changes the bound
+        if math.isclose(self.dt_limit, paper, rel_tol=1e-12):  # only the paper's terms
             return "2·MJ/(AJ²·GP/GQ + CJ)"
         return ("dt²·k/MJ + 2·dt·c/MJ < 4 with c = AJ²·GP/(GQ + GP·CL) + CJ (+ σ1, + the "
                 "stops' and the speed loop's damping) and k = KA (+ σ0, + the stops),")

@@ -1,0 +1,298 @@
+"""Parameter sweeps and Monte Carlo runs of a scenario.
+
+A sweep file (TOML) names a ``scenario`` (preset or path), a ``seed``, the number of
+``samples``, the ``metrics`` to keep (default: all), an ``[overrides]`` table of dotted
+keys for every run and a ``[parameters]`` table keyed by dotted key, each either a list
+(a grid axis; several lists make the full-factorial grid, crossed with the samples) or a
+distribution::
+
+    "friction.static_force" = [1800.0, 2000.0, 2200.0]
+    "servovalve.flow_gain" = {distribution = "normal", mean = 0.2, std = 0.01, bounds = [0.15, 0.25]}
+    "friction.dynamic_force" = {distribution = "lognormal", median = 1400.0, sigma = 0.1}
+    "load.amplitude" = {distribution = "uniform", low = 6000.0, high = 10000.0}
+
+Run ``r`` is grid point ``r // samples``, sample ``r % samples``; its random numbers come
+from ``numpy.random.default_rng([seed, r])``, so a run is reproducible alone and does not
+depend on how the runs are chunked. Bounds truncate a distribution exactly (inverse
+CDF of a uniform draw between the bounds' CDF values).
+
+Results: ``DIR/runs.parquet``, one row per run (``run``, ``seed``, ``status``,
+``message``, every swept parameter by its dotted key, every kept metric). Chunks of runs
+are written as part files under ``DIR/parts/`` (each whole or not at all) and compacted at
+the end, so an interrupted sweep keeps every finished chunk and ``resume`` runs only the
+missing ones.
+"""
+
+import itertools
+import math
+import tomllib
+from collections.abc import Callable, Iterable, Mapping
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import Field, ValidationError, model_validator
+
+from ._io import write_atomically
+from ._table import Table
+from .errors import ScenarioError
+from .result import METRICS
+
+
+class _Law(Table):
+    """A distribution; ``bounds = [low, high]`` truncates it."""
+
+    bounds: list[float] | None = None
+
+    @model_validator(mode="after")
+    def _pair(self):
+        if self.bounds is not None and len(self.bounds) != 2:
+            raise ValueError(f"bounds = {self.bounds!r}: must be [low, high]")
+        return self
+
+
+class Uniform(_Law):
+    distribution: Literal["uniform"]
+    low: float
+    high: float
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if not self.low < self.high:
+            raise ValueError(f"uniform: low = {self.low!r} must be below high = {self.high!r}")
+        return self
+
+    def ppf(self, q):
+        from scipy import stats
+
+        return stats.uniform(self.low, self.high - self.low).ppf(q)
+
+    def cdf(self, x):
+        from scipy import stats
+
+        return stats.uniform(self.low, self.high - self.low).cdf(x)
+
+
+class Normal(_Law):
+    distribution: Literal["normal"]
+    mean: float
+    std: float = Field(gt=0)
+
+    def ppf(self, q):
+        from scipy import stats
+
+        return stats.norm(self.mean, self.std).ppf(q)
+
+    def cdf(self, x):
+        from scipy import stats
+
+        return stats.norm(self.mean, self.std).cdf(x)
+
+
+class LogNormal(_Law):
+    """By its median and the standard deviation ``sigma`` of its logarithm."""
+
+    distribution: Literal["lognormal"]
+    median: float = Field(gt=0)
+    sigma: float = Field(gt=0)
+
+    def ppf(self, q):
+        from scipy import stats
+
+        return stats.lognorm(self.sigma, scale=self.median).ppf(q)
+
+    def cdf(self, x):
+        from scipy import stats
+
+        return stats.lognorm(self.sigma, scale=self.median).cdf(x)
+
+
+Distribution = Annotated[Uniform | Normal | LogNormal, Field(discriminator="distribution")]
+
+
+class SweepFile(Table):
+    """The sweep file's contract (see the module)."""
+
+    scenario: str
+    seed: int = Field(ge=0)
+    samples: int = Field(default=1, ge=1)
+    metrics: list[str] | None = None
+    overrides: dict[str, Any] = Field(default_factory=dict)
+    parameters: dict[str, list[Any] | Distribution] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        for name in self.metrics or []:
+            if name not in METRICS:
+                raise ValueError(f"metrics: {name!r} is not a metric (allowed: {', '.join(METRICS)})")
+        for key, value in self.parameters.items():
+            if isinstance(value, list) and not value:
+                raise ValueError(f"parameters.{key}: a grid axis needs at least one value")
+            if not isinstance(value, list) and value.bounds is not None:
+                low, high = value.bounds
+                if not low < high or not value.cdf(high) > value.cdf(low):
+                    raise ValueError(f"parameters.{key}.bounds = {list(value.bounds)}: must be "
+                                     "increasing and hold some probability")
+            if key in self.overrides:
+                raise ValueError(f"parameters.{key}: also in [overrides]; give it in one place")
+        return self
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep: its file's contract and where relative paths start."""
+
+    spec: SweepFile
+    folder: Path
+
+    @property
+    def grid_axes(self) -> dict[str, list]:
+        return {k: v for k, v in self.spec.parameters.items() if isinstance(v, list)}
+
+    @property
+    def distributions(self) -> dict[str, Any]:
+        return {k: v for k, v in self.spec.parameters.items() if not isinstance(v, list)}
+
+    @property
+    def runs(self) -> int:
+        """Number of runs: grid points × samples."""
+        return math.prod(len(v) for v in self.grid_axes.values()) * self.spec.samples
+
+    @property
+    def metrics(self) -> list[str]:
+        return self.spec.metrics or list(METRICS)
+
+    def parameters_of(self, run: int) -> dict[str, Any]:
+        """The swept values of run ``run`` (grid point, then draws from its own RNG)."""
+        if not 0 <= run < self.runs:
+            raise ValueError(f"run {run}: outside 0 … {self.runs - 1}")
+        axes = self.grid_axes
+        point = next(itertools.islice(itertools.product(*axes.values()), run // self.spec.samples, None))
+        values = dict(zip(axes, point))
+        rng = np.random.default_rng([self.spec.seed, run])
+        for key, law in self.distributions.items():
+            low, high = (0.0, 1.0) if law.bounds is None else (law.cdf(law.bounds[0]), law.cdf(law.bounds[1]))
+            values[key] = float(law.ppf(low + (high - low) * rng.random()))
+        return values
+
+    def scenario_source(self) -> str:
+        source = self.spec.scenario
+        path = Path(source)
+        return str(self.folder / path) if source.endswith(".toml") and not path.is_absolute() else source
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep file; errors name the key, the value and what is allowed."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"sweep {str(path)!r}: no such file")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise ScenarioError(f"sweep {str(path)!r}: not valid TOML ({error})") from None
+    try:
+        sweep = Sweep(SweepFile.model_validate(data), path.resolve().parent)
+    except ValidationError as error:
+        raise ScenarioError("; ".join(_describe(e) for e in error.errors())) from None
+    from .scenario import load_scenario
+
+    load_scenario(sweep.scenario_source(), sweep.spec.overrides)  # the base must be valid
+    return sweep
+
+
+def _describe(error: Mapping[str, Any]) -> str:
+    loc = [str(p) for p in error["loc"] if p not in ("uniform", "normal", "lognormal")]
+    key = ".".join(loc)
+    if error["type"] == "value_error":
+        return str(error["ctx"]["error"])
+    if error["type"] == "extra_forbidden":
+        return f"{key}: unknown key"
+    if error["type"] == "missing":
+        return f"{key}: missing (a required key here)"
+    return f"{key} = {error['input']!r}: {error['msg']}"
+
+
+def run_row(sweep: Sweep, run: int) -> dict[str, Any]:
+    """One run's row: its parameters, its status and the kept metrics (None where the
+    run is invalid, with the message)."""
+    from .scenario import load_scenario
+    from .simulation import simulate
+
+    parameters = sweep.parameters_of(run)
+    row = {"run": run, "seed": sweep.spec.seed, **parameters}
+    try:
+        scenario = load_scenario(sweep.scenario_source(), {**sweep.spec.overrides, **parameters})
+        metrics = simulate(scenario).metrics
+        row.update(status="ok", message="")
+    except ScenarioError as error:
+        metrics = {}
+        row.update(status="invalid", message=str(error))
+    row.update({name: metrics.get(name) for name in sweep.metrics})
+    return row
+
+
+def _run_chunk(sweep: Sweep, runs: list[int]) -> list[dict[str, Any]]:
+    return [run_row(sweep, run) for run in runs]
+
+
+def _part_path(folder: Path, first: int) -> Path:
+    return folder / "parts" / f"part-{first:09d}.parquet"
+
+
+def _write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    write_atomically(path, lambda tmp: pq.write_table(pa.Table.from_pylist(rows), tmp))
+
+
+def finished_runs(out: Path) -> set[int]:
+    """Run ids already written in ``out``'s part files."""
+    import pyarrow.parquet as pq
+
+    done = set()
+    for part in sorted((out / "parts").glob("part-*.parquet")):
+        done.update(pq.read_table(part, columns=["run"]).column("run").to_pylist())
+    return done
+
+
+def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = False,
+              chunk: int = 8, progress: Callable[[int], None] | None = None) -> Path:
+    """Run every (missing) run of ``sweep`` into ``out``; return ``out/runs.parquet``.
+
+    ``workers`` processes each take chunks of ``chunk`` runs; ``progress`` is called with
+    the number of runs each finished chunk adds.
+    """
+    out = Path(out)
+    if (out / "parts").exists() and not resume and any((out / "parts").iterdir()):
+        raise ScenarioError(f"--out {str(out)!r}: holds a sweep already; pass --resume to complete it")
+    done = finished_runs(out) if resume else set()
+    pending = [r for r in range(sweep.runs) if r not in done]
+    chunks = [pending[i:i + chunk] for i in range(0, len(pending), chunk)]
+    if workers <= 1:
+        results: Iterable = (_run_chunk(sweep, c) for c in chunks)
+        for rows in results:
+            _write_rows(_part_path(out, rows[0]["run"]), rows)
+            if progress:
+                progress(len(rows))
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for rows in pool.map(_run_chunk, itertools.repeat(sweep), chunks):
+                _write_rows(_part_path(out, rows[0]["run"]), rows)
+                if progress:
+                    progress(len(rows))
+    return compact(out)
+
+
+def compact(out: Path) -> Path:
+    """Gather the part files into ``runs.parquet``, sorted by run (whole or not at all)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    parts = [pq.read_table(p) for p in sorted((out / "parts").glob("part-*.parquet"))]
+    table = pa.concat_tables(parts, promote_options="default").sort_by("run")
+    path = out / "runs.parquet"
+    write_atomically(path, lambda tmp: pq.write_table(table, tmp))
+    return path

@@ -1,0 +1,151 @@
+"""Sweeps: their file's contract, reproducible runs, invalid runs as rows, resume."""
+
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+import ehsa
+from ehsa.sweep import finished_runs, load_sweep, run_sweep
+
+STUDY = """
+scenario = "pcomg2"
+seed = 7
+samples = 3
+metrics = ["final_error", "rest_time", "velocity_reversals"]
+
+[overrides]
+"solver.duration" = 0.025
+
+[parameters]
+"friction.static_force" = [1800.0, 2200.0]
+"servovalve.flow_gain" = {distribution = "normal", mean = 0.2, std = 0.01, bounds = [0.19, 0.21]}
+"load.amplitude" = {distribution = "lognormal", median = 1000.0, sigma = 0.2}
+"solver.dt" = [1e-6, 4e-6]
+"""
+
+
+@pytest.fixture
+def study(tmp_path):
+    path = tmp_path / "study.toml"
+    path.write_text(STUDY)
+    return load_sweep(path)
+
+
+def rows(path):
+    return pq.read_table(path).to_pylist()
+
+
+def test_runs_cross_the_grid_with_the_samples(study):
+    assert study.runs == 2 * 2 * 3
+    first, last = study.parameters_of(0), study.parameters_of(11)
+    assert (first["friction.static_force"], first["solver.dt"]) == (1800.0, 1e-6)
+    assert (last["friction.static_force"], last["solver.dt"]) == (2200.0, 4e-6)
+
+
+def test_a_run_depends_only_on_seed_and_run_id(study):
+    again = load_sweep(study.folder / "study.toml")
+    assert [study.parameters_of(r) for r in range(12)] == [again.parameters_of(r) for r in range(12)]
+    assert study.parameters_of(3) != study.parameters_of(4)
+
+
+def test_truncated_and_lognormal_draws(tmp_path):
+    path = tmp_path / "draws.toml"
+    path.write_text('scenario = "pcomg2"\nseed = 1\nsamples = 4000\n[parameters]\n'
+                    '"servovalve.flow_gain" = {distribution = "normal", mean = 0.2, std = 0.01, bounds = [0.19, 0.205]}\n'
+                    '"load.amplitude" = {distribution = "lognormal", median = 1000.0, sigma = 0.2}\n'
+                    '"friction.dynamic_force" = {distribution = "uniform", low = 1000.0, high = 1400.0}\n')
+    sweep = load_sweep(path)
+    draws = [sweep.parameters_of(r) for r in range(sweep.runs)]
+    gains = np.array([d["servovalve.flow_gain"] for d in draws])
+    assert gains.min() >= 0.19 and gains.max() <= 0.205
+    assert np.median([d["load.amplitude"] for d in draws]) == pytest.approx(1000.0, rel=0.02)
+    logs = np.log([d["load.amplitude"] for d in draws])
+    assert np.std(logs) == pytest.approx(0.2, rel=0.05)
+    uniform = np.array([d["friction.dynamic_force"] for d in draws])
+    assert uniform.min() >= 1000 and uniform.max() <= 1400
+    assert np.mean(uniform) == pytest.approx(1200, rel=0.01)
+
+
+def test_rows_equal_individual_runs(study, tmp_path):
+    table = rows(run_sweep(study, tmp_path / "out", workers=1))
+    assert [r["run"] for r in table] == list(range(12))
+    for row in table:
+        parameters = study.parameters_of(row["run"])
+        overrides = {"solver.duration": 0.025, **parameters}
+        if row["solver.dt"] == 4e-6:  # above the stability limit: a row, not an abort
+            assert row["status"] == "invalid" and "solver.dt = 4e-06" in row["message"]
+            assert row["final_error"] is None
+            continue
+        m = ehsa.simulate(ehsa.load_scenario("pcomg2", overrides)).metrics
+        assert row["status"] == "ok"
+        assert row["final_error"] == m["final_error"] and row["rest_time"] == m["rest_time"]
+        assert row["velocity_reversals"] == m["velocity_reversals"]
+
+
+def test_chunking_and_workers_do_not_change_the_table(study, tmp_path):
+    serial = rows(run_sweep(study, tmp_path / "a", workers=1, chunk=1))
+    parallel = rows(run_sweep(study, tmp_path / "b", workers=2, chunk=5))
+    assert serial == parallel
+
+
+def test_an_interrupted_sweep_resumes_without_recomputing(study, tmp_path):
+    out = tmp_path / "out"
+    calls = []
+
+    def crash_after_two_chunks(runs):
+        calls.append(runs)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(study, out, workers=1, chunk=4, progress=crash_after_two_chunks)
+    assert finished_runs(out) == set(range(8))  # two whole chunks kept
+    assert not (out / "runs.parquet").exists()
+    resumed = []
+    table = run_sweep(study, out, workers=1, chunk=4, resume=True, progress=resumed.append)
+    assert resumed == [4]  # only the missing chunk ran
+    assert rows(table) == rows(run_sweep(study, tmp_path / "fresh", workers=1))
+
+
+def test_a_second_sweep_into_the_same_folder_needs_resume(study, tmp_path):
+    run_sweep(study, tmp_path / "out", workers=1)
+    with pytest.raises(ehsa.ScenarioError, match=r"holds a sweep already; pass --resume"):
+        run_sweep(study, tmp_path / "out", workers=1)
+
+
+@pytest.mark.parametrize("text, message", [
+    ('scenario = "pcomg2"\nseed = 1\ncolour = 3\n', r"colour: unknown key"),
+    ('scenario = "pcomg2"\n', r"seed: missing"),
+    ('scenario = "pcomg2"\nseed = -2\n', r"seed = -2: Input should be greater than or equal to 0"),
+    ('scenario = "pcomg2"\nseed = 1\nmetrics = ["speed"]\n', r"metrics: 'speed' is not a metric"),
+    ('scenario = "pcomg2"\nseed = 1\n[parameters]\n"solver.dt" = []\n', r"parameters\.solver\.dt: a grid axis needs at least one value"),
+    ('scenario = "pcomg2"\nseed = 1\n[parameters]\n"load.amplitude" = {distribution = "cauchy"}\n', r"parameters\.load\.amplitude"),
+    ('scenario = "pcomg2"\nseed = 1\n[parameters]\n"load.amplitude" = {distribution = "normal", mean = 1.0, std = 0.0}\n',
+     r"std = 0\.0: Input should be greater than 0"),
+    ('scenario = "pcomg2"\nseed = 1\n[parameters]\n"load.amplitude" = {distribution = "normal", mean = 1.0, std = 1.0, bounds = [2.0, 1.0]}\n',
+     r"bounds = \[2\.0, 1\.0\]: must be increasing"),
+    ('scenario = "pcomg2"\nseed = 1\n[overrides]\n"solver.dt" = 1e-6\n[parameters]\n"solver.dt" = [1e-6]\n', r"also in \[overrides\]"),
+    ('scenario = "pcomg9"\nseed = 1\n', r"scenario 'pcomg9': neither a preset"),
+    ('scenario = "pcomg2"\nseed = 1\n[overrides]\n"solver.dt" = 1.0\n', r"solver\.duration = 0\.06: must hold at least one step"),
+])
+def test_bad_sweep_files(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ehsa.ScenarioError, match=message):
+        load_sweep(path)
+
+
+def test_sweep_command(tmp_path, study):
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "ehsa", "sweep", str(study.folder / "study.toml"),
+                          "--out", str(tmp_path / "cli"), "--workers", "1"],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert "12 runs in" in out.stdout
+    assert len(rows(tmp_path / "cli" / "runs.parquet")) == 12
+    bad = subprocess.run([sys.executable, "-m", "ehsa", "sweep", str(tmp_path / "none.toml")],
+                         capture_output=True, text=True, timeout=600)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "no such file" in bad.stderr
