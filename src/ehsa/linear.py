@@ -39,6 +39,7 @@ def _sum(*expressions: Expression) -> Expression:
 
 def linear_system(scenario) -> signal.StateSpace:
     """The LTI system of a servomechanism scenario, from ``(Com, FR)`` to ``XJ``."""
+    scenario = scenario.effective()
     c, v, a = scenario.controller, scenario.servovalve, scenario.actuator
     gp, gq = v.null_gains
     derivatives: dict[str, Expression] = {}

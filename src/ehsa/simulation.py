@@ -1,6 +1,7 @@
 """``simulate()``: a validated scenario in, a :class:`~ehsa.result.Result` out."""
 
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -28,19 +29,20 @@ def simulate(scenario: Scenario | MechanismScenario | str | Path) -> Result:
             "simulate(scenario): expected a Scenario from ehsa.load_scenario(), a preset "
             f"name or a TOML path, got {type(scenario).__name__}"
         )
+    acting = scenario.effective()  # degradations folded in; the result keeps the original
     if scenario.solver.method == "event":
         from .reference import solve_events
 
-        return solve_events(scenario)
-    _warn_if_chattering(scenario)
+        return replace(solve_events(acting), scenario=scenario)
+    _warn_if_chattering(acting)
     if isinstance(scenario, MechanismScenario):
         return _simulate_mechanism(scenario)
-    return _simulate_servo(scenario)
+    return _simulate_servo(scenario, acting)
 
 
-def _simulate_servo(scenario: Scenario) -> Result:
+def _simulate_servo(scenario: Scenario, acting: Scenario) -> Result:
     traces, final_error, sign_change, rest_index, reversals, work = kernel.run_steps(
-        *kernel_arguments(scenario)
+        *kernel_arguments(acting)
     )
     dt = scenario.solver.dt
     metrics = {

@@ -15,6 +15,7 @@ from .stability import compressible_step_limit, explicit_step_limit
 from .tables import (
     Actuator,
     Controller,
+    Degradation,
     Friction,
     Mechanism,
     Sensor,
@@ -84,11 +85,16 @@ class _Scenario(Table):
                     f"not {self.friction.model!r}"
                 )
             return self
-        if dt >= self.dt_limit:
+        acting = self.effective()
+        if dt >= acting.dt_limit:
             raise ValueError(
                 f"solver.dt = {dt!r}: must be below the stability limit "
-                f"{self._dt_limit_formula()} = {self.dt_limit:.4g} s of this scenario"
+                f"{acting._dt_limit_formula()} = {acting.dt_limit:.4g} s of this scenario"
             )
+        return self
+
+    def effective(self) -> "_Scenario":
+        """The parameters the physics sees (degradations folded in); here, itself."""
         return self
 
     def updated(self, overrides: Mapping[str, Any]) -> "_Scenario":
@@ -121,6 +127,34 @@ class Scenario(_Scenario):
     servovalve: Servovalve
     actuator: Actuator
     friction: Friction
+    degradation: Degradation
+
+    def effective(self) -> "Scenario":
+        """The scenario with its degradations folded into the parameters they act on
+        (and the degradation table back at 0): ``FSJ, FDJ × (1 + growth)``,
+        ``GM × (1 − loss)``; the supply ``PS × (1 − drop)`` with ``GQ`` and ``GP`` scaled
+        by ``√(1 − drop)`` (orifice flow goes as √Δp); ``GQ`` (orifice: the rated flow)
+        ``× (1 − flow loss)``; the flow–pressure coefficient at null ``Kc = GQ/GP`` (the
+        laminar null leakage, which neither changes) grows by the spool–sleeve leakage
+        ``CLs``, so ``GP = GQ'/(GQ/GP + CLs)`` (orifice: ``CN + CLs``)."""
+        d = self.degradation
+        if not any(d.model_dump().values()):
+            return self
+        v, f = self.servovalve, self.friction
+        supply = 1 - d.supply_pressure_drop
+        flow_gain = v.flow_gain * math.sqrt(supply) * (1 - d.flow_gain_loss)
+        flow_pressure = v.flow_gain / v.pressure_gain + d.spool_leakage  # Kc at null
+        return self.updated({
+            "friction.static_force": f.static_force * (1 + d.friction_growth),
+            "friction.dynamic_force": f.dynamic_force * (1 + d.friction_growth),
+            "servovalve.torque_motor_gain": v.torque_motor_gain * (1 - d.torque_motor_loss),
+            "servovalve.supply_pressure": v.supply_pressure * supply,
+            "servovalve.flow_gain": flow_gain,
+            "servovalve.pressure_gain": flow_gain / flow_pressure,
+            "servovalve.rated_flow": v.rated_flow * (1 - d.flow_gain_loss),
+            "servovalve.null_leakage": v.null_leakage + d.spool_leakage,
+            **{f"degradation.{key}": 0.0 for key in Degradation.model_fields},
+        })
 
     @property
     def moving_mass(self) -> float:

@@ -83,6 +83,17 @@ class Sensor(Table):
     delay: float = Field(ge=0, description="[s], k·dt")
 
 
+class Degradation(Table):
+    """Wear and faults for health monitoring, each acting on the parameters it degrades
+    (all 0 for a healthy servo; see ``Scenario.effective``)."""
+
+    friction_growth: float = Field(gt=-1, description="FSJ and FDJ grow by this fraction [-] (seal wear)")
+    torque_motor_loss: float = Field(ge=0, lt=1, description="GM falls by this fraction [-] (magnet or coil)")
+    spool_leakage: float = Field(ge=0, description="spool–sleeve leakage [m³/(s·Pa)] added at null (wear): the pressure gain falls")
+    flow_gain_loss: float = Field(ge=0, lt=1, description="GQ (orifice: rated flow) falls by this fraction [-] (contamination)")
+    supply_pressure_drop: float = Field(ge=0, lt=1, description="PS falls by this fraction [-]; the valve gains follow √PS")
+
+
 class Servovalve(Table):
     """Two-stage flapper-nozzle servovalve: torque motor, spool and linearised flow."""
 

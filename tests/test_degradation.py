@@ -1,0 +1,103 @@
+"""Degradations: each acts on the parameters it degrades, with its physical effect."""
+
+import math
+
+import numpy as np
+import pytest
+
+import ehsa
+
+FRICTIONLESS_LOAD = {"friction.model": "none", "solver.duration": 0.1}
+
+
+def stiffness(scenario):
+    """``K = AJ·GP·GM·GAP/KFS`` [N/m] of the acting parameters."""
+    return scenario.effective().position_stiffness
+
+
+def test_healthy_servo_is_itself(run):
+    s = ehsa.load_scenario("pcomg2")
+    assert s.effective() is s
+
+
+def test_degradations_act_on_their_parameters():
+    s = ehsa.load_scenario("pcomg2", {
+        "degradation.friction_growth": 0.5, "degradation.torque_motor_loss": 0.2,
+        "degradation.flow_gain_loss": 0.1, "degradation.supply_pressure_drop": 0.19,
+        "degradation.spool_leakage": 1e-13})
+    e = s.effective()
+    assert (e.friction.static_force, e.friction.dynamic_force) == pytest.approx((3000, 2100))
+    assert e.servovalve.torque_motor_gain == pytest.approx(40.0)
+    assert e.servovalve.supply_pressure == pytest.approx(21e6 * 0.81)
+    assert e.servovalve.flow_gain == pytest.approx(0.2 * 0.9 * 0.9)  # √0.81 = 0.9
+    assert e.servovalve.pressure_gain == pytest.approx(0.2 * 0.81 / (0.2 / 1.4e12 + 1e-13))
+    assert not any(e.degradation.model_dump().values())
+    assert s.degradation.friction_growth == 0.5  # the original keeps its degradation
+
+
+def test_load_error_grows_as_the_torque_motor_weakens(run):
+    """Frictionless rest under load: Err = FR/K, and K ∝ GM."""
+    for loss in (0.0, 0.3):
+        r = run("pcarg2", {**FRICTIONLESS_LOAD, "degradation.torque_motor_loss": loss})
+        assert r.metrics["final_error"] == pytest.approx(8000 / stiffness(r.scenario), rel=1e-4)
+    weak = run("pcarg2", {**FRICTIONLESS_LOAD, "degradation.torque_motor_loss": 0.3})
+    healthy = run("pcarg2", FRICTIONLESS_LOAD)
+    assert weak.metrics["final_error"] == pytest.approx(healthy.metrics["final_error"] / 0.7, rel=1e-4)
+
+
+def test_spool_leakage_softens_the_servo(run):
+    r = run("pcarg2", {**FRICTIONLESS_LOAD, "degradation.spool_leakage": 1.4286e-13})
+    healthy = run("pcarg2", FRICTIONLESS_LOAD)
+    # the flow–pressure coefficient doubles, the pressure gain halves, the error doubles
+    assert r.metrics["final_error"] == pytest.approx(2 * healthy.metrics["final_error"], rel=2e-3)
+
+
+def test_worn_seals_widen_the_static_band(run):
+    healthy, worn = run("pcarg2"), run("pcarg2", {"degradation.friction_growth": 0.5})
+    k = stiffness(worn.scenario)
+    assert (8000 - 3000) / k <= worn.metrics["final_error"] <= (8000 + 3000) / k
+    assert worn.metrics["friction_work"] > healthy.metrics["friction_work"]
+
+
+def test_supply_drop_moves_the_saturation_and_slows_the_jack(run):
+    """A full-opening step: P12 saturates at the lower PS, the no-load speed falls as
+    GQ ∝ √PS."""
+    big = {"command.amplitude": 0.01, "controller.current_limit": 0.1, "friction.model": "none",
+           "servovalve.dynamics": "instantaneous", "solver.duration": 0.05}
+    healthy = run("pcomg2", big)
+    low = run("pcomg2", {**big, "degradation.supply_pressure_drop": 0.36})
+    assert np.max(low.p12) == pytest.approx(21e6 * 0.64)
+    assert np.max(healthy.p12) == pytest.approx(21e6)
+    assert np.max(low.dxj) / np.max(healthy.dxj) == pytest.approx(math.sqrt(0.64), rel=0.01)
+
+
+def test_contamination_lowers_the_flow(run):
+    big = {"command.amplitude": 0.01, "controller.current_limit": 0.1, "friction.model": "none",
+           "solver.duration": 0.05}
+    healthy = run("pcomg2", big)
+    dirty = run("pcomg2", {**big, "degradation.flow_gain_loss": 0.25})
+    assert np.max(dirty.dxj) / np.max(healthy.dxj) == pytest.approx(0.75, rel=0.01)
+
+
+def test_degradations_are_sweepable(tmp_path):
+    from ehsa.sweep import load_sweep, run_sweep
+    import pyarrow.parquet as pq
+
+    path = tmp_path / "wear.toml"
+    path.write_text('scenario = "pcarg2"\nseed = 3\nmetrics = ["final_error"]\n'
+                    '[overrides]\n"solver.duration" = 0.03\n'
+                    '[parameters]\n"degradation.friction_growth" = [0.0, 0.5, 1.0]\n')
+    table = pq.read_table(run_sweep(load_sweep(path), tmp_path / "out", workers=1)).to_pylist()
+    assert [r["degradation.friction_growth"] for r in table] == [0.0, 0.5, 1.0]
+    assert all(r["status"] == "ok" for r in table)
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"degradation.torque_motor_loss": 1.0}, r"degradation\.torque_motor_loss = 1\.0: Input should be less than 1"),
+    ({"degradation.friction_growth": -1.0}, r"degradation\.friction_growth = -1\.0: Input should be greater than -1"),
+    ({"degradation.spool_leakage": -1e-13}, r"degradation\.spool_leakage = -1e-13: Input should be greater than or equal to 0"),
+    ({"degradation.rust": 0.1}, r"degradation\.rust: unknown key \(allowed: friction_growth"),
+])
+def test_degradation_errors(overrides, message):
+    with pytest.raises(ehsa.ScenarioError, match=message):
+        ehsa.load_scenario("pcomg2", overrides)
