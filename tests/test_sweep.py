@@ -149,3 +149,26 @@ def test_sweep_command(tmp_path, study):
     bad = subprocess.run([sys.executable, "-m", "ehsa", "sweep", str(tmp_path / "none.toml")],
                          capture_output=True, text=True, timeout=600)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "no such file" in bad.stderr
+
+
+def test_sweep_report(study, tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    table = rows(run_sweep(study, out, workers=1))
+    report = subprocess.run([sys.executable, "-m", "ehsa", "sweep-report", str(out),
+                             "--metric", "rest_time"], capture_output=True, text=True, timeout=600)
+    assert report.returncode == 0, report.stderr
+    assert report.stdout.startswith("12 runs: 6 ok, 6 invalid")
+    mean = np.mean([r["final_error"] for r in table if r["status"] == "ok"])
+    line = next(l for l in report.stdout.splitlines() if l.startswith("final_error"))
+    assert float(line.split()[2]) == pytest.approx(mean, rel=1e-3)
+    for name in ("report-histograms.png", "report-scatter.png", "report-map.png"):
+        assert (out / name).read_bytes()[:4] == b"\x89PNG"
+    missing = subprocess.run([sys.executable, "-m", "ehsa", "sweep-report", str(tmp_path / "none")],
+                             capture_output=True, text=True, timeout=600)
+    assert missing.returncode == 2 and "does not exist" in missing.stderr
+    bad = subprocess.run([sys.executable, "-m", "ehsa", "sweep-report", str(out), "--metric", "speed"],
+                         capture_output=True, text=True, timeout=600)
+    assert bad.returncode == 2 and "--metric = 'speed': must be one of" in bad.stderr

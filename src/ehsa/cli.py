@@ -290,6 +290,44 @@ def sweep(
     typer.echo(f"{plan.runs} runs in {table}")
 
 
+@app.command("sweep-report")
+def sweep_report(
+    folder: Annotated[Path, typer.Argument(help="the sweep's --out folder")],
+    metric: Annotated[str | None, typer.Option(help="metric of the two-parameter map")] = None,
+) -> None:
+    """Histograms of the metrics, metric-versus-parameter scatter plots and, for two
+    swept parameters, a map of one metric; a summary table on stdout."""
+    import numpy as np
+
+    from . import __version__
+    from .errors import ScenarioError
+    from .plotting import plot_sweep_histograms, plot_sweep_map, plot_sweep_scatter, save_figure
+    from .sweep import SweepTable
+
+    table = SweepTable.read(folder)
+    ok = int(table.ok.sum())
+    typer.echo(f"{len(table.ok)} runs: {ok} ok, {len(table.ok) - ok} invalid")
+    rows = []
+    for name in table.metrics:
+        values = table.numeric(name)
+        values = values[np.isfinite(values)]
+        rows.append([name, str(values.size)] + ([_g(f(values)) for f in (np.mean, np.std, np.min, np.max)]
+                                                 if values.size else ["none"] * 4))
+    _print_table(["metric", "runs", "mean", "std", "min", "max"], rows)
+    provenance = f"ehsa {__version__}\nsweep: {folder}"
+    written = [folder / "report-histograms.png", folder / "report-scatter.png"]
+    save_figure(plot_sweep_histograms(table), written[0], provenance)
+    save_figure(plot_sweep_scatter(table), written[1], provenance)
+    numeric = [p for p in table.parameters if table.is_numeric(p)]
+    if len(numeric) >= 2:
+        chosen = metric or table.metrics[0]
+        if chosen not in table.metrics:
+            raise ScenarioError(f"--metric = {chosen!r}: must be one of {', '.join(table.metrics)}")
+        written.append(folder / "report-map.png")
+        save_figure(plot_sweep_map(table, chosen, numeric[0], numeric[1]), written[-1], provenance)
+    typer.echo("wrote " + ", ".join(str(p) for p in written))
+
+
 @app.command("valve-curves")
 def valve_curves(
     scenario: Annotated[str, typer.Argument(help="preset or TOML file (its [servovalve])")] = "pcomg2",

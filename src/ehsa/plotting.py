@@ -272,6 +272,49 @@ def plot_bode(bode, title: str) -> Figure:
     return figure
 
 
+def plot_sweep_histograms(table) -> Figure:
+    """One histogram per kept metric over the successful runs."""
+    metrics = [m for m in table.metrics if np.isfinite(table.numeric(m)).any()]
+    figure = Figure(figsize=(4.2 * max(len(metrics), 1), 3.6), layout="constrained")
+    for ax, metric in zip(np.atleast_1d(figure.subplots(1, max(len(metrics), 1))), metrics):
+        values = table.numeric(metric)
+        ax.hist(values[np.isfinite(values)], bins=30)
+        ax.set_xlabel(metric)
+        ax.set_ylabel("runs")
+        ax.grid(True, alpha=0.3)
+    return figure
+
+
+def plot_sweep_scatter(table) -> Figure:
+    """Each kept metric against each numeric swept parameter."""
+    parameters = [p for p in table.parameters if table.is_numeric(p)]
+    metrics = table.metrics
+    figure = Figure(figsize=(3.8 * max(len(parameters), 1), 3.2 * max(len(metrics), 1)),
+                    layout="constrained")
+    axes = np.atleast_2d(figure.subplots(max(len(metrics), 1), max(len(parameters), 1), squeeze=False))
+    for i, metric in enumerate(metrics):
+        for j, parameter in enumerate(parameters):
+            ax = axes[i, j]
+            ax.plot(table.numeric(parameter), table.numeric(metric), ".", ms=3)
+            ax.set_xlabel(parameter)
+            ax.set_ylabel(metric)
+            ax.grid(True, alpha=0.3)
+    return figure
+
+
+def plot_sweep_map(table, metric: str, x: str, y: str) -> Figure:
+    """``metric`` over the plane of two swept parameters (each run a coloured point)."""
+    figure = Figure(figsize=(7, 5.5), layout="constrained")
+    ax = figure.subplots()
+    points = ax.scatter(table.numeric(x), table.numeric(y), c=table.numeric(metric), s=30,
+                        cmap="viridis")
+    figure.colorbar(points, ax=ax, label=metric)
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    ax.grid(True, alpha=0.3)
+    return figure
+
+
 def save_figure(figure: Figure, path: str | Path, provenance: str) -> Path:
     """Save ``figure`` as PNG, whole or not at all; ``provenance`` (ehsa version and the
     resolved scenario) goes into the PNG's text chunks and its first line on the canvas."""

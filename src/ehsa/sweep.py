@@ -296,3 +296,39 @@ def compact(out: Path) -> Path:
     path = out / "runs.parquet"
     write_atomically(path, lambda tmp: pq.write_table(table, tmp))
     return path
+
+
+@dataclass(frozen=True)
+class SweepTable:
+    """A finished sweep's rows as columns: the swept parameters, the metrics, the status."""
+
+    columns: dict[str, np.ndarray]
+    parameters: list[str]
+    metrics: list[str]
+
+    @classmethod
+    def read(cls, folder: str | Path) -> "SweepTable":
+        import pyarrow.parquet as pq
+
+        path = Path(folder) / "runs.parquet"
+        if not path.is_file():
+            raise ScenarioError(f"sweep-report: {str(path)!r} does not exist (run ehsa sweep first)")
+        table = pq.read_table(path)
+        names = table.column_names
+        fixed = {"run", "seed", "status", "message"}
+        metrics = [n for n in names if n in METRICS]
+        parameters = [n for n in names if n not in fixed and n not in METRICS]
+        columns = {n: np.array(table.column(n).to_pylist(), dtype=object) for n in names}
+        return cls(columns, parameters, metrics)
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.columns["status"] == "ok"
+
+    def numeric(self, name: str) -> np.ndarray:
+        """Column ``name`` over the ok runs as floats (NaN where a metric is None)."""
+        values = self.columns[name][self.ok]
+        return np.array([np.nan if v is None else v for v in values], dtype=float)
+
+    def is_numeric(self, name: str) -> bool:
+        return all(isinstance(v, (int, float)) or v is None for v in self.columns[name])
