@@ -172,3 +172,19 @@ def test_sweep_report(study, tmp_path):
     bad = subprocess.run([sys.executable, "-m", "ehsa", "sweep-report", str(out), "--metric", "speed"],
                          capture_output=True, text=True, timeout=600)
     assert bad.returncode == 2 and "--metric = 'speed': must be one of" in bad.stderr
+
+
+def test_a_dask_cluster_gives_the_local_table(study, tmp_path):
+    """A real scheduler and two worker processes on 127.0.0.1, started here."""
+    from distributed import LocalCluster
+
+    local = rows(run_sweep(study, tmp_path / "local", workers=1))
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        remote = rows(run_sweep(study, tmp_path / "dask", chunk=3, scheduler=cluster.scheduler_address))
+    assert remote == local
+
+
+def test_an_absent_scheduler_is_a_clear_error(study, tmp_path):
+    with pytest.raises(ehsa.ScenarioError, match=r"--scheduler = 'tcp://127\.0\.0\.1:1': no Dask scheduler answers"):
+        run_sweep(study, tmp_path / "out", scheduler="tcp://127.0.0.1:1")

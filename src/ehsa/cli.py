@@ -263,6 +263,7 @@ def sweep(
     out: Annotated[Path, typer.Option(help="output folder")] = Path("sweep"),
     workers: Annotated[int, typer.Option(help="processes; 0: all cores")] = 0,
     resume: Annotated[bool, typer.Option(help="complete an interrupted sweep in --out")] = False,
+    scheduler: Annotated[str | None, typer.Option(help="a Dask scheduler, tcp://host:port")] = None,
 ) -> None:
     """Run a parameter sweep or Monte Carlo study into OUT/runs.parquet."""
     import os
@@ -286,7 +287,8 @@ def sweep(
             elapsed = bar.tasks[0].elapsed or 1e-9
             bar.update(task, rate=(bar.tasks[0].completed - done) / elapsed)
 
-        table = run_sweep(plan, out, workers or os.cpu_count() or 1, resume, progress=advance)
+        table = run_sweep(plan, out, workers or os.cpu_count() or 1, resume, progress=advance,
+                          scheduler=scheduler)
     typer.echo(f"{plan.runs} runs in {table}")
 
 

@@ -20,7 +20,8 @@ Results: ``DIR/runs.parquet``, one row per run (``run``, ``seed``, ``status``,
 ``message``, every swept parameter by its dotted key, every kept metric). Chunks of runs
 are written as part files under ``DIR/parts/`` (each whole or not at all) and compacted at
 the end, so an interrupted sweep keeps every finished chunk and ``resume`` runs only the
-missing ones.
+missing ones. Chunks run in local processes or on an existing Dask cluster, with the same
+table either way.
 """
 
 import itertools
@@ -259,11 +260,13 @@ def finished_runs(out: Path) -> set[int]:
 
 
 def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = False,
-              chunk: int = 8, progress: Callable[[int], None] | None = None) -> Path:
+              chunk: int = 8, progress: Callable[[int], None] | None = None,
+              scheduler: str | None = None) -> Path:
     """Run every (missing) run of ``sweep`` into ``out``; return ``out/runs.parquet``.
 
-    ``workers`` processes each take chunks of ``chunk`` runs; ``progress`` is called with
-    the number of runs each finished chunk adds.
+    Chunks of ``chunk`` runs go to ``workers`` local processes, or to the Dask cluster
+    whose scheduler listens at ``scheduler`` (``tcp://host:port``); either way each
+    finished chunk is written as it arrives and ``progress`` is called with its size.
     """
     out = Path(out)
     if (out / "parts").exists() and not resume and any((out / "parts").iterdir()):
@@ -271,19 +274,34 @@ def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = Fa
     done = finished_runs(out) if resume else set()
     pending = [r for r in range(sweep.runs) if r not in done]
     chunks = [pending[i:i + chunk] for i in range(0, len(pending), chunk)]
-    if workers <= 1:
-        results: Iterable = (_run_chunk(sweep, c) for c in chunks)
-        for rows in results:
-            _write_rows(_part_path(out, rows[0]["run"]), rows)
-            if progress:
-                progress(len(rows))
+    for rows in _chunk_results(sweep, chunks, workers, scheduler):
+        _write_rows(_part_path(out, rows[0]["run"]), rows)
+        if progress:
+            progress(len(rows))
+    return compact(out)
+
+
+def _chunk_results(sweep: Sweep, chunks: list[list[int]], workers: int,
+                   scheduler: str | None) -> Iterable[list[dict[str, Any]]]:
+    """The rows of each chunk, as they finish."""
+    if scheduler:
+        try:
+            from distributed import Client, as_completed
+        except ImportError:
+            raise ScenarioError("--scheduler: needs dask.distributed (pip install 'ehsa[cluster]')") from None
+        try:
+            client = Client(scheduler, timeout="10s")
+        except OSError as error:
+            raise ScenarioError(f"--scheduler = {scheduler!r}: no Dask scheduler answers ({error})") from None
+        with client:
+            futures = client.map(_run_chunk, [sweep] * len(chunks), chunks, pure=False)
+            for future in as_completed(futures):
+                yield future.result()
+    elif workers <= 1:
+        yield from (_run_chunk(sweep, c) for c in chunks)
     else:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            for rows in pool.map(_run_chunk, itertools.repeat(sweep), chunks):
-                _write_rows(_part_path(out, rows[0]["run"]), rows)
-                if progress:
-                    progress(len(rows))
-    return compact(out)
+            yield from pool.map(_run_chunk, itertools.repeat(sweep), chunks)
 
 
 def compact(out: Path) -> Path:
