@@ -30,11 +30,13 @@ import tomllib
 from collections.abc import Callable, Iterable, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import Field, ValidationError, model_validator
+from scipy.special import ndtr, ndtri  # the standard normal's CDF and its inverse
 
 from ._io import write_atomically
 from ._table import Table
@@ -66,14 +68,10 @@ class Uniform(_Law):
         return self
 
     def ppf(self, q):
-        from scipy import stats
-
-        return stats.uniform(self.low, self.high - self.low).ppf(q)
+        return self.low + (self.high - self.low) * q
 
     def cdf(self, x):
-        from scipy import stats
-
-        return stats.uniform(self.low, self.high - self.low).cdf(x)
+        return min(max((x - self.low) / (self.high - self.low), 0.0), 1.0)
 
 
 class Normal(_Law):
@@ -82,14 +80,10 @@ class Normal(_Law):
     std: float = Field(gt=0)
 
     def ppf(self, q):
-        from scipy import stats
-
-        return stats.norm(self.mean, self.std).ppf(q)
+        return self.mean + self.std * ndtri(q)
 
     def cdf(self, x):
-        from scipy import stats
-
-        return stats.norm(self.mean, self.std).cdf(x)
+        return ndtr((x - self.mean) / self.std)
 
 
 class LogNormal(_Law):
@@ -100,14 +94,10 @@ class LogNormal(_Law):
     sigma: float = Field(gt=0)
 
     def ppf(self, q):
-        from scipy import stats
-
-        return stats.lognorm(self.sigma, scale=self.median).ppf(q)
+        return self.median * math.exp(self.sigma * ndtri(q))
 
     def cdf(self, x):
-        from scipy import stats
-
-        return stats.lognorm(self.sigma, scale=self.median).cdf(x)
+        return ndtr(math.log(x / self.median) / self.sigma) if x > 0 else 0.0
 
 
 Distribution = Annotated[Uniform | Normal | LogNormal, Field(discriminator="distribution")]
@@ -178,6 +168,13 @@ class Sweep:
             values[key] = float(law.ppf(low + (high - low) * rng.random()))
         return values
 
+    @cached_property
+    def base(self):
+        """The scenario with the overrides, validated once per process."""
+        from .scenario import load_scenario
+
+        return load_scenario(self.scenario_source(), self.spec.overrides)
+
     def scenario_source(self) -> str:
         source = self.spec.scenario
         path = Path(source)
@@ -197,9 +194,7 @@ def load_sweep(path: str | Path) -> Sweep:
         sweep = Sweep(SweepFile.model_validate(data), path.resolve().parent)
     except ValidationError as error:
         raise ScenarioError("; ".join(_describe(e) for e in error.errors())) from None
-    from .scenario import load_scenario
-
-    load_scenario(sweep.scenario_source(), sweep.spec.overrides)  # the base must be valid
+    sweep.base  # the scenario and its overrides must be valid
     return sweep
 
 
@@ -218,14 +213,12 @@ def _describe(error: Mapping[str, Any]) -> str:
 def run_row(sweep: Sweep, run: int) -> dict[str, Any]:
     """One run's row: its parameters, its status and the kept metrics (None where the
     run is invalid, with the message)."""
-    from .scenario import load_scenario
     from .simulation import simulate
 
     parameters = sweep.parameters_of(run)
     row = {"run": run, "seed": sweep.spec.seed, **parameters}
     try:
-        scenario = load_scenario(sweep.scenario_source(), {**sweep.spec.overrides, **parameters})
-        metrics = simulate(scenario).metrics
+        metrics = simulate(sweep.base.updated(parameters)).metrics
         row.update(status="ok", message="")
     except ScenarioError as error:
         metrics = {}
