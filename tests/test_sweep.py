@@ -188,3 +188,25 @@ def test_a_dask_cluster_gives_the_local_table(study, tmp_path):
 def test_an_absent_scheduler_is_a_clear_error(study, tmp_path):
     with pytest.raises(ehsa.ScenarioError, match=r"--scheduler = 'tcp://127\.0\.0\.1:1': no Dask scheduler answers"):
         run_sweep(study, tmp_path / "out", scheduler="tcp://127.0.0.1:1")
+
+
+def test_kept_traces_are_the_runs_decimated_traces(tmp_path):
+    path = tmp_path / "traced.toml"
+    path.write_text('scenario = "pcomg2"\nseed = 5\ntraces = {names = ["xj", "ff"], every = 4}\n'
+                    '[overrides]\n"solver.duration" = 0.01\n'
+                    '[parameters]\n"friction.static_force" = [1500.0, 2500.0]\n')
+    sweep = load_sweep(path)
+    run_sweep(sweep, tmp_path / "out", workers=1)
+    for run in range(2):
+        kept = np.load(tmp_path / "out" / "traces" / f"run-{run:09d}.npz")
+        r = ehsa.simulate(ehsa.load_scenario("pcomg2", {"solver.duration": 0.01,
+                                                        **sweep.parameters_of(run)}))
+        assert sorted(kept.files) == ["ff", "t", "xj"]
+        assert np.array_equal(kept["xj"], r.xj[::4]) and np.array_equal(kept["t"], r.t[::4])
+
+
+def test_unknown_trace_name(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text('scenario = "pcomg2"\nseed = 5\ntraces = {names = ["speed"]}\n')
+    with pytest.raises(ehsa.ScenarioError, match=r"traces\.names: 'speed' is not a trace"):
+        load_sweep(path)

@@ -17,7 +17,9 @@ depend on how the runs are chunked. Bounds truncate a distribution exactly (inve
 CDF of a uniform draw between the bounds' CDF values).
 
 Results: ``DIR/runs.parquet``, one row per run (``run``, ``seed``, ``status``,
-``message``, every swept parameter by its dotted key, every kept metric). Chunks of runs
+``message``, every swept parameter by its dotted key, every kept metric); with
+``traces = {names = ["xj", ...], every = k}``, each successful run's decimated traces in
+``DIR/traces/run-NNNNNNNNN.npz``. Chunks of runs
 are written as part files under ``DIR/parts/`` (each whole or not at all) and compacted at
 the end, so an interrupted sweep keeps every finished chunk and ``resume`` runs only the
 missing ones. Chunks run in local processes or on an existing Dask cluster, with the same
@@ -103,6 +105,13 @@ class LogNormal(_Law):
 Distribution = Annotated[Uniform | Normal | LogNormal, Field(discriminator="distribution")]
 
 
+class KeptTraces(Table):
+    """Which traces to keep per run, and every how many output rows."""
+
+    names: list[str] = Field(min_length=1)
+    every: int = Field(default=1, ge=1)
+
+
 class SweepFile(Table):
     """The sweep file's contract (see the module)."""
 
@@ -110,11 +119,17 @@ class SweepFile(Table):
     seed: int = Field(ge=0)
     samples: int = Field(default=1, ge=1)
     metrics: list[str] | None = None
+    traces: KeptTraces | None = None
     overrides: dict[str, Any] = Field(default_factory=dict)
     parameters: dict[str, list[Any] | Distribution] = Field(default_factory=dict)
 
     @model_validator(mode="after")
     def _consistent(self):
+        from .result import TRACES
+
+        for name in self.traces.names if self.traces else []:
+            if name not in TRACES:
+                raise ValueError(f"traces.names: {name!r} is not a trace (allowed: {', '.join(TRACES)})")
         for name in self.metrics or []:
             if name not in METRICS:
                 raise ValueError(f"metrics: {name!r} is not a metric (allowed: {', '.join(METRICS)})")
@@ -210,25 +225,37 @@ def _describe(error: Mapping[str, Any]) -> str:
     return f"{key} = {error['input']!r}: {error['msg']}"
 
 
-def run_row(sweep: Sweep, run: int) -> dict[str, Any]:
+def run_row(sweep: Sweep, run: int, traces_folder: Path | None = None) -> dict[str, Any]:
     """One run's row: its parameters, its status and the kept metrics (None where the
-    run is invalid, with the message)."""
+    run is invalid, with the message); the kept traces go to
+    ``traces_folder/run-NNNNNNNNN.npz`` (``t`` and each name, every ``every``-th row)."""
     from .simulation import simulate
 
     parameters = sweep.parameters_of(run)
     row = {"run": run, "seed": sweep.spec.seed, **parameters}
     try:
-        metrics = simulate(sweep.base.updated(parameters)).metrics
+        result = simulate(sweep.base.updated(parameters))
         row.update(status="ok", message="")
     except ScenarioError as error:
-        metrics = {}
+        result = None
         row.update(status="invalid", message=str(error))
+    metrics = result.metrics if result else {}
     row.update({name: metrics.get(name) for name in sweep.metrics})
+    kept = sweep.spec.traces
+    if kept and result and traces_folder is not None:
+        arrays = {name: result.channels[name][::kept.every] for name in ["t", *kept.names]
+                  if name in result.channels}
+        write_atomically(traces_folder / f"run-{run:09d}.npz", lambda tmp: _save_arrays(tmp, arrays))
     return row
 
 
-def _run_chunk(sweep: Sweep, runs: list[int]) -> list[dict[str, Any]]:
-    return [run_row(sweep, run) for run in runs]
+def _save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    with path.open("wb") as file:  # a file object: np.savez would rename a path to *.npz
+        np.savez(file, **arrays)
+
+
+def _run_chunk(sweep: Sweep, runs: list[int], traces_folder: Path | None = None) -> list[dict[str, Any]]:
+    return [run_row(sweep, run, traces_folder) for run in runs]
 
 
 def _part_path(folder: Path, first: int) -> Path:
@@ -267,15 +294,15 @@ def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = Fa
     done = finished_runs(out) if resume else set()
     pending = [r for r in range(sweep.runs) if r not in done]
     chunks = [pending[i:i + chunk] for i in range(0, len(pending), chunk)]
-    for rows in _chunk_results(sweep, chunks, workers, scheduler):
+    for rows in _chunk_results(sweep, chunks, workers, scheduler, out / "traces"):
         _write_rows(_part_path(out, rows[0]["run"]), rows)
         if progress:
             progress(len(rows))
     return compact(out)
 
 
-def _chunk_results(sweep: Sweep, chunks: list[list[int]], workers: int,
-                   scheduler: str | None) -> Iterable[list[dict[str, Any]]]:
+def _chunk_results(sweep: Sweep, chunks: list[list[int]], workers: int, scheduler: str | None,
+                   traces: Path) -> Iterable[list[dict[str, Any]]]:
     """The rows of each chunk, as they finish."""
     if scheduler:
         try:
@@ -287,14 +314,15 @@ def _chunk_results(sweep: Sweep, chunks: list[list[int]], workers: int,
         except OSError as error:
             raise ScenarioError(f"--scheduler = {scheduler!r}: no Dask scheduler answers ({error})") from None
         with client:
-            futures = client.map(_run_chunk, [sweep] * len(chunks), chunks, pure=False)
+            futures = client.map(_run_chunk, [sweep] * len(chunks), chunks,
+                                 [traces] * len(chunks), pure=False)
             for future in as_completed(futures):
                 yield future.result()
     elif workers <= 1:
-        yield from (_run_chunk(sweep, c) for c in chunks)
+        yield from (_run_chunk(sweep, c, traces) for c in chunks)
     else:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            yield from pool.map(_run_chunk, itertools.repeat(sweep), chunks)
+            yield from pool.map(_run_chunk, itertools.repeat(sweep), chunks, itertools.repeat(traces))
 
 
 def compact(out: Path) -> Path:
