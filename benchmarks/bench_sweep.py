@@ -1,9 +1,10 @@
 """Throughput of sweeps: 1000 runs of pcomg2 (0.06 s, 6·10⁴ steps each).
 
-Prints runs per second on one local process, on all cores, and on a Dask cluster of
-local workers (one per core), the parallel efficiency, and the per-run overhead: the
-time a run takes in a one-process sweep beyond the compiled stepping alone, relative to
-the stepping. Targets (issue 5): efficiency ≥ 85 %; overhead ≤ 5 %.
+Prints runs per second on one core, on all cores (the batch core's numba threads in one
+process, and one single-threaded process per core), and on a Dask cluster of local
+workers (one per core), the parallel efficiency, and the per-run overhead: the time a
+run takes in a one-core sweep beyond the compiled stepping alone, relative to the
+stepping. Targets (issue 5): efficiency ≥ 85 %; overhead ≤ 5 %.
 
 Run: ``python benchmarks/bench_sweep.py [--runs N]``
 """
@@ -13,6 +14,8 @@ import os
 import tempfile
 import time
 from pathlib import Path
+
+import numba
 
 import ehsa
 from ehsa.core import stepping as kernel
@@ -45,20 +48,25 @@ def main() -> None:
         sweep = load_sweep(folder / "sweep.toml")
         run_sweep(load_sweep_small(folder), folder / "warm", workers=1)  # compile/cache
         args = kernel_arguments(ehsa.load_scenario("pcomg2"))
+        numba.set_num_threads(1)
         stepping = min(timed(lambda: kernel.run_steps(*args)) for _ in range(20))
-        one = timed(lambda: run_sweep(sweep, folder / "one", workers=1, chunk=25))
-        many = timed(lambda: run_sweep(sweep, folder / "many", workers=cores, chunk=25))
+        one = timed(lambda: run_sweep(sweep, folder / "one", workers=1, chunk=50))
+        numba.set_num_threads(cores)
+        threads = timed(lambda: run_sweep(sweep, folder / "threads", workers=1, chunk=50))
+        many = timed(lambda: run_sweep(sweep, folder / "many", workers=cores, chunk=50))
         from distributed import LocalCluster
 
         with LocalCluster(n_workers=cores, threads_per_worker=1, host="127.0.0.1",
                           dashboard_address=None) as cluster:
-            dask = timed(lambda: run_sweep(sweep, folder / "dask", chunk=25,
+            dask = timed(lambda: run_sweep(sweep, folder / "dask", chunk=50,
                                            scheduler=cluster.scheduler_address))
     per_run = one / runs
     print(f"ehsa {ehsa.__version__}: {runs} runs of pcomg2, {cores} cores")
-    print(f"{'one process':28s}{runs / one:10.1f} runs/s")
+    print(f"{'one core':28s}{runs / one:10.1f} runs/s")
+    print(f"{'all cores (numba threads)':28s}{runs / threads:10.1f} runs/s   efficiency "
+          f"{one / threads / cores * 100:5.1f} % (target ≥ 85 %)")
     print(f"{'all cores (processes)':28s}{runs / many:10.1f} runs/s   efficiency "
-          f"{one / many / cores * 100:5.1f} % (target ≥ 85 %)")
+          f"{one / many / cores * 100:5.1f} %")
     print(f"{'Dask, local workers':28s}{runs / dask:10.1f} runs/s   efficiency "
           f"{one / dask / cores * 100:5.1f} %")
     print(f"{'stepping alone':28s}{1 / stepping:10.1f} runs/s")

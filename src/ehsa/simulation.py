@@ -44,16 +44,60 @@ def _simulate_servo(scenario: Scenario, acting: Scenario) -> Result:
     traces, final_error, sign_change, rest_index, reversals, work = kernel.run_steps(
         *kernel_arguments(acting)
     )
+    metrics = servo_metrics(scenario, final_error, sign_change, rest_index, reversals, work)
+    return Result.from_traces(scenario, kernel.TRACE_CHANNELS, traces, metrics)
+
+
+def servo_metrics(scenario, final_error, sign_change, rest_index, reversals, work) -> dict:
+    """SPEC §5's metrics from what the loop returns (step indices to times)."""
     dt = scenario.solver.dt
-    metrics = {
-        "final_error": final_error,
-        "error_sign_change_time": sign_change * dt if sign_change >= 0 else None,
-        "rest_time": rest_index * dt if rest_index >= 0 else None,
-        "velocity_reversals": reversals,
-        "friction_work": work,
+    return {
+        "final_error": float(final_error),
+        "error_sign_change_time": int(sign_change) * dt if sign_change >= 0 else None,
+        "rest_time": int(rest_index) * dt if rest_index >= 0 else None,
+        "velocity_reversals": int(reversals),
+        "friction_work": float(work),
         "steps": scenario.solver.steps,
     }
-    return Result.from_traces(scenario, kernel.TRACE_CHANNELS, traces, metrics)
+
+
+def simulate_many(scenarios: list) -> list[dict]:
+    """The metrics of many runs (no traces). Servomechanism runs at a fixed step that
+    share their signals and their blocks go to the batch core, many runs per compiled
+    call, in parallel over the runs; the others run one by one."""
+    from numba.typed import List
+
+    metrics: list = [None] * len(scenarios)
+    groups: dict = {}
+    for index, scenario in enumerate(scenarios):
+        acting = scenario.effective()
+        if (scenario.kind != "ehsa" or scenario.solver.method != "fixed-step"
+                or acting.sensor.noise or (acting.friction.model == "hyperviscous"
+                                           and acting.solver.dt >= acting.hyperviscous_dt_limit)):
+            metrics[index] = simulate(scenario).metrics
+            continue
+        blocks = servo_blocks(acting)
+        shared = (acting.solver.dt, acting.solver.steps, acting.command.model_dump_json(),
+                  acting.load.model_dump_json(), blocks[0], blocks[2], blocks[4], blocks[5],
+                  blocks[7], blocks[8], blocks[10], blocks[11])  # the ids, not the coefficients
+        groups.setdefault(shared, []).append((index, acting, blocks))
+    for members in groups.values():
+        _, acting, first = members[0]
+        steps, dt = acting.solver.steps, acting.solver.dt
+
+        def column(j):
+            values = List()
+            for *_, blocks in members:
+                values.append(blocks[j])
+            return values
+
+        results = kernel.run_batch(
+            acting.command.sample(steps, dt), acting.load.sample(steps, dt), dt,
+            first[0], column(1), first[2], first[3], first[4], first[5], column(6), first[7],
+            first[8], column(9), first[10], first[11], column(12), column(13))
+        for k, (index, *_) in enumerate(members):
+            metrics[index] = servo_metrics(scenarios[index], *(r[k] for r in results))
+    return metrics
 
 
 def _simulate_mechanism(scenario: MechanismScenario) -> Result:
@@ -93,20 +137,24 @@ def kernel_arguments(scenario: _Scenario) -> tuple:
     on the grid, kernel ids and coefficient tuples."""
     solver = scenario.solver
     steps, dt = solver.steps, solver.dt
-    friction, stop_rule, fric = friction_arguments(scenario)
     if isinstance(scenario, MechanismScenario):
+        friction, stop_rule, fric = friction_arguments(scenario)
         m = scenario.mechanism
         mech = kernel.MechanismCoeffs(
             m=m.mass, k=m.stiffness, c=m.damping, va=m.anchor_velocity,
             vb=m.belt_velocity, x0=m.initial_position, v0=m.initial_velocity,
         )
         return scenario.force.sample(steps, dt), dt, solver.output_every, mech, friction, stop_rule, fric
+    signals = scenario.command.sample(steps, dt), scenario.load.sample(steps, dt)
+    return (*signals, dt, solver.output_every, *servo_blocks(scenario))
+
+
+def servo_blocks(scenario: Scenario) -> tuple:
+    """The servomechanism's kernel ids, coefficients and start: the arguments of
+    :func:`ehsa.core.stepping.run_steps` after the signals, the step and the sampling."""
     control, valve, jack = scenario.controller, scenario.servovalve, scenario.actuator
+    friction, stop_rule, fric = friction_arguments(scenario)
     return (
-        scenario.command.sample(steps, dt),
-        scenario.load.sample(steps, dt),
-        dt,
-        solver.output_every,
         CONTROLLERS[control.kind],
         kernel.ControllerCoeffs(
             GAP=control.proportional_gain,

@@ -28,6 +28,7 @@ table either way.
 
 import itertools
 import math
+import multiprocessing
 import tomllib
 from collections.abc import Callable, Iterable, Mapping
 from concurrent.futures import ProcessPoolExecutor
@@ -255,7 +256,32 @@ def _save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
 
 
 def _run_chunk(sweep: Sweep, runs: list[int], traces_folder: Path | None = None) -> list[dict[str, Any]]:
-    return [run_row(sweep, run, traces_folder) for run in runs]
+    """The rows of a chunk. Without kept traces its valid runs go to the batch core
+    together (:func:`ehsa.simulation.simulate_many`); with them, one by one."""
+    if sweep.spec.traces:
+        return [run_row(sweep, run, traces_folder) for run in runs]
+    from .simulation import simulate_many
+
+    rows, valid = [], []
+    for run in runs:
+        parameters = sweep.parameters_of(run)
+        row = {"run": run, "seed": sweep.spec.seed, **parameters}
+        try:
+            valid.append((row, sweep.base.updated(parameters)))
+            row.update(status="ok", message="")
+        except ScenarioError as error:
+            row.update(status="invalid", message=str(error), **dict.fromkeys(sweep.metrics))
+        rows.append(row)
+    for (row, _), metrics in zip(valid, simulate_many([s for _, s in valid])):
+        row.update({name: metrics.get(name) for name in sweep.metrics})
+    return rows
+
+
+def _one_thread() -> None:
+    """Worker processes share the cores: one numba thread each."""
+    import numba
+
+    numba.set_num_threads(1)
 
 
 def _part_path(folder: Path, first: int) -> Path:
@@ -321,7 +347,9 @@ def _chunk_results(sweep: Sweep, chunks: list[list[int]], workers: int, schedule
     elif workers <= 1:
         yield from (_run_chunk(sweep, c, traces) for c in chunks)
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        # spawned, not forked: a fork would copy numba's running thread pool
+        spawn = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=spawn, initializer=_one_thread) as pool:
             yield from pool.map(_run_chunk, itertools.repeat(sweep), chunks, itertools.repeat(traces))
 
 

@@ -28,7 +28,7 @@ FF       friction force                                       [N]
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 # Kernel ids of the interchangeable blocks. Users never see these numbers: the
 # registries of ``ehsa.blocks`` map configuration names to them.
@@ -704,3 +704,27 @@ def friction_under_motion(kind, v, fatt, fr, dt, fric):
         if i + 1 < v.size:
             z = friction_state(kind, z, v[i + 1], dt, fric)
     return ff
+
+
+# ------------------------------------------------------------ many runs per call
+@njit(cache=True, parallel=True)
+def run_batch(com, fr, dt, controller, ctrls, digital, noise, spool, characteristic, valves,
+              friction, stop_rule, frics, fluid, stops, jacks, initials):
+    """Many servomechanism runs in one call, in parallel over the runs: they share the
+    signals and the choice of blocks, run ``r`` has the coefficients ``ctrls[r]``,
+    ``valves[r]``, ``frics[r]``, ``jacks[r]`` and the start ``initials[r]`` (typed lists).
+    Returns the metrics of :func:`run_steps` as one array each (no traces are kept)."""
+    runs = len(ctrls)
+    n_steps = com.size - 1
+    final_error = np.empty(runs)
+    sign_change = np.empty(runs, np.int64)
+    rest_index = np.empty(runs, np.int64)
+    reversals = np.empty(runs, np.int64)
+    work = np.empty(runs)
+    for r in prange(runs):
+        i = np.int64(r)  # prange counts unsigned; the typed lists index signed
+        _, final_error[i], sign_change[i], rest_index[i], reversals[i], work[i] = run_steps(
+            com, fr, dt, n_steps, controller, ctrls[i], digital, noise, spool, characteristic,
+            valves[i], friction, stop_rule, frics[i], fluid, stops, jacks[i], initials[i]
+        )
+    return final_error, sign_change, rest_index, reversals, work
