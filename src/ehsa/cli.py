@@ -261,20 +261,19 @@ def bode(
 def sweep(
     path: Annotated[Path, typer.Argument(help="sweep file (TOML)")],
     out: Annotated[Path, typer.Option(help="output folder")] = Path("sweep"),
-    workers: Annotated[int, typer.Option(help="processes; 0: all cores")] = 0,
+    workers: Annotated[int, typer.Option(
+        help="processes of one thread each; 1: this process, all cores as numba threads")] = 1,
     resume: Annotated[bool, typer.Option(help="complete an interrupted sweep in --out")] = False,
     scheduler: Annotated[str | None, typer.Option(help="a Dask scheduler, tcp://host:port")] = None,
 ) -> None:
     """Run a parameter sweep or Monte Carlo study into OUT/runs.parquet."""
-    import os
-
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from .errors import ScenarioError
     from .sweep import finished_runs, load_sweep, run_sweep
 
-    if workers < 0:
-        raise ScenarioError(f"--workers = {workers}: must be ≥ 0 (0: all cores)")
+    if workers < 1:
+        raise ScenarioError(f"--workers = {workers}: must be ≥ 1")
     plan = load_sweep(path)
     done = len(finished_runs(out)) if resume else 0
     columns = (TextColumn("runs"), BarColumn(), MofNCompleteColumn(),
@@ -287,8 +286,7 @@ def sweep(
             elapsed = bar.tasks[0].elapsed or 1e-9
             bar.update(task, rate=(bar.tasks[0].completed - done) / elapsed)
 
-        table = run_sweep(plan, out, workers or os.cpu_count() or 1, resume, progress=advance,
-                          scheduler=scheduler)
+        table = run_sweep(plan, out, workers, resume, progress=advance, scheduler=scheduler)
     typer.echo(f"{plan.runs} runs in {table}")
 
 
