@@ -71,11 +71,10 @@ def simulate_many(scenarios: list) -> list[dict]:
     groups: dict = {}
     for index, scenario in enumerate(scenarios):
         acting = scenario.effective()
-        if (scenario.kind != "ehsa" or scenario.solver.method != "fixed-step"
-                or acting.sensor.noise or (acting.friction.model == "hyperviscous"
-                                           and acting.solver.dt >= acting.hyperviscous_dt_limit)):
+        if scenario.kind != "ehsa" or scenario.solver.method != "fixed-step" or acting.sensor.noise:
             metrics[index] = simulate(scenario).metrics
             continue
+        _warn_if_chattering(acting)
         blocks = servo_blocks(acting)
         shared = (acting.solver.dt, acting.solver.steps, acting.command.model_dump_json(),
                   acting.load.model_dump_json(), blocks[0], blocks[2], blocks[4], blocks[5],

@@ -226,41 +226,18 @@ def _describe(error: Mapping[str, Any]) -> str:
     return f"{key} = {error['input']!r}: {error['msg']}"
 
 
-def run_row(sweep: Sweep, run: int, traces_folder: Path | None = None) -> dict[str, Any]:
-    """One run's row: its parameters, its status and the kept metrics (None where the
-    run is invalid, with the message); the kept traces go to
-    ``traces_folder/run-NNNNNNNNN.npz`` (``t`` and each name, every ``every``-th row)."""
-    from .simulation import simulate
-
-    parameters = sweep.parameters_of(run)
-    row = {"run": run, "seed": sweep.spec.seed, **parameters}
-    try:
-        result = simulate(sweep.base.updated(parameters))
-        row.update(status="ok", message="")
-    except ScenarioError as error:
-        result = None
-        row.update(status="invalid", message=str(error))
-    metrics = result.metrics if result else {}
-    row.update({name: metrics.get(name) for name in sweep.metrics})
-    kept = sweep.spec.traces
-    if kept and result and traces_folder is not None:
-        arrays = {name: result.channels[name][::kept.every] for name in ["t", *kept.names]
-                  if name in result.channels}
-        write_atomically(traces_folder / f"run-{run:09d}.npz", lambda tmp: _save_arrays(tmp, arrays))
-    return row
-
-
 def _save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
     with path.open("wb") as file:  # a file object: np.savez would rename a path to *.npz
         np.savez(file, **arrays)
 
 
 def _run_chunk(sweep: Sweep, runs: list[int], traces_folder: Path | None = None) -> list[dict[str, Any]]:
-    """The rows of a chunk. Without kept traces its valid runs go to the batch core
-    together (:func:`ehsa.simulation.simulate_many`); with them, one by one."""
-    if sweep.spec.traces:
-        return [run_row(sweep, run, traces_folder) for run in runs]
-    from .simulation import simulate_many
+    """The rows of a chunk: each run's parameters, its status and the kept metrics (None
+    where the run is invalid, with the message). Without kept traces the valid runs go
+    to the batch core together (:func:`ehsa.simulation.simulate_many`); with them, one
+    by one, each run's traces (``t`` and each name, every ``every``-th row) going to
+    ``traces_folder/run-NNNNNNNNN.npz``."""
+    from .simulation import simulate, simulate_many
 
     rows, valid = [], []
     for run in runs:
@@ -272,7 +249,18 @@ def _run_chunk(sweep: Sweep, runs: list[int], traces_folder: Path | None = None)
         except ScenarioError as error:
             row.update(status="invalid", message=str(error), **dict.fromkeys(sweep.metrics))
         rows.append(row)
-    for (row, _), metrics in zip(valid, simulate_many([s for _, s in valid])):
+    kept = sweep.spec.traces
+    if kept:
+        results = [simulate(scenario) for _, scenario in valid]
+        for (row, _), result in zip(valid, results):
+            arrays = {name: result.channels[name][::kept.every]
+                      for name in ["t", *kept.names] if name in result.channels}
+            write_atomically(traces_folder / f"run-{row['run']:09d}.npz",
+                             lambda tmp, arrays=arrays: _save_arrays(tmp, arrays))
+        all_metrics = [result.metrics for result in results]
+    else:
+        all_metrics = simulate_many([scenario for _, scenario in valid])
+    for (row, _), metrics in zip(valid, all_metrics):
         row.update({name: metrics.get(name) for name in sweep.metrics})
     return rows
 
