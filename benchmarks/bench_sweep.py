@@ -1,10 +1,19 @@
 """Throughput of sweeps: 1000 runs of pcomg2 (0.06 s, 6·10⁴ steps each).
 
-Prints runs per second on one core, on all cores (the batch core's numba threads in one
-process, and one single-threaded process per core), and on a Dask cluster of local
-workers (one per core), the parallel efficiency, and the per-run overhead: the time a
-run takes in a one-core sweep beyond the compiled stepping alone, relative to the
-stepping. Targets (issue 5): efficiency ≥ 85 %; overhead ≤ 5 %.
+Prints runs per second on one core; on all cores, as the batch core's numba threads in
+one process (the default of ``ehsa sweep``) and as one single-threaded process per core
+(``--workers``); and on a Dask cluster of local workers (one per core), both as started
+(each worker imports ehsa and loads the compiled core) and once warm, as an existing
+cluster is. Parallel efficiency = one-core time / (cores × time).
+
+The per-run overhead is what a one-core sweep spends beyond the compiled stepping, timed
+inside that same sweep (every call of the batch core is timed), relative to the
+stepping: drawing the parameters, validating each run's scenario, building the
+coefficients, writing the part files and compacting them.
+
+Targets (issue 5): efficiency ≥ 85 %; overhead ≤ 5 %. The machine is shared, so the
+one-core and all-cores sweeps are timed alternately, three times each, and the best of
+each is kept.
 
 Run: ``python benchmarks/bench_sweep.py [--runs N]``
 """
@@ -19,7 +28,6 @@ import numba
 
 import ehsa
 from ehsa.core import stepping as kernel
-from ehsa.simulation import kernel_arguments
 from ehsa.sweep import load_sweep, run_sweep
 
 SWEEP = """scenario = "pcomg2"
@@ -31,52 +39,81 @@ metrics = ["final_error", "rest_time"]
 """
 
 
-def timed(function) -> float:
-    start = time.perf_counter()
-    function()
-    return time.perf_counter() - start
+class TimedCore:
+    """``kernel.run_batch`` with a stopwatch: the seconds spent in the compiled stepping."""
+
+    def __init__(self):
+        self.run_batch = kernel.run_batch
+        self.seconds = 0.0
+
+    def __call__(self, *args):
+        start = time.perf_counter()
+        try:
+            return self.run_batch(*args)
+        finally:
+            self.seconds += time.perf_counter() - start
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=1000)
-    runs = parser.parse_args().runs
-    cores = os.cpu_count() or 1
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    runs, cores = args.runs, os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
-        (folder / "sweep.toml").write_text(SWEEP.format(runs=runs))
-        sweep = load_sweep(folder / "sweep.toml")
-        run_sweep(load_sweep_small(folder), folder / "warm", workers=1)  # compile/cache
-        args = kernel_arguments(ehsa.load_scenario("pcomg2"))
-        numba.set_num_threads(1)
-        stepping = min(timed(lambda: kernel.run_steps(*args)) for _ in range(20))
-        one = timed(lambda: run_sweep(sweep, folder / "one", workers=1, chunk=50))
-        numba.set_num_threads(cores)
-        threads = timed(lambda: run_sweep(sweep, folder / "threads", workers=1, chunk=50))
-        many = timed(lambda: run_sweep(sweep, folder / "many", workers=cores, chunk=50))
+        sweep = sweep_of(folder, "sweep", runs)
+        run_sweep(sweep_of(folder, "warm", 2 * cores), folder / "warm")  # compile or load the cache
+        serial = []
+        counter = 0
+
+        def timed_sweep(threads: int, **options) -> tuple[float, float]:
+            """Wall time of a sweep into a new folder, and the stepping's share of it."""
+            nonlocal counter
+            counter += 1
+            numba.set_num_threads(threads)
+            core = kernel.run_batch = TimedCore()
+            try:
+                start = time.perf_counter()
+                run_sweep(sweep, folder / f"out-{counter}", **options)
+                return time.perf_counter() - start, core.seconds
+            finally:
+                kernel.run_batch = core.run_batch
+                numba.set_num_threads(cores)
+
+        for _ in range(args.repeats):
+            serial.append(("one", *timed_sweep(1)))
+            serial.append(("threads", *timed_sweep(cores)))
+        one, stepping = min((t, s) for name, t, s in serial if name == "one")
+        threads = min(t for name, t, _ in serial if name == "threads")
+        processes, _ = timed_sweep(cores, workers=cores)
         from distributed import LocalCluster
 
         with LocalCluster(n_workers=cores, threads_per_worker=1, host="127.0.0.1",
                           dashboard_address=None) as cluster:
-            dask = timed(lambda: run_sweep(sweep, folder / "dask", chunk=50,
-                                           scheduler=cluster.scheduler_address))
-    per_run = one / runs
-    print(f"ehsa {ehsa.__version__}: {runs} runs of pcomg2, {cores} cores")
-    print(f"{'one core':28s}{runs / one:10.1f} runs/s")
-    print(f"{'all cores (numba threads)':28s}{runs / threads:10.1f} runs/s   efficiency "
-          f"{one / threads / cores * 100:5.1f} % (target ≥ 85 %)")
-    print(f"{'all cores (processes)':28s}{runs / many:10.1f} runs/s   efficiency "
-          f"{one / many / cores * 100:5.1f} %")
-    print(f"{'Dask, local workers':28s}{runs / dask:10.1f} runs/s   efficiency "
-          f"{one / dask / cores * 100:5.1f} %")
-    print(f"{'stepping alone':28s}{1 / stepping:10.1f} runs/s")
-    print(f"{'per-run overhead':28s}{(per_run - stepping) / stepping * 100:9.1f} %  of the "
-          "stepping (target ≤ 5 %)")
+            address = cluster.scheduler_address
+            dask_cold, _ = timed_sweep(cores, scheduler=address)
+            dask_warm = min(timed_sweep(cores, scheduler=address)[0] for _ in range(2))
+
+    def line(label: str, seconds: float, note: str = "") -> None:
+        print(f"{label:34s}{runs / seconds:8.1f} runs/s   efficiency "
+              f"{one / seconds / cores * 100:5.1f} %{note}")
+
+    print(f"ehsa {ehsa.__version__}: {runs} runs of pcomg2, {cores} cores, "
+          f"best of {args.repeats} for the first two")
+    print(f"{'one core':34s}{runs / one:8.1f} runs/s")
+    line("all cores (numba threads)", threads, " (target ≥ 85 %)")
+    line("all cores (processes, started)", processes)
+    line("Dask local workers, started", dask_cold)
+    line("Dask local workers, warm", dask_warm)
+    print(f"{'stepping alone (in the one-core)':34s}{runs / stepping:8.1f} runs/s")
+    print(f"{'per-run overhead':34s}{(one - stepping) / stepping * 100:7.1f} %  of the "
+          f"stepping, {(one - stepping) / runs * 1e6:.0f} µs a run (target ≤ 5 %)")
 
 
-def load_sweep_small(folder: Path):
-    (folder / "warm.toml").write_text(SWEEP.format(runs=2))
-    return load_sweep(folder / "warm.toml")
+def sweep_of(folder: Path, name: str, runs: int):
+    (folder / f"{name}.toml").write_text(SWEEP.format(runs=runs))
+    return load_sweep(folder / f"{name}.toml")
 
 
 if __name__ == "__main__":

@@ -134,12 +134,38 @@ def test_bad_values_name_the_key_the_value_and_what_is_allowed(overrides, messag
     assert "\n" not in str(caught.value)
 
 
+@pytest.mark.parametrize("overrides, message", BAD_OVERRIDES)
+def test_updated_rejects_what_loading_rejects_with_the_same_message(overrides, message):
+    with pytest.raises(ehsa.ScenarioError) as loading:
+        ehsa.load_scenario("pcomg2", overrides)
+    with pytest.raises(ehsa.ScenarioError) as updating:
+        ehsa.load_scenario("pcomg2").updated(overrides)
+    assert str(updating.value) == str(loading.value)
+
+
+@pytest.mark.parametrize("overrides", [
+    {"servovalve.flow_gain": 0.21, "friction.static_force": 2100.0},
+    {"load.kind": "sine", "load.offset": 0.0, "load.amplitude": 500.0, "load.frequency": 20.0,
+     "load.phase": 0.0, "load.time": 0.0},
+    {"degradation.supply_pressure_drop": 0.2, "solver.duration": 0.01},
+])
+def test_updated_equals_loading_with_the_same_overrides(overrides):
+    base = ehsa.load_scenario("pcomg2")
+    updated, loaded = base.updated(overrides), ehsa.load_scenario("pcomg2", overrides)
+    assert updated.to_dict() == loaded.to_dict() and updated.source == loaded.source
+    assert updated.effective().to_dict() == loaded.effective().to_dict()
+    assert base.to_dict() == ehsa.load_scenario("pcomg2").to_dict()  # the base is untouched
+
+
 def test_every_bad_key_is_reported_at_once():
-    with pytest.raises(ehsa.ScenarioError) as caught:
-        ehsa.load_scenario("pcomg2", {"actuator.mass": -1.0, "controller.current_limit": 0.0})
-    clauses = str(caught.value).split("; ")
-    assert sorted(clause.split(":")[0] for clause in clauses) == [
-        "actuator.mass = -1.0", "controller.current_limit = 0.0"]
+    bad = {"actuator.mass": -1.0, "controller.current_limit": 0.0}
+    for attempt in (lambda: ehsa.load_scenario("pcomg2", bad),
+                    lambda: ehsa.load_scenario("pcomg2").updated(bad)):
+        with pytest.raises(ehsa.ScenarioError) as caught:
+            attempt()
+        clauses = str(caught.value).split("; ")
+        assert sorted(clause.split(":")[0] for clause in clauses) == [
+            "actuator.mass = -1.0", "controller.current_limit = 0.0"]
 
 
 BAD_FILES = [

@@ -6,7 +6,7 @@ import pyarrow.parquet as pq
 import pytest
 
 import ehsa
-from ehsa.sweep import finished_runs, load_sweep, run_sweep
+from ehsa.sweep import CHUNKS_PER_WORKER, DEFAULT_CHUNK, _chunks, finished_runs, load_sweep, run_sweep
 
 STUDY = """
 scenario = "pcomg2"
@@ -89,6 +89,17 @@ def test_chunking_and_workers_do_not_change_the_table(study, tmp_path):
     assert serial == parallel
 
 
+def test_default_chunks_are_large_and_leave_every_worker_several():
+    pending = list(range(1000))
+    assert [len(c) for c in _chunks(pending, None, 1)] == [256, 256, 256, 232]
+    for workers in (2, 3, 16):
+        chunks = _chunks(pending, None, workers)
+        assert sum(chunks, []) == pending
+        assert len(chunks) >= CHUNKS_PER_WORKER * workers and max(map(len, chunks)) <= DEFAULT_CHUNK
+    assert _chunks(pending[:3], None, 8) == [[0], [1], [2]]
+    assert [len(c) for c in _chunks(pending[:10], 4, 2)] == [4, 4, 2]
+
+
 def test_an_interrupted_sweep_resumes_without_recomputing(study, tmp_path):
     out = tmp_path / "out"
     calls = []
@@ -141,11 +152,19 @@ def test_sweep_command(tmp_path, study):
     import sys
 
     out = subprocess.run([sys.executable, "-m", "ehsa", "sweep", str(study.folder / "study.toml"),
-                          "--out", str(tmp_path / "cli"), "--workers", "1"],
+                          "--out", str(tmp_path / "cli"), "--workers", "1", "--chunk", "5"],
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert "12 runs in" in out.stdout
     assert len(rows(tmp_path / "cli" / "runs.parquet")) == 12
+    assert len(list((tmp_path / "cli" / "parts").iterdir())) == 3  # 5 + 5 + 2 runs
+    zero = subprocess.run([sys.executable, "-m", "ehsa", "sweep", str(study.folder / "study.toml"),
+                           "--out", str(tmp_path / "zero"), "--chunk", "0"],
+                          capture_output=True, text=True, timeout=600)
+    assert zero.returncode == 2 and zero.stderr == "ehsa: error: --chunk = 0: must be ≥ 1 (runs per chunk)\n"
+    usage = subprocess.run([sys.executable, "-m", "ehsa", "sweep", "--help"],
+                           capture_output=True, text=True, timeout=600).stdout
+    assert f"default {DEFAULT_CHUNK}" in " ".join(usage.split()) and f"at least {CHUNKS_PER_WORKER}" in usage
     bad = subprocess.run([sys.executable, "-m", "ehsa", "sweep", str(tmp_path / "none.toml")],
                          capture_output=True, text=True, timeout=600)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "no such file" in bad.stderr

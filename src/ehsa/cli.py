@@ -265,6 +265,10 @@ def sweep(
         help="processes of one thread each; 1: this process, all cores as numba threads")] = 1,
     resume: Annotated[bool, typer.Option(help="complete an interrupted sweep in --out")] = False,
     scheduler: Annotated[str | None, typer.Option(help="a Dask scheduler, tcp://host:port")] = None,
+    chunk: Annotated[int | None, typer.Option(
+        help="runs per chunk (per compiled call, part file and Dask task); default "
+        "256, fewer to give each worker at least 4",
+        show_default=False)] = None,
 ) -> None:
     """Run a parameter sweep or Monte Carlo study into OUT/runs.parquet."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
@@ -286,7 +290,7 @@ def sweep(
             elapsed = bar.tasks[0].elapsed or 1e-9
             bar.update(task, rate=(bar.tasks[0].completed - done) / elapsed)
 
-        table = run_sweep(plan, out, workers, resume, progress=advance, scheduler=scheduler)
+        table = run_sweep(plan, out, workers, resume, chunk, advance, scheduler)
     typer.echo(f"{plan.runs} runs in {table}")
 
 

@@ -1,5 +1,6 @@
 """``simulate()``: a validated scenario in, a :class:`~ehsa.result.Result` out."""
 
+import operator
 import warnings
 from dataclasses import replace
 from pathlib import Path
@@ -65,8 +66,6 @@ def simulate_many(scenarios: list) -> list[dict]:
     """The metrics of many runs (no traces). Servomechanism runs at a fixed step that
     share their signals and their blocks go to the batch core, many runs per compiled
     call, in parallel over the runs; the others run one by one."""
-    from numba.typed import List
-
     metrics: list = [None] * len(scenarios)
     groups: dict = {}
     for index, scenario in enumerate(scenarios):
@@ -77,26 +76,26 @@ def simulate_many(scenarios: list) -> list[dict]:
         _warn_if_chattering(acting)
         blocks = servo_blocks(acting)
         shared = (acting.solver.dt, acting.solver.steps, acting.command.model_dump_json(),
-                  acting.load.model_dump_json(), blocks[0], blocks[2], blocks[4], blocks[5],
-                  blocks[7], blocks[8], blocks[10], blocks[11])  # the ids, not the coefficients
+                  acting.load.model_dump_json(), _shared_blocks(blocks))
         groups.setdefault(shared, []).append((index, acting, blocks))
     for members in groups.values():
         _, acting, first = members[0]
         steps, dt = acting.solver.steps, acting.solver.dt
-
-        def column(j):
-            values = List()
-            for *_, blocks in members:
-                values.append(blocks[j])
-            return values
-
+        per_run = {j: np.array([blocks[j] for *_, blocks in members], dtype=float)
+                   for j in _PER_RUN_BLOCKS}
+        arguments = [per_run[j] if j in per_run else first[j] for j in range(len(first))]
         results = kernel.run_batch(
-            acting.command.sample(steps, dt), acting.load.sample(steps, dt), dt,
-            first[0], column(1), first[2], first[3], first[4], first[5], column(6), first[7],
-            first[8], column(9), first[10], first[11], column(12), column(13))
-        for k, (index, *_) in enumerate(members):
-            metrics[index] = servo_metrics(scenarios[index], *(r[k] for r in results))
+            acting.command.sample(steps, dt), acting.load.sample(steps, dt), dt, *arguments)
+        for (index, *_), values in zip(members, zip(*(r.tolist() for r in results))):
+            metrics[index] = servo_metrics(scenarios[index], *values)
     return metrics
+
+
+#: Positions in :func:`servo_blocks` of what a batch's runs share (the kernel ids and
+#: the digital loop; the sensor noise, 3, is empty for all of them) and of the
+#: coefficient tuples each run has its own row of.
+_shared_blocks = operator.itemgetter(0, 2, 4, 5, 7, 8, 10, 11)
+_PER_RUN_BLOCKS = (1, 6, 9, 12, 13)
 
 
 def _simulate_mechanism(scenario: MechanismScenario) -> Result:

@@ -20,8 +20,8 @@ Results: ``DIR/runs.parquet``, one row per run (``run``, ``seed``, ``status``,
 ``message``, every swept parameter by its dotted key, every kept metric); with
 ``traces = {names = ["xj", ...], every = k}``, each successful run's decimated traces in
 ``DIR/traces/run-NNNNNNNNN.npz``. Chunks of runs
-are written as part files under ``DIR/parts/`` (each whole or not at all) and compacted at
-the end, so an interrupted sweep keeps every finished chunk and ``resume`` runs only the
+are written as Arrow IPC part files under ``DIR/parts/`` (each whole or not at all) and
+compacted at the end, so an interrupted sweep keeps every finished chunk and ``resume`` runs only the
 missing ones. Chunks run in local processes or on an existing Dask cluster, with the same
 table either way.
 """
@@ -154,15 +154,15 @@ class Sweep:
     spec: SweepFile
     folder: Path
 
-    @property
+    @cached_property
     def grid_axes(self) -> dict[str, list]:
         return {k: v for k, v in self.spec.parameters.items() if isinstance(v, list)}
 
-    @property
+    @cached_property
     def distributions(self) -> dict[str, Any]:
         return {k: v for k, v in self.spec.parameters.items() if not isinstance(v, list)}
 
-    @property
+    @cached_property
     def runs(self) -> int:
         """Number of runs: grid points × samples."""
         return math.prod(len(v) for v in self.grid_axes.values()) * self.spec.samples
@@ -171,17 +171,27 @@ class Sweep:
     def metrics(self) -> list[str]:
         return self.spec.metrics or list(METRICS)
 
+    @cached_property
+    def _truncations(self) -> dict[str, tuple[float, float]]:
+        """Each distribution's CDF at its bounds (0, 1 without bounds)."""
+        return {key: (0.0, 1.0) if law.bounds is None else (law.cdf(law.bounds[0]), law.cdf(law.bounds[1]))
+                for key, law in self.distributions.items()}
+
     def parameters_of(self, run: int) -> dict[str, Any]:
-        """The swept values of run ``run`` (grid point, then draws from its own RNG)."""
+        """The swept values of run ``run``: its grid point (the last axis varies
+        fastest, as in ``itertools.product``), then draws from its own RNG."""
         if not 0 <= run < self.runs:
             raise ValueError(f"run {run}: outside 0 … {self.runs - 1}")
-        axes = self.grid_axes
-        point = next(itertools.islice(itertools.product(*axes.values()), run // self.spec.samples, None))
-        values = dict(zip(axes, point))
-        rng = np.random.default_rng([self.spec.seed, run])
-        for key, law in self.distributions.items():
-            low, high = (0.0, 1.0) if law.bounds is None else (law.cdf(law.bounds[0]), law.cdf(law.bounds[1]))
-            values[key] = float(law.ppf(low + (high - low) * rng.random()))
+        values, point = {}, run // self.spec.samples
+        for key, axis in reversed(self.grid_axes.items()):
+            point, index = divmod(point, len(axis))
+            values[key] = axis[index]
+        values = dict(reversed(values.items()))
+        if self.distributions:
+            rng = np.random.default_rng([self.spec.seed, run])
+            for key, law in self.distributions.items():
+                low, high = self._truncations[key]
+                values[key] = float(law.ppf(low + (high - low) * rng.random()))
         return values
 
     @cached_property
@@ -273,50 +283,76 @@ def _one_thread() -> None:
 
 
 def _part_path(folder: Path, first: int) -> Path:
-    return folder / "parts" / f"part-{first:09d}.parquet"
+    return folder / "parts" / f"part-{first:09d}.arrow"
+
+
+def _parts(out: Path) -> list[Path]:
+    return sorted((out / "parts").glob("part-*.arrow"))
 
 
 def _write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
+    """A chunk's rows as an Arrow IPC file: several times cheaper to write and read back
+    than Parquet, which only the compacted table needs."""
     import pyarrow as pa
-    import pyarrow.parquet as pq
+    import pyarrow.feather as feather
 
-    write_atomically(path, lambda tmp: pq.write_table(pa.Table.from_pylist(rows), tmp))
+    table = pa.Table.from_pylist(rows)
+    write_atomically(path, lambda tmp: feather.write_feather(table, tmp, compression="uncompressed"))
 
 
 def finished_runs(out: Path) -> set[int]:
     """Run ids already written in ``out``'s part files."""
-    import pyarrow.parquet as pq
+    import pyarrow.feather as feather
 
     done = set()
-    for part in sorted((out / "parts").glob("part-*.parquet")):
-        done.update(pq.read_table(part, columns=["run"]).column("run").to_pylist())
+    for part in _parts(out):
+        done.update(feather.read_table(part, columns=["run"]).column("run").to_pylist())
     return done
 
 
+#: Runs per chunk at most by default: enough for the batch core's threads and for a part
+#: file to cost little beside its runs (a run of 6·10⁴ steps takes about 2 ms).
+DEFAULT_CHUNK = 256
+#: Chunks per worker at least by default, so that workers finishing early find more.
+CHUNKS_PER_WORKER = 4
+
+
 def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = False,
-              chunk: int = 8, progress: Callable[[int], None] | None = None,
+              chunk: int | None = None, progress: Callable[[int], None] | None = None,
               scheduler: str | None = None) -> Path:
     """Run every (missing) run of ``sweep`` into ``out``; return ``out/runs.parquet``.
 
-    Chunks of ``chunk`` runs go to ``workers`` local processes, or to the Dask cluster
-    whose scheduler listens at ``scheduler`` (``tcp://host:port``); either way each
-    finished chunk is written as it arrives and ``progress`` is called with its size.
+    Chunks of ``chunk`` runs go to this process (``workers = 1``: the batch core's
+    threads), to ``workers`` local processes, or to the Dask cluster whose scheduler
+    listens at ``scheduler`` (``tcp://host:port``); either way each finished chunk is
+    written as it arrives and ``progress`` is called with its size. By default a chunk
+    is :data:`DEFAULT_CHUNK` runs, fewer where that would leave a worker (process or
+    Dask thread) fewer than :data:`CHUNKS_PER_WORKER` chunks.
     """
+    if chunk is not None and chunk < 1:
+        raise ScenarioError(f"--chunk = {chunk}: must be ≥ 1 (runs per chunk)")
     out = Path(out)
     if (out / "parts").exists() and not resume and any((out / "parts").iterdir()):
         raise ScenarioError(f"--out {str(out)!r}: holds a sweep already; pass --resume to complete it")
     done = finished_runs(out) if resume else set()
     pending = [r for r in range(sweep.runs) if r not in done]
-    chunks = [pending[i:i + chunk] for i in range(0, len(pending), chunk)]
-    for rows in _chunk_results(sweep, chunks, workers, scheduler, out / "traces"):
+    for rows in _chunk_results(sweep, pending, chunk, workers, scheduler, out / "traces"):
         _write_rows(_part_path(out, rows[0]["run"]), rows)
         if progress:
             progress(len(rows))
     return compact(out)
 
 
-def _chunk_results(sweep: Sweep, chunks: list[list[int]], workers: int, scheduler: str | None,
-                   traces: Path) -> Iterable[list[dict[str, Any]]]:
+def _chunks(pending: list[int], chunk: int | None, workers: int) -> list[list[int]]:
+    """``pending`` in chunks of ``chunk`` runs, or of the default size for ``workers``."""
+    if chunk is None:
+        balanced = len(pending) // (CHUNKS_PER_WORKER * workers) if workers > 1 else DEFAULT_CHUNK
+        chunk = max(min(DEFAULT_CHUNK, balanced), 1)
+    return [pending[i:i + chunk] for i in range(0, len(pending), chunk)]
+
+
+def _chunk_results(sweep: Sweep, pending: list[int], chunk: int | None, workers: int,
+                   scheduler: str | None, traces: Path) -> Iterable[list[dict[str, Any]]]:
     """The rows of each chunk, as they finish."""
     if scheduler:
         try:
@@ -328,25 +364,29 @@ def _chunk_results(sweep: Sweep, chunks: list[list[int]], workers: int, schedule
         except OSError as error:
             raise ScenarioError(f"--scheduler = {scheduler!r}: no Dask scheduler answers ({error})") from None
         with client:
-            futures = client.map(_run_chunk, [sweep] * len(chunks), chunks,
+            chunks = _chunks(pending, chunk, max(sum(client.nthreads().values()), 1))
+            shared = client.scatter(sweep, broadcast=True)
+            futures = client.map(_run_chunk, [shared] * len(chunks), chunks,
                                  [traces] * len(chunks), pure=False)
             for future in as_completed(futures):
                 yield future.result()
     elif workers <= 1:
-        yield from (_run_chunk(sweep, c, traces) for c in chunks)
+        yield from (_run_chunk(sweep, c, traces) for c in _chunks(pending, chunk, 1))
     else:
         # spawned, not forked: a fork would copy numba's running thread pool
         spawn = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=spawn, initializer=_one_thread) as pool:
-            yield from pool.map(_run_chunk, itertools.repeat(sweep), chunks, itertools.repeat(traces))
+            yield from pool.map(_run_chunk, itertools.repeat(sweep), _chunks(pending, chunk, workers),
+                                itertools.repeat(traces))
 
 
 def compact(out: Path) -> Path:
     """Gather the part files into ``runs.parquet``, sorted by run (whole or not at all)."""
     import pyarrow as pa
+    import pyarrow.feather as feather
     import pyarrow.parquet as pq
 
-    parts = [pq.read_table(p) for p in sorted((out / "parts").glob("part-*.parquet"))]
+    parts = [feather.read_table(p) for p in _parts(out)]
     table = pa.concat_tables(parts, promote_options="default").sort_by("run")
     path = out / "runs.parquet"
     write_atomically(path, lambda tmp: pq.write_table(table, tmp))

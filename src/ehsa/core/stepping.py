@@ -29,6 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
+from numba.np.unsafe.ndarray import to_fixed_tuple  # an array row as a tuple of known length
 
 # Kernel ids of the interchangeable blocks. Users never see these numbers: the
 # registries of ``ehsa.blocks`` map configuration names to them.
@@ -707,14 +708,24 @@ def friction_under_motion(kind, v, fatt, fr, dt, fric):
 
 
 # ------------------------------------------------------------ many runs per call
+#: Fields of the per-run coefficient tuples: the columns of :func:`run_batch`'s arrays.
+N_CONTROLLER = len(ControllerCoeffs._fields)
+N_SERVOVALVE = len(ServovalveCoeffs._fields)
+N_FRICTION = len(FrictionCoeffs._fields)
+N_ACTUATOR = len(ActuatorCoeffs._fields)
+N_INITIAL = len(InitialState._fields)
+
+
 @njit(cache=True, parallel=True)
 def run_batch(com, fr, dt, controller, ctrls, digital, noise, spool, characteristic, valves,
               friction, stop_rule, frics, fluid, stops, jacks, initials):
     """Many servomechanism runs in one call, in parallel over the runs: they share the
-    signals and the choice of blocks, run ``r`` has the coefficients ``ctrls[r]``,
-    ``valves[r]``, ``frics[r]``, ``jacks[r]`` and the start ``initials[r]`` (typed lists).
+    signals and the choice of blocks; row ``r`` of the 2-D float arrays ``ctrls``,
+    ``valves``, ``frics``, ``jacks`` and ``initials`` holds run ``r``'s
+    :class:`ControllerCoeffs`, :class:`ServovalveCoeffs`, :class:`FrictionCoeffs`,
+    :class:`ActuatorCoeffs` and :class:`InitialState`, field by field in their order.
     Returns the metrics of :func:`run_steps` as one array each (no traces are kept)."""
-    runs = len(ctrls)
+    runs = ctrls.shape[0]
     n_steps = com.size - 1
     final_error = np.empty(runs)
     sign_change = np.empty(runs, np.int64)
@@ -722,9 +733,12 @@ def run_batch(com, fr, dt, controller, ctrls, digital, noise, spool, characteris
     reversals = np.empty(runs, np.int64)
     work = np.empty(runs)
     for r in prange(runs):
-        i = np.int64(r)  # prange counts unsigned; the typed lists index signed
-        _, final_error[i], sign_change[i], rest_index[i], reversals[i], work[i] = run_steps(
-            com, fr, dt, n_steps, controller, ctrls[i], digital, noise, spool, characteristic,
-            valves[i], friction, stop_rule, frics[i], fluid, stops, jacks[i], initials[i]
+        _, final_error[r], sign_change[r], rest_index[r], reversals[r], work[r] = run_steps(
+            com, fr, dt, n_steps, controller,
+            ControllerCoeffs(*to_fixed_tuple(ctrls[r], N_CONTROLLER)), digital, noise, spool,
+            characteristic, ServovalveCoeffs(*to_fixed_tuple(valves[r], N_SERVOVALVE)),
+            friction, stop_rule, FrictionCoeffs(*to_fixed_tuple(frics[r], N_FRICTION)),
+            fluid, stops, ActuatorCoeffs(*to_fixed_tuple(jacks[r], N_ACTUATOR)),
+            InitialState(*to_fixed_tuple(initials[r], N_INITIAL)),
         )
     return final_error, sign_change, rest_index, reversals, work

@@ -9,6 +9,7 @@ import tomli_w
 from pydantic import Field, PrivateAttr, model_validator
 
 from .._table import Table
+from ..errors import ScenarioError
 from ..blocks import FRICTION_LAWS
 from ..signals import Signal
 from .stability import compressible_step_limit, explicit_step_limit
@@ -74,7 +75,16 @@ class _Scenario(Table):
         return "the stepping's bound dt²·k/m + 2·dt·c/m < 4"
 
     @model_validator(mode="after")
-    def _stable_step(self):
+    def _cross_checks(self):
+        self.check()
+        return self
+
+    def check(self) -> None:
+        """The checks across keys and tables, in order; the first that fails raises
+        ``ValueError`` naming the key, the value and what is allowed."""
+        self._stable_step()
+
+    def _stable_step(self) -> None:
         dt = self.solver.dt
         if self.solver.method == "event":
             law = FRICTION_LAWS[self.friction.model]
@@ -84,27 +94,35 @@ class _Scenario(Table):
                     f"solver.method = 'event': needs friction.model in {exact}, "
                     f"not {self.friction.model!r}"
                 )
-            return self
+            return
         acting = self.effective()
         if dt >= acting.dt_limit:
             raise ValueError(
                 f"solver.dt = {dt!r}: must be below the stability limit "
                 f"{acting._dt_limit_formula()} = {acting.dt_limit:.4g} s of this scenario"
             )
-        return self
 
     def effective(self) -> "_Scenario":
         """The parameters the physics sees (degradations folded in); here, itself."""
         return self
 
     def updated(self, overrides: Mapping[str, Any]) -> "_Scenario":
-        """A copy with dotted-key ``overrides`` applied, validated like a file."""
-        from .loading import _set_dotted, _validate  # loading builds on the kinds
+        """A copy with dotted-key ``overrides`` applied, validated like a file: the
+        tables they touch whole, then the cross-key checks (:meth:`check`); the other
+        tables, valid already, are shared. Errors raise ``ScenarioError``."""
+        from .loading import _set_dotted, validate_tables  # loading builds on the kinds
 
-        data = self.to_dict()
+        model = type(self)
+        touched = {key.partition(".")[0] for key in overrides}
+        data = {name: getattr(self, name).model_dump() for name in touched if name in model.model_fields}
         for key, value in overrides.items():
-            _set_dotted(data, key, value, type(self))
-        return _validate(data, self.source)
+            _set_dotted(data, key, value, model)
+        copy = self.model_copy(update=validate_tables(model, data))
+        try:
+            copy.check()
+        except ValueError as error:
+            raise ScenarioError(str(error)) from None
+        return copy
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario as nested tables of plain values."""
@@ -238,11 +256,17 @@ class Scenario(_Scenario):
         return ("dt²·k/MJ + 2·dt·c/MJ < 4 with c = AJ²·GP/(GQ + GP·CL) + CJ (+ σ1, + the "
                 "stops' and the speed loop's damping) and k = KA (+ σ0, + the stops),")
 
-    @model_validator(mode="after")
-    def _spool_step(self):
+    def check(self) -> None:
+        super().check()
+        self._spool_step()
+        self._whole_steps()
+        self._trim_or_given()
+        self._event_structure()
+
+    def _spool_step(self) -> None:
         dt, v = self.solver.dt, self.servovalve
         if self.solver.method != "fixed-step":
-            return self
+            return
         if v.dynamics == "first-order" and dt >= 2 * v.time_constant:
             raise ValueError(
                 f"solver.dt = {dt!r}: must be below 2·servovalve.time_constant = "
@@ -254,10 +278,8 @@ class Scenario(_Scenario):
                 f"solver.dt = {dt!r}: must be below 2·(√(1 + ζS²) − ζS)/ωS = {limit:.4g} s "
                 "for second-order spool dynamics"
             )
-        return self
 
-    @model_validator(mode="after")
-    def _whole_steps(self):
+    def _whole_steps(self) -> None:
         for key in ("controller.sample_time", "controller.delay", "sensor.delay"):
             table, name = key.split(".")
             value = getattr(getattr(self, table), name)
@@ -265,12 +287,10 @@ class Scenario(_Scenario):
             if value and not math.isclose(k * self.solver.dt, value, rel_tol=1e-9):
                 raise ValueError(f"{key} = {value!r}: must be a whole multiple of solver.dt = "
                                  f"{self.solver.dt!r}")
-        return self
 
-    @model_validator(mode="after")
-    def _trim_or_given(self):
+    def _trim_or_given(self) -> None:
         if self.solver.initial_state != "trim":
-            return self
+            return
         given = {"actuator.initial_position": self.actuator.initial_position,
                  "actuator.initial_velocity": self.actuator.initial_velocity,
                  "servovalve.initial_position": self.servovalve.initial_position}
@@ -280,12 +300,10 @@ class Scenario(_Scenario):
                     f"{key} = {value!r}: must be 0 with solver.initial_state = 'trim', "
                     "which computes the initial state"
                 )
-        return self
 
-    @model_validator(mode="after")
-    def _event_structure(self):
+    def _event_structure(self) -> None:
         if self.solver.method != "event":
-            return self
+            return
         if self.controller.kind not in ("p", "p-speed"):
             raise ValueError(
                 f"controller.kind = {self.controller.kind!r}: solver.method = 'event' "
@@ -322,7 +340,6 @@ class Scenario(_Scenario):
                 f"servovalve.characteristic = {self.servovalve.characteristic!r}: "
                 "solver.method = 'event' solves the 'linear' characteristic"
             )
-        return self
 
 
 class MechanismScenario(_Scenario):

@@ -1,15 +1,16 @@
 """Where scenarios come from: presets, TOML files and dotted-key overrides, merged over
 the reference set and validated into one-line error messages."""
 
+import functools
 import tomllib
 import types
 import typing
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, TypeAdapter, ValidationError
 
 from ..errors import ScenarioError
 from .kinds import SCENARIO_KINDS, MechanismScenario, Scenario, _Scenario
@@ -86,6 +87,26 @@ def _validate(data: Mapping[str, Any], source: str) -> _Scenario:
         raise ScenarioError("; ".join(_describe(e, model) for e in error.errors())) from None
     scenario._source = source
     return scenario
+
+
+def validate_tables(model: type[_Scenario], tables: Mapping[str, Any]) -> dict[str, Any]:
+    """Validate some of ``model``'s tables on their own (``{name: plain values}``);
+    errors name the dotted key as a whole scenario's would."""
+    validated, errors = {}, []
+    for name, table in tables.items():
+        try:
+            validated[name] = _table_adapter(model, name).validate_python(table)
+        except ValidationError as error:
+            errors += [{**e, "loc": (name, *e["loc"])} for e in error.errors()]
+    if errors:
+        raise ScenarioError("; ".join(_describe(e, model) for e in errors))
+    return validated
+
+
+@functools.cache
+def _table_adapter(model: type[_Scenario], name: str) -> TypeAdapter:
+    field = model.model_fields[name]
+    return TypeAdapter(Annotated[field.annotation, field])
 
 
 def _read_source(source: str | Path) -> dict[str, Any]:
