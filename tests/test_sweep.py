@@ -193,6 +193,44 @@ def test_sweep_report(study, tmp_path):
     assert bad.returncode == 2 and "--metric = 'speed': must be one of" in bad.stderr
 
 
+def test_the_map_of_a_grid_is_the_mean_of_each_points_runs(study, tmp_path):
+    from ehsa.plotting import plot_sweep_map
+    from ehsa.sweep import SweepTable
+
+    out = tmp_path / "out"
+    table = SweepTable.read(run_sweep(study, out).parent)
+    figure = plot_sweep_map(table, "final_error", "friction.static_force", "solver.dt")
+    drawn = figure.axes[0].collections[0].get_array().reshape(2, 2)  # [dt, static force]
+    for i, dt in enumerate([1e-6, 4e-6]):
+        for j, force in enumerate([1800.0, 2200.0]):
+            cell = [r["final_error"] for r in rows(out / "runs.parquet") if r["status"] == "ok"
+                    and r["solver.dt"] == dt and r["friction.static_force"] == force]
+            if cell:
+                assert drawn[i, j] == pytest.approx(np.mean(cell), rel=1e-12)
+            else:  # dt = 4e-6 is above the stability limit: every run invalid, no value
+                assert dt == 4e-6 and not np.isfinite(drawn[i, j])
+    scattered = plot_sweep_map(table, "final_error", "servovalve.flow_gain", "load.amplitude")
+    valued, missing = scattered.axes[0].collections  # the invalid runs as open grey points
+    assert len(valued.get_offsets()) == len(table.ok) and len(missing.get_offsets()) == 6
+
+
+def test_report_options_are_checked_before_anything_is_written(study, tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    run_sweep(study, out)
+    for options, message in [
+        (["--x", "load.time"], "--x = 'load.time': must be a numeric swept parameter (friction.static_force, "),
+        (["--x", "solver.dt", "--y", "solver.dt"], "--x = --y = 'solver.dt': the map needs two different"),
+        (["--metric", "speed"], "--metric = 'speed': must be one of final_error, rest_time, velocity_reversals"),
+    ]:
+        bad = subprocess.run([sys.executable, "-m", "ehsa", "sweep-report", str(out), *options],
+                             capture_output=True, text=True, timeout=600)
+        assert bad.returncode == 2 and message in bad.stderr and bad.stderr.count("\n") == 1
+        assert not list(out.glob("report-*.png")) and bad.stdout == ""
+
+
 def test_a_dask_cluster_gives_the_local_table(study, tmp_path):
     """A real scheduler and two worker processes on 127.0.0.1, started here."""
     from distributed import LocalCluster
@@ -229,3 +267,18 @@ def test_unknown_trace_name(tmp_path):
     path.write_text('scenario = "pcomg2"\nseed = 5\ntraces = {names = ["speed"]}\n')
     with pytest.raises(ehsa.ScenarioError, match=r"traces\.names: 'speed' is not a trace"):
         load_sweep(path)
+
+
+def test_the_example_sweep_is_the_readme_one_and_valid():
+    import re
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    example = root / "examples" / "fault-map.toml"
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    shown = next(block for block in re.findall(r"```toml\n(.*?)```", readme, re.S)
+                 if "degradation.torque_motor_loss" in block)
+    assert tomllib.loads(shown) == tomllib.loads(example.read_text(encoding="utf-8"))
+    sweep = load_sweep(example)
+    assert sweep.runs == 6 * 6 * 4 and sweep.base.source == "pcarg2"

@@ -6,6 +6,8 @@ The public API::
     ehsa.presets()                                  # built-in scenario names
     scenario = ehsa.load_scenario("pcomg2", {"friction.model": "hyperviscous"})
     result = ehsa.simulate(scenario)                # traces, metrics, to_csv(), plot()
+    ehsa.simulate_many([scenario, ...])             # metrics of many runs, in parallel
+    ehsa.run_sweep(ehsa.load_sweep("sweep.toml"), "out")   # out/runs.parquet
 
 Heavy modules (numba, pydantic, matplotlib) are imported on first use, so that the
 command line starts fast.
@@ -23,6 +25,9 @@ _LAZY = {
     "load_scenario": "ehsa.scenario",
     "Scenario": "ehsa.scenario",
     "simulate": "ehsa.simulation",
+    "simulate_many": "ehsa.simulation",
+    "load_sweep": "ehsa.sweep",
+    "run_sweep": "ehsa.sweep",
     "Result": "ehsa.result",
 }
 

@@ -298,6 +298,8 @@ def sweep(
 def sweep_report(
     folder: Annotated[Path, typer.Argument(help="the sweep's --out folder")],
     metric: Annotated[str | None, typer.Option(help="metric of the two-parameter map")] = None,
+    x: Annotated[str | None, typer.Option(help="the map's horizontal parameter")] = None,
+    y: Annotated[str | None, typer.Option(help="the map's vertical parameter")] = None,
 ) -> None:
     """Histograms of the metrics, metric-versus-parameter scatter plots and, for two
     swept parameters, a map of one metric; a summary table on stdout."""
@@ -309,6 +311,10 @@ def sweep_report(
     from .sweep import SweepTable
 
     table = SweepTable.read(folder)
+    axes = _map_axes(table, x, y)
+    chosen = metric or table.metrics[0]
+    if chosen not in table.metrics:
+        raise ScenarioError(f"--metric = {chosen!r}: must be one of {', '.join(table.metrics)}")
     ok = int(table.ok.sum())
     typer.echo(f"{len(table.ok)} runs: {ok} ok, {len(table.ok) - ok} invalid")
     rows = []
@@ -322,14 +328,32 @@ def sweep_report(
     written = [folder / "report-histograms.png", folder / "report-scatter.png"]
     save_figure(plot_sweep_histograms(table), written[0], provenance)
     save_figure(plot_sweep_scatter(table), written[1], provenance)
-    numeric = [p for p in table.parameters if table.is_numeric(p)]
-    if len(numeric) >= 2:
-        chosen = metric or table.metrics[0]
-        if chosen not in table.metrics:
-            raise ScenarioError(f"--metric = {chosen!r}: must be one of {', '.join(table.metrics)}")
+    if axes:
         written.append(folder / "report-map.png")
-        save_figure(plot_sweep_map(table, chosen, numeric[0], numeric[1]), written[-1], provenance)
+        save_figure(plot_sweep_map(table, chosen, *axes), written[-1], provenance)
     typer.echo("wrote " + ", ".join(str(p) for p in written))
+
+
+def _map_axes(table, x: str | None, y: str | None) -> tuple[str, str] | None:
+    """The map's two parameters: ``--x``, ``--y``, else the first numeric swept ones;
+    None where the sweep has fewer than two and neither is asked for."""
+    from .errors import ScenarioError
+
+    numeric = [p for p in table.parameters if table.is_numeric(p)]
+    for option, value in (("--x", x), ("--y", y)):
+        if value is not None and value not in numeric:
+            raise ScenarioError(f"{option} = {value!r}: must be a numeric swept parameter "
+                                f"({', '.join(numeric) or 'none in this sweep'})")
+    across = x or next((p for p in numeric if p != y), None)
+    up = y or next((p for p in numeric if p != across), None)
+    if across is not None and across == up:
+        raise ScenarioError(f"--x = --y = {across!r}: the map needs two different parameters")
+    if across is None or up is None:
+        if x or y:
+            raise ScenarioError(f"--x/--y: the map needs two numeric swept parameters "
+                                f"({', '.join(numeric) or 'none in this sweep'})")
+        return None
+    return across, up
 
 
 @app.command("valve-curves")

@@ -273,12 +273,14 @@ def plot_bode(bode, title: str) -> Figure:
 
 
 def plot_sweep_histograms(table) -> Figure:
-    """One histogram per kept metric over the successful runs."""
+    """One histogram per kept metric over the successful runs that have a value."""
     metrics = [m for m in table.metrics if np.isfinite(table.numeric(m)).any()]
     figure = Figure(figsize=(4.2 * max(len(metrics), 1), 3.6), layout="constrained")
     for ax, metric in zip(np.atleast_1d(figure.subplots(1, max(len(metrics), 1))), metrics):
         values = table.numeric(metric)
-        ax.hist(values[np.isfinite(values)], bins=30)
+        finite = values[np.isfinite(values)]
+        ax.hist(finite, bins=30)
+        ax.set_title(f"{finite.size} of {table.ok.size} runs have a value", fontsize=9)
         ax.set_xlabel(metric)
         ax.set_ylabel("runs")
         ax.grid(True, alpha=0.3)
@@ -303,16 +305,50 @@ def plot_sweep_scatter(table) -> Figure:
 
 
 def plot_sweep_map(table, metric: str, x: str, y: str) -> Figure:
-    """``metric`` over the plane of two swept parameters (each run a coloured point)."""
+    """``metric`` over the plane of two swept parameters: where they form a full grid
+    (of at most 60 × 60 points), one cell per grid point coloured by the mean over its
+    runs (marked "none" where no run has the metric); otherwise each run a coloured
+    point (an open grey one where the run has no value: no rest, say, or invalid)."""
+    xs, ys, values = (table.numeric(name, every_run=True) for name in (x, y, metric))
+    grid_x, grid_y = np.unique(xs), np.unique(ys)
+    full_grid = (len(set(zip(xs, ys))) == grid_x.size * grid_y.size
+                 and max(grid_x.size, grid_y.size) <= 60)
     figure = Figure(figsize=(7, 5.5), layout="constrained")
     ax = figure.subplots()
-    points = ax.scatter(table.numeric(x), table.numeric(y), c=table.numeric(metric), s=30,
-                        cmap="viridis")
-    figure.colorbar(points, ax=ax, label=metric)
+    if full_grid:
+        means = grid_means(xs, ys, values, grid_x, grid_y)
+        colours = ax.pcolormesh(means, cmap="viridis")
+        ax.set_xticks(np.arange(grid_x.size) + 0.5, [f"{v:.4g}" for v in grid_x])
+        ax.set_yticks(np.arange(grid_y.size) + 0.5, [f"{v:.4g}" for v in grid_y])
+        if means.size <= 100:
+            for i, j in np.ndindex(means.shape):
+                text = f"{means[i, j]:.3g}" if np.isfinite(means[i, j]) else "none"
+                ax.text(j + 0.5, i + 0.5, text, ha="center", va="center", fontsize=7,
+                        color="white" if np.isfinite(means[i, j]) else "0.4")
+        ax.set_title(f"{metric}: mean over each grid point's runs")
+    else:
+        colours = ax.scatter(xs, ys, c=values, s=30, cmap="viridis")
+        missing = ~np.isfinite(values)
+        if missing.any():
+            ax.scatter(xs[missing], ys[missing], s=30, facecolors="none", edgecolors="0.6",
+                       label=f"no {metric}")
+            ax.legend(loc="best")
+        ax.grid(True, alpha=0.3)
+    figure.colorbar(colours, ax=ax, label=metric)
     ax.set_xlabel(x)
     ax.set_ylabel(y)
-    ax.grid(True, alpha=0.3)
     return figure
+
+
+def grid_means(xs, ys, values, grid_x, grid_y) -> np.ndarray:
+    """The mean of ``values`` at each grid point ``(grid_x[j], grid_y[i])`` over its runs'
+    finite values, as ``[i, j]``; NaN where there are none."""
+    means = np.full((grid_y.size, grid_x.size), np.nan)
+    for i, j in np.ndindex(means.shape):
+        cell = values[(ys == grid_y[i]) & (xs == grid_x[j]) & np.isfinite(values)]
+        if cell.size:
+            means[i, j] = cell.mean()
+    return means
 
 
 def save_figure(figure: Figure, path: str | Path, provenance: str) -> Path:

@@ -420,9 +420,10 @@ class SweepTable:
     def ok(self) -> np.ndarray:
         return self.columns["status"] == "ok"
 
-    def numeric(self, name: str) -> np.ndarray:
-        """Column ``name`` over the ok runs as floats (NaN where a metric is None)."""
-        values = self.columns[name][self.ok]
+    def numeric(self, name: str, every_run: bool = False) -> np.ndarray:
+        """Column ``name`` over the ok runs (or every run) as floats (NaN where a metric
+        is None: the run has no such value, or is invalid)."""
+        values = self.columns[name] if every_run else self.columns[name][self.ok]
         return np.array([np.nan if v is None else v for v in values], dtype=float)
 
     def is_numeric(self, name: str) -> bool:
