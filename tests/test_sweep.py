@@ -98,6 +98,21 @@ def test_default_chunks_are_large_and_leave_every_worker_several():
         assert len(chunks) >= CHUNKS_PER_WORKER * workers and max(map(len, chunks)) <= DEFAULT_CHUNK
     assert _chunks(pending[:3], None, 8) == [[0], [1], [2]]
     assert [len(c) for c in _chunks(pending[:10], 4, 2)] == [4, 4, 2]
+    assert _chunks([0, 1, 2, 5, 6, 9], 2, 1) == [[0, 1], [2], [5, 6], [9]]  # never across a gap
+
+
+def test_chunks_keeping_long_traces_are_smaller(tmp_path):
+    from ehsa.result import TRACES
+    from ehsa.sweep import TRACE_CHUNK_BYTES
+
+    names = [n for n in TRACES if n != "t"]
+    path = tmp_path / "long.toml"
+    path.write_text(f'scenario = "pcomg2"\nseed = 1\ntraces = {{names = {names!r}}}\n'
+                    '[overrides]\n"solver.output_dt" = 1e-6\n'.replace("'", '"'))
+    sweep = load_sweep(path)
+    per_run = 8 * 60001 * (len(names) + 1)  # every step of 0.06 s at 1e-6 s, each trace and t
+    assert sweep.largest_chunk == TRACE_CHUNK_BYTES // per_run < DEFAULT_CHUNK
+    assert max(map(len, _chunks(list(range(1000)), None, 1, sweep.largest_chunk))) == sweep.largest_chunk
 
 
 def test_an_interrupted_sweep_resumes_without_recomputing(study, tmp_path):
@@ -247,19 +262,56 @@ def test_an_absent_scheduler_is_a_clear_error(study, tmp_path):
         run_sweep(study, tmp_path / "out", scheduler="tcp://127.0.0.1:1")
 
 
+TRACED = """scenario = "pcomg2"
+seed = 5
+traces = {names = ["xj", "ff"], every = 3}
+[overrides]
+"solver.duration" = 0.01
+[parameters]
+"friction.static_force" = [1000.0, 1500.0, 2500.0]
+"sensor.noise" = [0.0, 1e-7]
+"""
+
+
 def test_kept_traces_are_the_runs_decimated_traces(tmp_path):
+    from ehsa.sweep import read_traces
+
     path = tmp_path / "traced.toml"
-    path.write_text('scenario = "pcomg2"\nseed = 5\ntraces = {names = ["xj", "ff"], every = 4}\n'
-                    '[overrides]\n"solver.duration" = 0.01\n'
-                    '[parameters]\n"friction.static_force" = [1500.0, 2500.0]\n')
+    path.write_text(TRACED)
     sweep = load_sweep(path)
-    run_sweep(sweep, tmp_path / "out", workers=1)
-    for run in range(2):
-        kept = np.load(tmp_path / "out" / "traces" / f"run-{run:09d}.npz")
+    table = rows(run_sweep(sweep, tmp_path / "out", chunk=4))
+    ok = [r["run"] for r in table if r["status"] == "ok"]
+    assert ok == [2, 3, 4, 5]  # static force 1000 N < the dynamic 1400 N: invalid
+    kept = read_traces(tmp_path / "out")
+    assert list(kept) == ok
+    for run in ok:  # noiseless runs go to the batch core, noisy ones one by one
         r = ehsa.simulate(ehsa.load_scenario("pcomg2", {"solver.duration": 0.01,
                                                         **sweep.parameters_of(run)}))
-        assert sorted(kept.files) == ["ff", "t", "xj"]
-        assert np.array_equal(kept["xj"], r.xj[::4]) and np.array_equal(kept["t"], r.t[::4])
+        assert sorted(kept[run]) == ["ff", "t", "xj"]
+        # output rows 0, 3, …, 999 (steps 0 … 9990) and always the last step, 10 000
+        for name in ("t", "xj", "ff"):
+            assert np.array_equal(kept[run][name], np.append(r.channels[name][::3], r.channels[name][-1]))
+    assert list(read_traces(tmp_path / "out", runs=[4])) == [4]
+    spawned = read_traces(run_sweep(sweep, tmp_path / "spawned", workers=2).parent)
+    assert all(np.array_equal(spawned[run][n], kept[run][n]) for run in ok for n in kept[run])
+
+
+def test_kept_traces_survive_an_interruption(tmp_path):
+    from ehsa.sweep import read_traces
+
+    path = tmp_path / "traced.toml"
+    path.write_text(TRACED)
+    sweep, out = load_sweep(path), tmp_path / "out"
+
+    def crash(runs):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(sweep, out, chunk=3, progress=crash)
+    run_sweep(sweep, out, chunk=2, resume=True)
+    assert list(read_traces(out)) == [2, 3, 4, 5]
+    with pytest.raises(ehsa.ScenarioError, match=r"traces\.parquet' does not exist"):
+        read_traces(tmp_path / "elsewhere")
 
 
 def test_unknown_trace_name(tmp_path):
@@ -282,3 +334,14 @@ def test_the_example_sweep_is_the_readme_one_and_valid():
     assert tomllib.loads(shown) == tomllib.loads(example.read_text(encoding="utf-8"))
     sweep = load_sweep(example)
     assert sweep.runs == 6 * 6 * 4 and sweep.base.source == "pcarg2"
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"traces": ["speed"]}, r"traces: 'speed' is not a trace \(allowed: com, xj, dxj"),
+    ({"traces": ["t"]}, r"traces: 't' is not a trace"),
+    ({"traces": ["xj"], "every": 0}, r"every = 0: must be a whole number ≥ 1"),
+    ({"traces": ["xj"], "every": 1.5}, r"every = 1\.5: must be a whole number ≥ 1"),
+])
+def test_simulate_many_checks_its_arguments(options, message):
+    with pytest.raises(ehsa.ScenarioError, match=message):
+        ehsa.simulate_many([ehsa.load_scenario("pcomg2")], **options)

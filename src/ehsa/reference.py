@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .result import Result
+from .result import Result, trace_steps
 from .scenario import MechanismScenario, Scenario
 from .trim import initial_state
 
@@ -495,10 +495,7 @@ def _friction_transition(plant: _Plant, t, y, mode: Mode, kind: str):
 
 def _result(scenario, plant, segments, y_end, mode_end, reversals, error_zeros, steps) -> Result:
     solver = scenario.solver
-    rows = np.arange(0, solver.steps + 1, solver.output_every)
-    if rows[-1] != solver.steps:
-        rows = np.append(rows, solver.steps)
-    grid = rows * solver.dt
+    grid = trace_steps(solver.steps, solver.output_every) * solver.dt
     states, modes = np.empty((grid.size, y_end.size)), [None] * grid.size
     for segment in segments:
         inside = np.flatnonzero((grid >= segment.start) & (grid <= segment.end))

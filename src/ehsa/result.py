@@ -48,6 +48,12 @@ def provenance(scenario) -> str:
     return "\n".join(lines + scenario.to_toml().splitlines())
 
 
+def trace_steps(steps: int, stride: int) -> np.ndarray:
+    """The steps a trace keeps: ``0, stride, 2·stride, …`` and always the last, ``N``."""
+    rows = np.arange(0, steps + 1, stride)
+    return rows if rows[-1] == steps else np.append(rows, steps)
+
+
 @dataclass(frozen=True, eq=False)
 class Result:
     """Traces sampled every ``solver.output_dt`` (row ``i`` holds the state at ``t[i]``
@@ -62,13 +68,13 @@ class Result:
     metrics: dict[str, Any]
 
     @classmethod
-    def from_traces(cls, scenario, names, traces: np.ndarray, metrics: dict) -> "Result":
-        """Wrap a kernel's trace array (one column per name, rows ``0, k, 2k, …, N``)."""
-        steps, every = scenario.solver.steps, scenario.solver.output_every
-        rows = np.arange(0, steps + 1, every)
-        if rows[-1] != steps:
-            rows = np.append(rows, steps)
-        channels = {"t": rows * scenario.solver.dt}
+    def from_traces(cls, scenario, names, traces: np.ndarray, metrics: dict,
+                    stride: int | None = None) -> "Result":
+        """Wrap a kernel's trace array (one column per name, rows at the steps
+        :func:`trace_steps` gives for ``stride``, by default ``solver.output_every``)."""
+        solver = scenario.solver
+        rows = trace_steps(solver.steps, stride or solver.output_every)
+        channels = {"t": rows * solver.dt}
         channels.update((name, traces[:, j].copy()) for j, name in enumerate(names))
         return cls(scenario=scenario, channels=channels, metrics=metrics)
 

@@ -2,6 +2,7 @@
 
 import operator
 import warnings
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
@@ -9,8 +10,8 @@ import numpy as np
 
 from .blocks import CONTROLLERS, END_STOPS, FLUIDS, FRICTION_LAWS, SPOOL_DYNAMICS, VALVE_CHARACTERISTICS
 from .core import stepping as kernel
-from .errors import StabilityWarning
-from .result import Result
+from .errors import ScenarioError, StabilityWarning
+from .result import Result, trace_steps
 from .scenario import MechanismScenario, Scenario, _Scenario, load_scenario
 from .trim import initial_state
 
@@ -62,33 +63,66 @@ def servo_metrics(scenario, final_error, sign_change, rest_index, reversals, wor
     }
 
 
-def simulate_many(scenarios: list) -> list[dict]:
-    """The metrics of many runs (no traces). Servomechanism runs at a fixed step that
-    share their signals and their blocks go to the batch core, many runs per compiled
-    call, in parallel over the runs; the others run one by one."""
-    metrics: list = [None] * len(scenarios)
+def simulate_many(scenarios: Sequence, traces: Sequence[str] = (), every: int = 1) -> list[Result]:
+    """Run many scenarios; one :class:`~ehsa.result.Result` each, with the metrics of
+    :func:`simulate` and only the traces named in ``traces`` that the run's kind has (and
+    ``t``; none without ``traces``), at every ``every``-th row of its
+    ``solver.output_dt`` sampling and always the last step.
+
+    Servomechanism runs at a fixed step that share their signals and their blocks go to
+    the batch core, many runs per compiled call, in parallel over the runs; the others
+    (the bench, the event solver, sensor noise) run one by one.
+    """
+    from .result import TRACES
+
+    for name in traces:
+        if name not in TRACES or name == "t":
+            raise ScenarioError(f"traces: {name!r} is not a trace (allowed: "
+                                f"{', '.join(n for n in TRACES if n != 't')})")
+    if not isinstance(every, int) or isinstance(every, bool) or every < 1:
+        raise ScenarioError(f"every = {every!r}: must be a whole number ≥ 1 (output rows)")
+    results: list = [None] * len(scenarios)
     groups: dict = {}
     for index, scenario in enumerate(scenarios):
         acting = scenario.effective()
         if scenario.kind != "ehsa" or scenario.solver.method != "fixed-step" or acting.sensor.noise:
-            metrics[index] = simulate(scenario).metrics
+            results[index] = _decimated(simulate(scenario), traces, every)
             continue
         _warn_if_chattering(acting)
         blocks = servo_blocks(acting)
-        shared = (acting.solver.dt, acting.solver.steps, acting.command.model_dump_json(),
-                  acting.load.model_dump_json(), _shared_blocks(blocks))
+        shared = (acting.solver.dt, acting.solver.steps, acting.solver.output_every,
+                  acting.command.model_dump_json(), acting.load.model_dump_json(),
+                  _shared_blocks(blocks))
         groups.setdefault(shared, []).append((index, acting, blocks))
+    kept = [name for name in traces if name in kernel.TRACE_CHANNELS]
+    channels = np.array([kernel.TRACE_CHANNELS.index(name) for name in kept], dtype=np.int64)
     for members in groups.values():
         _, acting, first = members[0]
-        steps, dt = acting.solver.steps, acting.solver.dt
+        solver = acting.solver
+        stride = solver.output_every * every if traces else 0
         per_run = {j: np.array([blocks[j] for *_, blocks in members], dtype=float)
                    for j in _PER_RUN_BLOCKS}
         arguments = [per_run[j] if j in per_run else first[j] for j in range(len(first))]
-        results = kernel.run_batch(
-            acting.command.sample(steps, dt), acting.load.sample(steps, dt), dt, *arguments)
-        for (index, *_), values in zip(members, zip(*(r.tolist() for r in results))):
-            metrics[index] = servo_metrics(scenarios[index], *values)
-    return metrics
+        *metrics, kept_traces = kernel.run_batch(
+            acting.command.sample(solver.steps, solver.dt), acting.load.sample(solver.steps, solver.dt),
+            solver.dt, stride, channels, *arguments)
+        for k, ((index, *_), values) in enumerate(zip(members, zip(*(m.tolist() for m in metrics)))):
+            scenario = scenarios[index]
+            run_metrics = servo_metrics(scenario, *values)
+            results[index] = (Result.from_traces(scenario, kept, kept_traces[k], run_metrics, stride)
+                              if traces else Result(scenario, {}, run_metrics))
+    return results
+
+
+def _decimated(result: Result, traces: Sequence[str], every: int) -> Result:
+    """``result`` with only ``t`` and the named traces it has (none without ``traces``),
+    at every ``every``-th output row and the last step."""
+    solver = result.scenario.solver
+    output = trace_steps(solver.steps, solver.output_every)
+    rows = np.isin(output, trace_steps(solver.steps, solver.output_every * every))
+    names = ["t", *traces] if traces else []
+    channels = {name: result.channels[name][rows] for name in names if name in result.channels}
+    return replace(result, channels=channels)
 
 
 #: Positions in :func:`servo_blocks` of what a batch's runs share (the kernel ids and

@@ -18,10 +18,11 @@ CDF of a uniform draw between the bounds' CDF values).
 
 Results: ``DIR/runs.parquet``, one row per run (``run``, ``seed``, ``status``,
 ``message``, every swept parameter by its dotted key, every kept metric); with
-``traces = {names = ["xj", ...], every = k}``, each successful run's decimated traces in
-``DIR/traces/run-NNNNNNNNN.npz``. Chunks of runs
-are written as Arrow IPC part files under ``DIR/parts/`` (each whole or not at all) and
-compacted at the end, so an interrupted sweep keeps every finished chunk and ``resume`` runs only the
+``traces = {names = ["xj", ...], every = k}``, each successful run's traces (every k-th
+output row and the last step) in ``DIR/traces.parquet``: one row per run, ``run`` and
+``t`` and each name as a list column (:func:`read_traces`). Chunks of runs are written as
+Arrow IPC part files under ``DIR/parts/`` and ``DIR/trace-parts/`` (each whole or not at
+all) and compacted at the end, so an interrupted sweep keeps every finished chunk and ``resume`` runs only the
 missing ones. Chunks run in local processes or on an existing Dask cluster, with the same
 table either way.
 """
@@ -128,9 +129,11 @@ class SweepFile(Table):
     def _consistent(self):
         from .result import TRACES
 
+        traces = [n for n in TRACES if n != "t"]  # t is always kept
         for name in self.traces.names if self.traces else []:
-            if name not in TRACES:
-                raise ValueError(f"traces.names: {name!r} is not a trace (allowed: {', '.join(TRACES)})")
+            if name not in traces:
+                raise ValueError(f"traces.names: {name!r} is not a trace (allowed: {', '.join(traces)}; "
+                                 "t comes with them)")
         for name in self.metrics or []:
             if name not in METRICS:
                 raise ValueError(f"metrics: {name!r} is not a metric (allowed: {', '.join(METRICS)})")
@@ -201,6 +204,20 @@ class Sweep:
 
         return load_scenario(self.scenario_source(), self.spec.overrides)
 
+    @property
+    def largest_chunk(self) -> int:
+        """The most runs a default chunk holds: :data:`DEFAULT_CHUNK`, fewer where
+        their kept traces (as long as the base scenario's) exceed
+        :data:`TRACE_CHUNK_BYTES`."""
+        kept = self.spec.traces
+        if not kept:
+            return DEFAULT_CHUNK
+        from .result import trace_steps
+
+        solver = self.base.solver
+        rows = trace_steps(solver.steps, solver.output_every * kept.every).size
+        return max(min(DEFAULT_CHUNK, TRACE_CHUNK_BYTES // (8 * rows * (len(kept.names) + 1))), 1)
+
     def scenario_source(self) -> str:
         source = self.spec.scenario
         path = Path(source)
@@ -236,18 +253,12 @@ def _describe(error: Mapping[str, Any]) -> str:
     return f"{key} = {error['input']!r}: {error['msg']}"
 
 
-def _save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    with path.open("wb") as file:  # a file object: np.savez would rename a path to *.npz
-        np.savez(file, **arrays)
-
-
-def _run_chunk(sweep: Sweep, runs: list[int], traces_folder: Path | None = None) -> list[dict[str, Any]]:
-    """The rows of a chunk: each run's parameters, its status and the kept metrics (None
-    where the run is invalid, with the message). Without kept traces the valid runs go
-    to the batch core together (:func:`ehsa.simulation.simulate_many`); with them, one
-    by one, each run's traces (``t`` and each name, every ``every``-th row) going to
-    ``traces_folder/run-NNNNNNNNN.npz``."""
-    from .simulation import simulate, simulate_many
+def _run_chunk(sweep: Sweep, runs: list[int]) -> tuple[list[dict[str, Any]], Any]:
+    """A chunk's rows (each run's parameters, its status and the kept metrics; None
+    where the run is invalid, with the message) and, with kept traces, their Arrow table
+    (one row per valid run: ``run``, then ``t`` and each name as lists), else None. The
+    valid runs go to the batch core together (:func:`ehsa.simulation.simulate_many`)."""
+    from .simulation import simulate_many
 
     rows, valid = [], []
     for run in runs:
@@ -260,19 +271,26 @@ def _run_chunk(sweep: Sweep, runs: list[int], traces_folder: Path | None = None)
             row.update(status="invalid", message=str(error), **dict.fromkeys(sweep.metrics))
         rows.append(row)
     kept = sweep.spec.traces
-    if kept:
-        results = [simulate(scenario) for _, scenario in valid]
-        for (row, _), result in zip(valid, results):
-            arrays = {name: result.channels[name][::kept.every]
-                      for name in ["t", *kept.names] if name in result.channels}
-            write_atomically(traces_folder / f"run-{row['run']:09d}.npz",
-                             lambda tmp, arrays=arrays: _save_arrays(tmp, arrays))
-        all_metrics = [result.metrics for result in results]
-    else:
-        all_metrics = simulate_many([scenario for _, scenario in valid])
-    for (row, _), metrics in zip(valid, all_metrics):
-        row.update({name: metrics.get(name) for name in sweep.metrics})
-    return rows
+    results = simulate_many([scenario for _, scenario in valid], *(
+        (kept.names, kept.every) if kept else ()))
+    for (row, _), result in zip(valid, results):
+        row.update({name: result.metrics.get(name) for name in sweep.metrics})
+    traces = _trace_table([row["run"] for row, _ in valid], results, ["t", *kept.names]) if kept else None
+    return rows, traces
+
+
+def _trace_table(runs: list[int], results: list, names: list[str]):
+    """One row per run: ``run`` and each trace the runs have, as a list column."""
+    import pyarrow as pa
+
+    columns = {"run": pa.array(runs, pa.int64())}
+    for name in names:
+        if all(name in result.channels for result in results):
+            arrays = [result.channels[name] for result in results]
+            offsets = np.cumsum([0, *(a.size for a in arrays)]).astype(np.int32)
+            values = np.concatenate(arrays) if arrays else np.empty(0)
+            columns[name] = pa.ListArray.from_arrays(pa.array(offsets), pa.array(values, pa.float64()))
+    return pa.table(columns)
 
 
 def _one_thread() -> None:
@@ -282,21 +300,19 @@ def _one_thread() -> None:
     numba.set_num_threads(1)
 
 
-def _part_path(folder: Path, first: int) -> Path:
-    return folder / "parts" / f"part-{first:09d}.arrow"
+def _part_path(folder: Path, first: int, kind: str = "parts") -> Path:
+    return folder / kind / f"part-{first:09d}.arrow"
 
 
 def _parts(out: Path) -> list[Path]:
     return sorted((out / "parts").glob("part-*.arrow"))
 
 
-def _write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
-    """A chunk's rows as an Arrow IPC file: several times cheaper to write and read back
-    than Parquet, which only the compacted table needs."""
-    import pyarrow as pa
+def _write_part(path: Path, table) -> None:
+    """A chunk's table as an Arrow IPC file: several times cheaper to write and read
+    back than Parquet, which only the compacted tables need."""
     import pyarrow.feather as feather
 
-    table = pa.Table.from_pylist(rows)
     write_atomically(path, lambda tmp: feather.write_feather(table, tmp, compression="uncompressed"))
 
 
@@ -315,6 +331,8 @@ def finished_runs(out: Path) -> set[int]:
 DEFAULT_CHUNK = 256
 #: Chunks per worker at least by default, so that workers finishing early find more.
 CHUNKS_PER_WORKER = 4
+#: The kept traces a default chunk holds at most in memory [bytes].
+TRACE_CHUNK_BYTES = 256 * 2**20
 
 
 def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = False,
@@ -327,7 +345,8 @@ def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = Fa
     listens at ``scheduler`` (``tcp://host:port``); either way each finished chunk is
     written as it arrives and ``progress`` is called with its size. By default a chunk
     is :data:`DEFAULT_CHUNK` runs, fewer where that would leave a worker (process or
-    Dask thread) fewer than :data:`CHUNKS_PER_WORKER` chunks.
+    Dask thread) fewer than :data:`CHUNKS_PER_WORKER` chunks, or hold more kept traces
+    than :data:`TRACE_CHUNK_BYTES`.
     """
     if chunk is not None and chunk < 1:
         raise ScenarioError(f"--chunk = {chunk}: must be ≥ 1 (runs per chunk)")
@@ -336,24 +355,35 @@ def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = Fa
         raise ScenarioError(f"--out {str(out)!r}: holds a sweep already; pass --resume to complete it")
     done = finished_runs(out) if resume else set()
     pending = [r for r in range(sweep.runs) if r not in done]
-    for rows in _chunk_results(sweep, pending, chunk, workers, scheduler, out / "traces"):
-        _write_rows(_part_path(out, rows[0]["run"]), rows)
+    import pyarrow as pa
+
+    for rows, traces in _chunk_results(sweep, pending, chunk, workers, scheduler, sweep.largest_chunk):
+        first = rows[0]["run"]
+        if traces is not None:  # before the rows: a finished chunk has its traces
+            _write_part(_part_path(out, first, "trace-parts"), traces)
+        _write_part(_part_path(out, first), pa.Table.from_pylist(rows))
         if progress:
             progress(len(rows))
     return compact(out)
 
 
-def _chunks(pending: list[int], chunk: int | None, workers: int) -> list[list[int]]:
-    """``pending`` in chunks of ``chunk`` runs, or of the default size for ``workers``."""
+def _chunks(pending: list[int], chunk: int | None, workers: int,
+            largest: int = DEFAULT_CHUNK) -> list[list[int]]:
+    """``pending`` (ascending) in chunks of ``chunk`` runs, or by default of at most
+    ``largest``, fewer to give each of ``workers`` several; a chunk never spans a gap
+    (finished runs), so that every part file holds a range of runs and the parts in
+    order hold the runs in order."""
     if chunk is None:
-        balanced = len(pending) // (CHUNKS_PER_WORKER * workers) if workers > 1 else DEFAULT_CHUNK
-        chunk = max(min(DEFAULT_CHUNK, balanced), 1)
-    return [pending[i:i + chunk] for i in range(0, len(pending), chunk)]
+        balanced = len(pending) // (CHUNKS_PER_WORKER * workers) if workers > 1 else largest
+        chunk = max(min(largest, balanced), 1)
+    gaps = [i for i in range(1, len(pending)) if pending[i] != pending[i - 1] + 1]
+    ranges = [pending[a:b] for a, b in zip([0, *gaps], [*gaps, len(pending)])]
+    return [r[i:i + chunk] for r in ranges for i in range(0, len(r), chunk)]
 
 
 def _chunk_results(sweep: Sweep, pending: list[int], chunk: int | None, workers: int,
-                   scheduler: str | None, traces: Path) -> Iterable[list[dict[str, Any]]]:
-    """The rows of each chunk, as they finish."""
+                   scheduler: str | None, largest: int) -> Iterable[tuple[list[dict[str, Any]], Any]]:
+    """The rows and traces of each chunk, as they finish."""
     if scheduler:
         try:
             from distributed import Client, as_completed
@@ -364,33 +394,64 @@ def _chunk_results(sweep: Sweep, pending: list[int], chunk: int | None, workers:
         except OSError as error:
             raise ScenarioError(f"--scheduler = {scheduler!r}: no Dask scheduler answers ({error})") from None
         with client:
-            chunks = _chunks(pending, chunk, max(sum(client.nthreads().values()), 1))
+            chunks = _chunks(pending, chunk, max(sum(client.nthreads().values()), 1), largest)
             shared = client.scatter(sweep, broadcast=True)
-            futures = client.map(_run_chunk, [shared] * len(chunks), chunks,
-                                 [traces] * len(chunks), pure=False)
+            futures = client.map(_run_chunk, [shared] * len(chunks), chunks, pure=False)
             for future in as_completed(futures):
                 yield future.result()
     elif workers <= 1:
-        yield from (_run_chunk(sweep, c, traces) for c in _chunks(pending, chunk, 1))
+        yield from (_run_chunk(sweep, c) for c in _chunks(pending, chunk, 1, largest))
     else:
         # spawned, not forked: a fork would copy numba's running thread pool
         spawn = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=spawn, initializer=_one_thread) as pool:
-            yield from pool.map(_run_chunk, itertools.repeat(sweep), _chunks(pending, chunk, workers),
-                                itertools.repeat(traces))
+            yield from pool.map(_run_chunk, itertools.repeat(sweep), _chunks(pending, chunk, workers, largest))
 
 
 def compact(out: Path) -> Path:
-    """Gather the part files into ``runs.parquet``, sorted by run (whole or not at all)."""
+    """Gather the part files into ``runs.parquet``, sorted by run, and the trace parts
+    of finished chunks into ``traces.parquet``, one row group per chunk (each file
+    whole or not at all)."""
     import pyarrow as pa
     import pyarrow.feather as feather
     import pyarrow.parquet as pq
 
-    parts = [feather.read_table(p) for p in _parts(out)]
-    table = pa.concat_tables(parts, promote_options="default").sort_by("run")
+    parts = _parts(out)
+    table = pa.concat_tables([feather.read_table(p) for p in parts], promote_options="default")
     path = out / "runs.parquet"
-    write_atomically(path, lambda tmp: pq.write_table(table, tmp))
+    write_atomically(path, lambda tmp: pq.write_table(table.sort_by("run"), tmp))
+    traced = [t for t in (_part_path(out, int(p.stem.removeprefix("part-")), "trace-parts")
+                          for p in parts) if t.exists()]
+    if traced:
+        write_atomically(out / "traces.parquet", lambda tmp: _concatenate(traced, tmp))
     return path
+
+
+def _concatenate(parts: list[Path], path: Path) -> None:
+    """Stream the Arrow IPC ``parts`` into one Parquet file, a part at a time."""
+    import pyarrow.feather as feather
+    import pyarrow.parquet as pq
+
+    with pq.ParquetWriter(path, feather.read_table(parts[0]).schema) as writer:
+        for part in parts:
+            writer.write_table(feather.read_table(part, memory_map=True))
+
+
+def read_traces(out: str | Path, runs: Iterable[int] | None = None) -> dict[int, dict[str, np.ndarray]]:
+    """The kept traces of a finished sweep in ``out``: ``{run: {"t": …, name: …}}``, for
+    every successful run or only ``runs``."""
+    import pyarrow.parquet as pq
+
+    path = Path(out) / "traces.parquet"
+    if not path.is_file():
+        raise ScenarioError(f"{str(path)!r} does not exist (a sweep file with traces = {{names = […]}} "
+                            "keeps them)")
+    filters = None if runs is None else [("run", "in", list(runs))]
+    table = pq.read_table(path, filters=filters)
+    names = [n for n in table.column_names if n != "run"]
+    columns = {n: table.column(n).combine_chunks() for n in names}
+    return {run: {n: columns[n][i].values.to_numpy() for n in names}
+            for i, run in enumerate(table.column("run").to_pylist())}
 
 
 @dataclass(frozen=True)

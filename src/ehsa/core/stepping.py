@@ -717,28 +717,37 @@ N_INITIAL = len(InitialState._fields)
 
 
 @njit(cache=True, parallel=True)
-def run_batch(com, fr, dt, controller, ctrls, digital, noise, spool, characteristic, valves,
-              friction, stop_rule, frics, fluid, stops, jacks, initials):
+def run_batch(com, fr, dt, every, channels, controller, ctrls, digital, noise, spool,
+              characteristic, valves, friction, stop_rule, frics, fluid, stops, jacks, initials):
     """Many servomechanism runs in one call, in parallel over the runs: they share the
     signals and the choice of blocks; row ``r`` of the 2-D float arrays ``ctrls``,
     ``valves``, ``frics``, ``jacks`` and ``initials`` holds run ``r``'s
     :class:`ControllerCoeffs`, :class:`ServovalveCoeffs`, :class:`FrictionCoeffs`,
     :class:`ActuatorCoeffs` and :class:`InitialState`, field by field in their order.
-    Returns the metrics of :func:`run_steps` as one array each (no traces are kept)."""
+
+    Returns the metrics of :func:`run_steps` as one array each, and the traces kept:
+    ``traces[r, j, c]`` is run ``r``'s :data:`TRACE_CHANNELS` column ``channels[c]`` at
+    row ``j`` (steps ``0, every, 2·every, …`` and always ``N``); ``every = 0`` keeps
+    none (``traces`` has no rows)."""
     runs = ctrls.shape[0]
     n_steps = com.size - 1
+    stride = every if every > 0 else n_steps
+    n_rows = n_steps // stride + 1 + (1 if n_steps % stride else 0) if every > 0 else 0
+    traces = np.empty((runs, n_rows, channels.size))
     final_error = np.empty(runs)
     sign_change = np.empty(runs, np.int64)
     rest_index = np.empty(runs, np.int64)
     reversals = np.empty(runs, np.int64)
     work = np.empty(runs)
     for r in prange(runs):
-        _, final_error[r], sign_change[r], rest_index[r], reversals[r], work[r] = run_steps(
-            com, fr, dt, n_steps, controller,
+        run_traces, final_error[r], sign_change[r], rest_index[r], reversals[r], work[r] = run_steps(
+            com, fr, dt, stride, controller,
             ControllerCoeffs(*to_fixed_tuple(ctrls[r], N_CONTROLLER)), digital, noise, spool,
             characteristic, ServovalveCoeffs(*to_fixed_tuple(valves[r], N_SERVOVALVE)),
             friction, stop_rule, FrictionCoeffs(*to_fixed_tuple(frics[r], N_FRICTION)),
             fluid, stops, ActuatorCoeffs(*to_fixed_tuple(jacks[r], N_ACTUATOR)),
             InitialState(*to_fixed_tuple(initials[r], N_INITIAL)),
         )
-    return final_error, sign_change, rest_index, reversals, work
+        for c in range(channels.size):
+            traces[r, :, c] = run_traces[:n_rows, channels[c]]
+    return final_error, sign_change, rest_index, reversals, work, traces
