@@ -1,8 +1,8 @@
 """Throughput of sweeps: 1000 runs of pcomg2 (0.06 s, 6·10⁴ steps each).
 
 Prints runs per second on one core; on all cores, as the batch core's numba threads in
-one process (the default of ``ehsa sweep``) and as one single-threaded process per core
-(``--workers``); and on a Dask cluster of local workers (one per core), both as started
+one process (the default of ``ehsa sweep``), also keeping two decimated traces per run,
+and as one single-threaded process per core (``--workers``); and on a Dask cluster of local workers (one per core), both as started
 (each worker imports ehsa and loads the compiled core) and once warm, as an existing
 cluster is. Parallel efficiency = one-core time / (cores × time).
 
@@ -34,9 +34,11 @@ SWEEP = """scenario = "pcomg2"
 seed = 1
 samples = {runs}
 metrics = ["final_error", "rest_time"]
+{traces}
 [parameters]
 "servovalve.flow_gain" = {{distribution = "normal", mean = 0.2, std = 0.005}}
 """
+TRACES = 'traces = {names = ["xj", "p12"], every = 10}'  # 601 rows a run
 
 
 class TimedCore:
@@ -67,7 +69,7 @@ def main() -> None:
         serial = []
         counter = 0
 
-        def timed_sweep(threads: int, **options) -> tuple[float, float]:
+        def timed_sweep(threads: int, sweep=sweep, **options) -> tuple[float, float]:
             """Wall time of a sweep into a new folder, and the stepping's share of it."""
             nonlocal counter
             counter += 1
@@ -86,6 +88,8 @@ def main() -> None:
             serial.append(("threads", *timed_sweep(cores)))
         one, stepping = min((t, s) for name, t, s in serial if name == "one")
         threads = min(t for name, t, _ in serial if name == "threads")
+        traced = sweep_of(folder, "traced", runs, TRACES)
+        with_traces = min(timed_sweep(cores, sweep=traced)[0] for _ in range(2))
         processes, _ = timed_sweep(cores, workers=cores)
         from distributed import LocalCluster
 
@@ -103,6 +107,7 @@ def main() -> None:
           f"best of {args.repeats} for the first two")
     print(f"{'one core':34s}{runs / one:8.1f} runs/s")
     line("all cores (numba threads)", threads, " (target ≥ 85 %)")
+    line("all cores, keeping 2 traces", with_traces, " (xj, p12: 601 rows a run)")
     line("all cores (processes, started)", processes)
     line("Dask local workers, started", dask_cold)
     line("Dask local workers, warm", dask_warm)
@@ -111,8 +116,8 @@ def main() -> None:
           f"stepping, {(one - stepping) / runs * 1e6:.0f} µs a run (target ≤ 5 %)")
 
 
-def sweep_of(folder: Path, name: str, runs: int):
-    (folder / f"{name}.toml").write_text(SWEEP.format(runs=runs))
+def sweep_of(folder: Path, name: str, runs: int, traces: str = ""):
+    (folder / f"{name}.toml").write_text(SWEEP.format(runs=runs, traces=traces))
     return load_sweep(folder / f"{name}.toml")
 
 

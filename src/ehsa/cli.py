@@ -291,7 +291,8 @@ def sweep(
             bar.update(task, rate=(bar.tasks[0].completed - done) / elapsed)
 
         table = run_sweep(plan, out, workers, resume, chunk, advance, scheduler)
-    typer.echo(f"{plan.runs} runs in {table}")
+    traces = f", their traces in {table.parent / 'traces.parquet'}" if plan.spec.traces else ""
+    typer.echo(f"{plan.runs} runs in {table}{traces}")
 
 
 @app.command("sweep-report")

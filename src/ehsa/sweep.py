@@ -432,7 +432,8 @@ def _concatenate(parts: list[Path], path: Path) -> None:
     import pyarrow.feather as feather
     import pyarrow.parquet as pq
 
-    with pq.ParquetWriter(path, feather.read_table(parts[0]).schema) as writer:
+    schema = feather.read_table(parts[0]).schema  # floats: dictionaries would only cost time
+    with pq.ParquetWriter(path, schema, use_dictionary=False) as writer:
         for part in parts:
             writer.write_table(feather.read_table(part, memory_map=True))
 
