@@ -271,11 +271,11 @@ def _run_chunk(sweep: Sweep, runs: list[int]) -> tuple[list[dict[str, Any]], Any
             row.update(status="invalid", message=str(error), **dict.fromkeys(sweep.metrics))
         rows.append(row)
     kept = sweep.spec.traces
-    results = simulate_many([scenario for _, scenario in valid], *(
-        (kept.names, kept.every) if kept else ()))
+    names, every = (kept.names, kept.every) if kept else ([], 1)
+    results = simulate_many([scenario for _, scenario in valid], names, every)
     for (row, _), result in zip(valid, results):
         row.update({name: result.metrics.get(name) for name in sweep.metrics})
-    traces = _trace_table([row["run"] for row, _ in valid], results, ["t", *kept.names]) if kept else None
+    traces = _trace_table([row["run"] for row, _ in valid], results, ["t", *names]) if kept else None
     return rows, traces
 
 
@@ -287,9 +287,9 @@ def _trace_table(runs: list[int], results: list, names: list[str]):
     for name in names:
         if all(name in result.channels for result in results):
             arrays = [result.channels[name] for result in results]
-            offsets = np.cumsum([0, *(a.size for a in arrays)]).astype(np.int32)
+            offsets = np.cumsum([0, *(a.size for a in arrays)], dtype=np.int64)
             values = np.concatenate(arrays) if arrays else np.empty(0)
-            columns[name] = pa.ListArray.from_arrays(pa.array(offsets), pa.array(values, pa.float64()))
+            columns[name] = pa.LargeListArray.from_arrays(pa.array(offsets), pa.array(values, pa.float64()))
     return pa.table(columns)
 
 
