@@ -134,6 +134,35 @@ def test_an_interrupted_sweep_resumes_without_recomputing(study, tmp_path):
     assert rows(table) == rows(run_sweep(study, tmp_path / "fresh", workers=1))
 
 
+def test_a_killed_sweep_keeps_its_finished_chunks_and_resumes_only_the_rest(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = tmp_path / "long.toml"
+    path.write_text('scenario = "pcomg2"\nseed = 3\nsamples = 200\nmetrics = ["final_error"]\n'
+                    '[overrides]\n"solver.duration" = 0.6\n'  # about 20 ms a run
+                    '[parameters]\n"servovalve.flow_gain" = {distribution = "uniform", low = 0.19, high = 0.21}\n')
+    out = tmp_path / "out"
+    sweep = subprocess.Popen([sys.executable, "-m", "ehsa", "sweep", str(path), "--out", str(out),
+                              "--chunk", "2"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    while len(list((out / "parts").glob("part-*.arrow"))) < 3 and sweep.poll() is None:
+        time.sleep(0.005)
+    sweep.send_signal(signal.SIGKILL)
+    assert sweep.wait(timeout=600) == -signal.SIGKILL  # killed mid-way, not finished
+    kept = {p: p.stat().st_mtime_ns for p in (out / "parts").glob("part-*.arrow")}
+    done = finished_runs(out)  # every part file is whole: it reads
+    assert 3 <= len(kept) < 100 and len(done) == 2 * len(kept) and not (out / "runs.parquet").exists()
+    (out / "parts" / ".part-000000198.arrow.x1y2.tmp").write_bytes(b"half a part")  # as a kill may leave
+    resumed = []
+    table = rows(run_sweep(load_sweep(path), out, chunk=2, resume=True, progress=resumed.append))
+    assert sum(resumed) == 200 - len(done)  # only the missing runs ran
+    assert not list((out / "parts").glob(".*"))  # the unfinished part is gone
+    assert all(p.stat().st_mtime_ns == mtime for p, mtime in kept.items())  # finished ones untouched
+    assert table == rows(run_sweep(load_sweep(path), tmp_path / "uninterrupted"))
+
+
 def test_a_second_sweep_into_the_same_folder_needs_resume(study, tmp_path):
     run_sweep(study, tmp_path / "out", workers=1)
     with pytest.raises(ehsa.ScenarioError, match=r"holds a sweep already; pass --resume"):

@@ -353,6 +353,10 @@ def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = Fa
     out = Path(out)
     if (out / "parts").exists() and not resume and any((out / "parts").iterdir()):
         raise ScenarioError(f"--out {str(out)!r}: holds a sweep already; pass --resume to complete it")
+    if resume:  # a killed sweep may leave a part it was writing: never a part file
+        for folder in (out / "parts", out / "trace-parts"):
+            for unfinished in folder.glob(".part-*.tmp"):
+                unfinished.unlink()
     done = finished_runs(out) if resume else set()
     pending = [r for r in range(sweep.runs) if r not in done]
     import pyarrow as pa
