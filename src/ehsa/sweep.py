@@ -300,6 +300,13 @@ def _one_thread() -> None:
     numba.set_num_threads(1)
 
 
+def _run_task(sweep: Sweep, runs: list[int]) -> tuple[list[dict[str, Any]], Any]:
+    """A chunk as a Dask task: the cluster's threads share the cores, so the batch core
+    runs on this one alone (numba's thread count is per calling thread)."""
+    _one_thread()
+    return _run_chunk(sweep, runs)
+
+
 def _part_path(folder: Path, first: int, kind: str = "parts") -> Path:
     return folder / kind / f"part-{first:09d}.arrow"
 
@@ -400,7 +407,7 @@ def _chunk_results(sweep: Sweep, pending: list[int], chunk: int | None, workers:
         with client:
             chunks = _chunks(pending, chunk, max(sum(client.nthreads().values()), 1), largest)
             shared = client.scatter(sweep, broadcast=True)
-            futures = client.map(_run_chunk, [shared] * len(chunks), chunks, pure=False)
+            futures = client.map(_run_task, [shared] * len(chunks), chunks, pure=False)
             for future in as_completed(futures):
                 yield future.result()
     elif workers <= 1:
