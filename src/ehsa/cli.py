@@ -190,7 +190,6 @@ def friction_map(
     out: OutOption = Path("results"),
 ) -> None:
     """A friction law's steady friction–velocity curve and hysteresis loops."""
-    from .errors import ScenarioError
     from .plotting import plot_friction_map, save_figure
     from .result import provenance
     from .scenario import reference_scenario
@@ -224,7 +223,6 @@ def bode(
     amplitude, beside the linearised model; −3 dB bandwidth and the phase at --at."""
     import numpy as np
 
-    from .errors import ScenarioError
     from .plotting import plot_bode, save_figure
     from .result import provenance
     from .scenario import load_scenario
@@ -273,7 +271,6 @@ def sweep(
     """Run a parameter sweep or Monte Carlo study into OUT/runs.parquet."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from .errors import ScenarioError
     from .sweep import finished_runs, load_sweep, run_sweep
 
     if workers < 1:
@@ -307,7 +304,6 @@ def sweep_report(
     import numpy as np
 
     from . import __version__
-    from .errors import ScenarioError
     from .plotting import plot_sweep_histograms, plot_sweep_map, plot_sweep_scatter, save_figure
     from .sweep import SweepTable
 
@@ -338,7 +334,6 @@ def sweep_report(
 def _map_axes(table, x: str | None, y: str | None) -> tuple[str, str] | None:
     """The map's two parameters: ``--x``, ``--y``, else the first numeric swept ones;
     None where the sweep has fewer than two and neither is asked for."""
-    from .errors import ScenarioError
 
     numeric = [p for p in table.parameters if table.is_numeric(p)]
     for option, value in (("--x", x), ("--y", y)):

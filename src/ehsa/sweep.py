@@ -185,11 +185,9 @@ class Sweep:
         fastest, as in ``itertools.product``), then draws from its own RNG."""
         if not 0 <= run < self.runs:
             raise ValueError(f"run {run}: outside 0 … {self.runs - 1}")
-        values, point = {}, run // self.spec.samples
-        for key, axis in reversed(self.grid_axes.items()):
-            point, index = divmod(point, len(axis))
-            values[key] = axis[index]
-        values = dict(reversed(values.items()))
+        axes = self.grid_axes
+        point = np.unravel_index(run // self.spec.samples, [len(axis) for axis in axes.values()])
+        values = {key: axis[index] for (key, axis), index in zip(axes.items(), point)}
         if self.distributions:
             rng = np.random.default_rng([self.spec.seed, run])
             for key, law in self.distributions.items():
@@ -368,7 +366,7 @@ def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = Fa
     pending = [r for r in range(sweep.runs) if r not in done]
     import pyarrow as pa
 
-    for rows, traces in _chunk_results(sweep, pending, chunk, workers, scheduler, sweep.largest_chunk):
+    for rows, traces in _chunk_results(sweep, pending, chunk, workers, scheduler):
         first = rows[0]["run"]
         if traces is not None:  # before the rows: a finished chunk has its traces
             _write_part(_part_path(out, first, "trace-parts"), traces)
@@ -393,8 +391,9 @@ def _chunks(pending: list[int], chunk: int | None, workers: int,
 
 
 def _chunk_results(sweep: Sweep, pending: list[int], chunk: int | None, workers: int,
-                   scheduler: str | None, largest: int) -> Iterable[tuple[list[dict[str, Any]], Any]]:
+                   scheduler: str | None) -> Iterable[tuple[list[dict[str, Any]], Any]]:
     """The rows and traces of each chunk, as they finish."""
+    largest = sweep.largest_chunk
     if scheduler:
         try:
             from distributed import Client, as_completed
@@ -431,8 +430,7 @@ def compact(out: Path) -> Path:
     table = pa.concat_tables([feather.read_table(p) for p in parts], promote_options="default")
     path = out / "runs.parquet"
     write_atomically(path, lambda tmp: pq.write_table(table.sort_by("run"), tmp))
-    traced = [t for t in (_part_path(out, int(p.stem.removeprefix("part-")), "trace-parts")
-                          for p in parts) if t.exists()]
+    traced = [t for t in (out / "trace-parts" / p.name for p in parts) if t.exists()]
     if traced:
         write_atomically(out / "traces.parquet", lambda tmp: _concatenate(traced, tmp))
     return path

@@ -506,6 +506,12 @@ def inelastic_end_stops(xj, v, XJM):
 
 # ------------------------------------------------------------------- the loop (§4)
 @njit(cache=True)
+def trace_rows(n_steps, every):
+    """Rows of a trace kept at steps ``0, every, 2·every, …`` and always ``N``."""
+    return n_steps // every + 1 + (1 if n_steps % every else 0)
+
+
+@njit(cache=True)
 def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, characteristic,
               valve, friction, stop_rule, fric, fluid, stops, jack, initial):
     """Step the servomechanism from ``initial`` over the grid ``t[i] = i·dt``, ``i = 0…N``.
@@ -537,8 +543,7 @@ def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, chara
     number of velocity reversals and the friction work [J].
     """
     n_steps = com.size - 1
-    n_rows = n_steps // every + 1 + (1 if n_steps % every else 0)
-    traces = np.empty((n_rows, len(TRACE_CHANNELS)))
+    traces = np.empty((trace_rows(n_steps, every), len(TRACE_CHANNELS)))
     AJ, MJ, CJ, CL, KA, XJM = jack.AJ, jack.MJ, jack.CJ, jack.CL, jack.KA, jack.XJM
     BETA, V0 = jack.BETA, jack.V0
 
@@ -658,8 +663,7 @@ def run_mechanism(force, dt, every, mech, friction, stop_rule, fric):
     work ``Σ FF·vr·dt`` [J].
     """
     n_steps = force.size - 1
-    n_rows = n_steps // every + 1 + (1 if n_steps % every else 0)
-    traces = np.empty((n_rows, len(MECHANISM_CHANNELS)))
+    traces = np.empty((trace_rows(n_steps, every), len(MECHANISM_CHANNELS)))
     x, v, z = mech.x0, mech.v0, 0.0
     row, next_row, rest_start, reversals, power_sum = 0, 0, 0, 0, 0.0
     for i in range(n_steps + 1):
@@ -732,7 +736,7 @@ def run_batch(com, fr, dt, every, channels, controller, ctrls, digital, noise, s
     runs = ctrls.shape[0]
     n_steps = com.size - 1
     stride = every if every > 0 else n_steps
-    n_rows = n_steps // stride + 1 + (1 if n_steps % stride else 0) if every > 0 else 0
+    n_rows = trace_rows(n_steps, stride) if every > 0 else 0
     traces = np.empty((runs, n_rows, channels.size))
     final_error = np.empty(runs)
     sign_change = np.empty(runs, np.int64)
