@@ -253,7 +253,7 @@ def test_valve_curves_command(tmp_path):
 
 @pytest.mark.parametrize("overrides, message", [
     ({"servovalve.characteristic": "spline"}, r"servovalve\.characteristic = 'spline': Input should be 'linear' or 'orifice'"),
-    ({"servovalve.return_pressure": 3e7}, r"servovalve\.return_pressure = 30000000\.0: must be below servovalve\.supply_pressure"),
+    ({"servovalve.characteristic": "orifice", "servovalve.return_pressure": 3e7}, r"servovalve\.return_pressure = 30000000\.0: must be below servovalve\.supply_pressure"),
     ({"servovalve.null_leakage": 0.0}, r"servovalve\.null_leakage = 0\.0: Input should be greater than 0"),
     ({"servovalve.characteristic": "orifice", "solver.method": "event"},
      r"servovalve\.characteristic = 'orifice': solver\.method = 'event' solves the 'linear'"),
@@ -304,7 +304,7 @@ class TestCompressibleFluid:
         limit = s.dt_limit
         assert 1e-6 < limit < 1e-4
         dt = float(f"{1.01 * limit:.3e}")
-        with pytest.raises(ehsa.ScenarioError, match=r"solver\.dt = .*: must be below the stability limit 4 − 2a − 2l − e \+ a·l > 0"):
+        with pytest.raises(ehsa.ScenarioError, match=r"solver\.dt = .*: must be below the stability limit .* s of this scenario \(4 − 2a − 2l − e \+ a·l > 0 .*β·AJ²·\(1/V1 \+ 1/V2\)"):
             ehsa.load_scenario("pcomg2", {"actuator.fluid": "compressible", "actuator.bulk_modulus": 1e12,
                                           "solver.dt": dt, "solver.output_dt": dt,
                                           "servovalve.dynamics": "instantaneous"})
@@ -323,7 +323,7 @@ class TestCompressibleFluid:
 
     @pytest.mark.parametrize("overrides, message", [
         ({"actuator.fluid": "gas"}, r"actuator\.fluid = 'gas': Input should be 'incompressible' or 'compressible'"),
-        ({"actuator.chamber_volume": 4e-5}, r"actuator\.chamber_volume = 4e-05: must exceed the swept volume AJ·XJM = 5e-05 m³"),
+        ({"actuator.fluid": "compressible", "actuator.chamber_volume": 4e-5}, r"actuator\.chamber_volume = 4e-05: must exceed the swept volume AJ·XJM = 5e-05 m³"),
         ({"actuator.bulk_modulus": 0.0}, r"actuator\.bulk_modulus = 0\.0: Input should be greater than 0"),
         ({"actuator.fluid": "compressible", "solver.method": "event"},
          r"actuator\.fluid = 'compressible': solver\.method = 'event' solves the 'incompressible' fluid"),

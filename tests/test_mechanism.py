@@ -52,7 +52,7 @@ def test_relative_velocity_drives_the_friction(run):
     ({"mechanism.stiffness": -1.0}, r"mechanism\.stiffness = -1\.0: Input should be greater than or equal to 0"),
     ({"mechanism.spring": 1.0}, r"mechanism\.spring: unknown key \(allowed: mass, stiffness, damping"),
     ({"solver.dt": 0.07, "solver.output_dt": 0.07},
-     r"solver\.dt = 0\.07: must be below the stability limit dt²·\(k \+ σ0\)/m \+ 2·dt·\(c \+ σ1\)/m < 4 .* = 0\.06325 s"),
+     r"solver\.dt = 0\.07: must be below the stability limit 0\.06325 s of this scenario \(dt²·k/m \+ 2·dt·c/m < 4 with m = mechanism\.mass = 1 kg, k = 1000 N/m \(mechanism\.stiffness 1000\)\)"),
     ({"command.amplitude": 1.0}, r"override 'command\.amplitude': unknown table 'command' \(allowed: solver, mechanism, force, friction\)"),
 ])
 def test_bench_errors(overrides, message):

@@ -88,7 +88,7 @@ def test_updated_revalidates():
 
 
 BAD_OVERRIDES = [
-    ({"solver.dt": 5e-6}, r"solver\.dt = 5e-06: must be below the stability limit .* 2\.857e-06 s"),
+    ({"solver.dt": 5e-6}, r"solver\.dt = 5e-06: must be below the stability limit 2\.857e-06 s of this scenario \(2·MJ/\(AJ²·GP/GQ \+ CJ\), set by"),
     ({"solver.dt": 2.857e-6, "solver.output_dt": 2.857e-6},
      r"solver\.dt = 2\.857e-06: must be below the stability limit"),
     ({"servovalve.time_constant": 4e-7},
@@ -112,13 +112,13 @@ BAD_OVERRIDES = [
      r"servovalve\.dynamics = 'third-order': Input should be 'instantaneous', 'first-order' or 'second-order'"),
     ({"command.kind": "pulse"}, r"command\.kind = 'pulse': Input should be 'step', 'ramp', 'sine', 'chirp', 'square', 'table'"),
     ({"command.kind": "sine"}, r"command\.offset: missing .*; command\.amplitude: missing"),
-    ({"friction.velocity_threshold": -1.0}, r"friction\.velocity_threshold = -1\.0: must be > 0 \[m/s\] or 'auto'"),
+    ({"friction.velocity_threshold": -1.0}, r"friction\.velocity_threshold = -1\.0: must be a finite number > 0 \[m/s\] or 'auto'"),
     ({"friction.sigma2": 10.0}, r"friction\.sigma2: unknown key; LuGre's viscous term σ2 is actuator\.viscous_coefficient"),
     ({"solver.method": "event", "friction.model": "lugre"},
      r"solver\.method = 'event': needs friction\.model in stick-slip, load-sensitive, discontinuous, none, not 'lugre'"),
     ({"solver.method": "rk4"}, r"solver\.method = 'rk4': Input should be 'fixed-step' or 'event'"),
     ({"friction.model": "lugre", "solver.dt": 2.84e-6, "solver.output_dt": 2.84e-6},
-     r"solver\.dt = 2\.84e-06: must be below the stability limit dt²·k/MJ \+ 2·dt·c/MJ < 4 with c = AJ²·GP/\(GQ \+ GP·CL\) \+ CJ \(\+ σ1.*\) and k = KA \(\+ σ0, \+ the stops\), = 2\.832e-06 s"),
+     r"solver\.dt = 2\.84e-06: must be below the stability limit 2\.832e-06 s of this scenario \(dt²·k/MJ \+ 2·dt·c/MJ < 4 with MJ = actuator\.mass = 10 kg, c = 7\.061e\+06 N·s/m \(AJ²·GP/GQ 7e\+06 \+ actuator\.viscous_coefficient 1000 \+ friction\.sigma1 6e\+04\), k = 1e\+08 N/m \(friction\.sigma0 1e\+08\)\)$"),
     ({"load.time": -0.1}, r"load\.time = -0\.1: Input should be greater than or equal to 0"),
     ({"friction.colour": "red"}, r"friction\.colour: unknown key \(allowed: model, static_force, dynamic_force"),
     ({"valve.gain": 1.0}, r"override 'valve\.gain': unknown table 'valve' \(allowed: solver, command, load"),
@@ -205,3 +205,26 @@ def test_simulate_rejects_what_is_not_a_scenario():
 
 def test_simulate_accepts_a_preset_name():
     assert ehsa.simulate("pcomg2").metrics == ehsa.simulate(ehsa.load_scenario("pcomg2")).metrics
+
+
+@pytest.mark.parametrize("overrides", [
+    {"actuator.stroke_limit": 0.1},  # the incompressible jack has no chamber volume
+    {"servovalve.return_pressure": 3e7},  # the linear, incompressible valve has no return line
+    {"friction.model": "discontinuous", "friction.dynamic_force": 3000.0},  # no static force
+    {"friction.model": "dahl", "friction.dynamic_force": 3000.0},
+])
+def test_cross_checks_apply_only_to_the_options_in_use(overrides):
+    assert ehsa.load_scenario("pcomg2", overrides).to_dict()
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"actuator.stroke_limit": 0.1, "actuator.fluid": "compressible"},
+     r"actuator\.chamber_volume = 7e-05: must exceed the swept volume"),
+    ({"servovalve.return_pressure": 3e7, "actuator.fluid": "compressible"},
+     r"servovalve\.return_pressure = 30000000\.0: must be below servovalve\.supply_pressure"),
+    ({"friction.model": "karnopp", "friction.dynamic_force": 3000.0},
+     r"friction\.static_force = 2000\.0: must be ≥ friction\.dynamic_force = 3000\.0"),
+])
+def test_cross_checks_apply_to_the_options_in_use(overrides, message):
+    with pytest.raises(ehsa.ScenarioError, match=message):
+        ehsa.load_scenario("pcomg2", overrides)

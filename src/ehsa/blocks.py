@@ -16,13 +16,15 @@ class FrictionLaw:
     (SPEC §3, Eq. 5), its law and source, how it behaves at rest (for reports), which
     event-located model is its exact reference (``None``: none exists), and the
     ``friction`` keys of the stiffness [N/m] and damping [N·s/m] it adds to the
-    mechanism, which enter the stability bound of the explicit stepping."""
+    mechanism, which enter the stability bound of the explicit stepping; ``keys``: the
+    ``friction`` keys the law reads (cross-key checks apply only to those in use)."""
 
     kernel_id: int
     stops_on_reversal: bool
     law: str
     behaviour: str
     reference: str | None
+    keys: tuple[str, ...] = ()
     stiffness_key: str | None = None
     damping_key: str | None = None
 
@@ -42,6 +44,7 @@ FRICTION_LAWS = {
         "exactly, and a velocity reversal within a step stops the jack, so it comes to "
         "an exact rest with a persistent, constant position error.",
         reference="stick-slip",
+        keys=("static_force", "dynamic_force"),
     ),
     "load-sensitive": FrictionLaw(
         kernel_id=kernel.FRICTION_LOAD_SENSITIVE,
@@ -52,6 +55,7 @@ FRICTION_LAWS = {
         "drive of finite efficiency: it rests exactly, inside a static band widened by the "
         "load; with ηaid ≤ 0 an aiding load alone cannot move the jack.",
         reference="load-sensitive",
+        keys=("static_force", "dynamic_force", "opposing_efficiency", "aiding_efficiency"),
     ),
     "discontinuous": FrictionLaw(
         kernel_id=kernel.FRICTION_DISCONTINUOUS,
@@ -61,6 +65,7 @@ FRICTION_LAWS = {
         "velocity reverses at nearly every step, and the chattering's mean friction is "
         "zero, so at this step the jack drifts towards the frictionless answer.",
         reference="discontinuous",
+        keys=("dynamic_force",),
     ),
     "hyperviscous": FrictionLaw(
         kernel_id=kernel.FRICTION_HYPERVISCOUS,
@@ -70,6 +75,7 @@ FRICTION_LAWS = {
         "so the jack never rests: it creeps slowly to the frictionless answer; with an "
         "excessive CHV it chatters like the discontinuous model.",
         reference="discontinuous",
+        keys=("dynamic_force", "viscous_gain"),
     ),
     "none": FrictionLaw(
         kernel_id=kernel.FRICTION_NONE,
@@ -77,6 +83,7 @@ FRICTION_LAWS = {
         law="FF = 0",
         behaviour="No dry friction: the linear servo, only viscous damping CJ.",
         reference="none",
+        keys=(),
     ),
     "karnopp": FrictionLaw(
         kernel_id=kernel.FRICTION_KARNOPP,
@@ -89,6 +96,7 @@ FRICTION_LAWS = {
         "jack cannot step over, and vanishes with dt, so the model converges at first "
         "order to the exact stick-slip solution.",
         reference="stick-slip",
+        keys=("static_force", "dynamic_force", "velocity_threshold"),
     ),
     "stribeck": FrictionLaw(
         kernel_id=kernel.FRICTION_STRIBECK,
@@ -100,6 +108,7 @@ FRICTION_LAWS = {
         "speed grows past VS: exact rest and the stop-on-reversal rule, plus the "
         "negative-slope region that drives stick-slip limit cycles.",
         reference=None,
+        keys=("static_force", "dynamic_force", "stribeck_velocity"),
     ),
     "lugre": FrictionLaw(
         kernel_id=kernel.FRICTION_LUGRE,
@@ -113,6 +122,7 @@ FRICTION_LAWS = {
         "step's velocity, so it is stable at any step; σ0 and σ1 enter the stepping's "
         "stability bound.",
         reference=None,
+        keys=("static_force", "dynamic_force", "stribeck_velocity", "sigma0", "sigma1"),
         stiffness_key="sigma0",
         damping_key="sigma1",
     ),
@@ -126,6 +136,7 @@ FRICTION_LAWS = {
         "so it never sticks but creeps. Advanced by the exact solution over each step's "
         "displacement; σ0 enters the stability bound.",
         reference=None,
+        keys=("dynamic_force", "sigma0", "dahl_exponent"),
         stiffness_key="sigma0",
     ),
 }

@@ -3,7 +3,7 @@ bench (``kind = "mechanism"``), with their cross-key checks and stability bounds
 
 import math
 from collections.abc import Mapping
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import tomli_w
 from pydantic import Field, PrivateAttr, model_validator
@@ -42,25 +42,32 @@ class _Scenario(Table):
         """The mass the friction acts on [kg]."""
         raise NotImplementedError
 
+    def damping_terms(self) -> dict[str, float]:
+        """What damps the velocity update within a step [N·s/m], by what sets it (a
+        key, or a formula of keys); the friction law's bristles included."""
+        key = FRICTION_LAWS[self.friction.model].damping_key
+        return {f"friction.{key}": getattr(self.friction, key)} if key else {}
+
+    def stiffness_terms(self) -> dict[str, float]:
+        """The stiffness acting on the mass within a step [N/m], by what sets it."""
+        key = FRICTION_LAWS[self.friction.model].stiffness_key
+        return {f"friction.{key}": getattr(self.friction, key)} if key else {}
+
     @property
     def hydraulic_damping(self) -> float:
         """Damping of the velocity update without friction [N·s/m]."""
-        raise NotImplementedError
+        return sum(v for k, v in self.damping_terms().items() if not k.startswith("friction."))
 
     @property
     def stiffness(self) -> float:
         """Stiffness acting on the mass within a step, without friction [N/m]."""
-        return 0.0
+        return sum(v for k, v in self.stiffness_terms().items() if not k.startswith("friction."))
 
     @property
     def dt_limit(self) -> float:
         """Largest stable step of the velocity update [s], with what the law adds."""
-        f = self.friction
-        return explicit_step_limit(
-            self.moving_mass,
-            self.hydraulic_damping + f.added_damping(),
-            self.stiffness + f.added_stiffness(),
-        )
+        return explicit_step_limit(self.moving_mass, sum(self.damping_terms().values()),
+                                   sum(self.stiffness_terms().values()))
 
     @property
     def hyperviscous_dt_limit(self) -> float:
@@ -71,8 +78,23 @@ class _Scenario(Table):
             self.stiffness,
         )
 
+    #: The moving mass's symbol and key.
+    moving_mass_key: ClassVar[tuple[str, str]]
+
     def _dt_limit_formula(self) -> str:
-        return "the stepping's bound dt²·k/m + 2·dt·c/m < 4"
+        """What sets :attr:`dt_limit`: the bound and each term it holds, by key."""
+        return f"dt²·k/{self.moving_mass_key[0]} + 2·dt·c/{self.moving_mass_key[0]} < 4 with {self._limit_terms()}"
+
+    def _limit_terms(self) -> str:
+        """The mass, damping and stiffness of the bound, each term by its key."""
+        damping, stiffness = self.damping_terms(), self.stiffness_terms()
+        terms = [f"{self.moving_mass_key[0]} = {self.moving_mass_key[1]} = {self.moving_mass:.4g} kg"]
+        for name, unit, parts in (("c", "N·s/m", damping), ("k", "N/m", stiffness)):
+            used = {label: value for label, value in parts.items() if value}
+            if used:
+                listed = " + ".join(f"{label} {value:.4g}" for label, value in used.items())
+                terms.append(f"{name} = {sum(used.values()):.4g} {unit} ({listed})")
+        return ", ".join(terms)
 
     @model_validator(mode="after")
     def _cross_checks(self):
@@ -96,10 +118,11 @@ class _Scenario(Table):
                 )
             return
         acting = self.effective()
-        if dt >= acting.dt_limit:
+        limit = acting.dt_limit
+        if not dt < limit:
             raise ValueError(
-                f"solver.dt = {dt!r}: must be below the stability limit "
-                f"{acting._dt_limit_formula()} = {acting.dt_limit:.4g} s of this scenario"
+                f"solver.dt = {dt!r}: must be below the stability limit {limit:.4g} s of "
+                f"this scenario ({acting._dt_limit_formula()})"
             )
 
     def effective(self) -> "_Scenario":
@@ -183,28 +206,39 @@ class Scenario(_Scenario):
         table, name = key.split(".")
         return round(getattr(getattr(self, table), name) / self.solver.dt)
 
-    @property
-    def hydraulic_damping(self) -> float:
+    moving_mass_key: ClassVar[tuple[str, str]] = ("MJ", "actuator.mass")
+
+    def damping_terms(self) -> dict[str, float]:
         """``c = AJ²·GP/(GQ + GP·CL) + CJ`` [N·s/m], the damping the velocity update
         carries (``AJ²·GP/GQ + CJ`` without leakage; GP, GQ at null, where the orifice
-        characteristic is stiffest); with an instantaneous spool the speed loop adds
-        ``AJ·GP·GM/KFS·GDJ/(1 + GP·CL/GQ)``."""
+        characteristic is stiffest; a compressible fluid carries the valve's share in
+        its pressures instead), the elastic stops' damping, with an instantaneous spool
+        the speed loop's ``AJ·GP·GM/KFS·GDJ/(1 + GP·CL/GQ)``, and the law's bristles."""
         a, v, c = self.actuator, self.servovalve, self.controller
-        gp, gq = v.null_gains
-        valve = gp / (gq + gp * a.leakage_coefficient)
-        damping = a.piston_area**2 * valve + a.viscous_coefficient + self.stop_damping
-        if v.dynamics == "instantaneous" and c.kind == "p-speed":
-            damping += (a.piston_area * valve * gq * v.torque_motor_gain
-                        / v.feedback_spring * c.speed_gain)
-        return damping
+        terms = {}
+        if a.fluid == "incompressible":
+            gp, gq = v.null_gains
+            valve = gp / (gq + gp * a.leakage_coefficient)
+            terms["AJ²·GP/(GQ + GP·CL)" if a.leakage_coefficient else "AJ²·GP/GQ"] = a.piston_area**2 * valve
+            if v.dynamics == "instantaneous" and c.kind == "p-speed":
+                terms["AJ·GP·GM/KFS·GDJ (the speed loop)"] = (
+                    a.piston_area * valve * gq * v.torque_motor_gain / v.feedback_spring * c.speed_gain)
+        terms["actuator.viscous_coefficient"] = a.viscous_coefficient
+        if a.end_stops == "elastic":
+            terms["actuator.stop_damping"] = a.stop_damping
+        return {**terms, **super().damping_terms()}
 
-    @property
-    def stiffness(self) -> float:
-        """The aerodynamic spring ``KA`` where it pulls the jack back, and the elastic
-        stops' stiffness [N/m]."""
+    def stiffness_terms(self) -> dict[str, float]:
+        """The aerodynamic spring ``KA`` where it pulls the jack back, the elastic stops'
+        stiffness, the compressible chambers' ``Kh`` and the law's bristles [N/m]."""
         a = self.actuator
-        stops = a.stop_stiffness if a.end_stops == "elastic" else 0.0
-        return max(a.aerodynamic_stiffness, 0.0) + stops
+        terms = {}
+        if a.fluid == "compressible":
+            terms["β·AJ²·(1/V1 + 1/V2)"] = a.hydraulic_stiffness()
+        terms["actuator.aerodynamic_stiffness"] = max(a.aerodynamic_stiffness, 0.0)
+        if a.end_stops == "elastic":
+            terms["actuator.stop_stiffness"] = a.stop_stiffness
+        return {**terms, **super().stiffness_terms()}
 
     @property
     def stop_damping(self) -> float:
@@ -213,26 +247,30 @@ class Scenario(_Scenario):
         return a.stop_damping if a.end_stops == "elastic" else 0.0
 
     @property
-    def dt_limit(self) -> float:
-        """Largest stable step [s]: incompressible, SPEC §4's bound with what the laws
-        add; compressible, the velocity coupled to the chamber pressures
-        (:func:`compressible_step_limit`), at the stroke end and the valve's largest
-        flow–pressure coefficient."""
-        a = self.actuator
-        if a.fluid == "incompressible":
-            return super().dt_limit
-        v, f = self.servovalve, self.friction
+    def pressure_decay(self) -> float:
+        """``λ = β·(Kc + CL)·(1/V1 + 1/V2)`` [1/s]: how fast the compressible chambers'
+        pressure relaxes through the valve's flow–pressure coefficient ``Kc`` (at its
+        largest: the orifice widest open, half the supply across each edge) and the
+        piston leakage, at the stroke end."""
+        a, v = self.actuator, self.servovalve
         if v.characteristic == "linear":
             flow_pressure = v.flow_gain / v.pressure_gain
-        else:  # widest open, half the supply across each edge
+        else:
             flow_pressure = v.orifice_coefficient * v.spool_limit / (
                 4 * math.sqrt((v.supply_pressure - v.return_pressure) / 2)) + v.null_leakage
         swept = a.piston_area * a.stroke_limit
-        decay = a.bulk_modulus * (flow_pressure + a.leakage_coefficient) * (
+        return a.bulk_modulus * (flow_pressure + a.leakage_coefficient) * (
             1 / (a.chamber_volume - swept) + 1 / (a.chamber_volume + swept))
-        return compressible_step_limit(
-            a.mass, a.viscous_coefficient + self.stop_damping + f.added_damping(),
-            a.hydraulic_stiffness() + self.stiffness + f.added_stiffness(), decay)
+
+    @property
+    def dt_limit(self) -> float:
+        """Largest stable step [s]: incompressible, SPEC §4's bound with what the laws
+        add; compressible, the velocity coupled to the chamber pressures
+        (:func:`compressible_step_limit`) at the stroke end."""
+        if self.actuator.fluid == "incompressible":
+            return super().dt_limit
+        return compressible_step_limit(self.moving_mass, sum(self.damping_terms().values()),
+                                       sum(self.stiffness_terms().values()), self.pressure_decay)
 
     @property
     def position_stiffness(self) -> float:
@@ -245,23 +283,51 @@ class Scenario(_Scenario):
         )
 
     def _dt_limit_formula(self) -> str:
+        damping, stiffness = self.damping_terms(), self.stiffness_terms()
         if self.actuator.fluid == "compressible":
-            return ("4 − 2a − 2l − e + a·l > 0 (a = dt·(CJ + σ1)/MJ, l = dt·λ the chambers' "
-                    "pressure decay, e = dt²·(Kh + KA + σ0)/MJ, Kh = β·AJ²·(1/V1 + 1/V2))")
-        a, v = self.actuator, self.servovalve
-        paper = explicit_step_limit(
-            a.mass, a.piston_area**2 * v.pressure_gain / v.flow_gain + a.viscous_coefficient, 0.0)
-        if math.isclose(self.dt_limit, paper, rel_tol=1e-12):  # only the paper's terms
-            return "2·MJ/(AJ²·GP/GQ + CJ)"
-        return ("dt²·k/MJ + 2·dt·c/MJ < 4 with c = AJ²·GP/(GQ + GP·CL) + CJ (+ σ1, + the "
-                "stops' and the speed loop's damping) and k = KA (+ σ0, + the stops),")
+            return (f"4 − 2a − 2l − e + a·l > 0 with a = dt·c/MJ, l = dt·λ, e = dt²·k/MJ, "
+                    f"λ = β·(Kc + CL)·(1/V1 + 1/V2) = {self.pressure_decay:.4g} 1/s, "
+                    + self._limit_terms())
+        used = {label for label, value in {**damping, **stiffness}.items() if value}
+        if used <= {"AJ²·GP/GQ", "actuator.viscous_coefficient"}:  # the paper's terms only
+            return (f"2·MJ/(AJ²·GP/GQ + CJ), set by the valve's AJ²·GP/GQ = "
+                    f"{damping['AJ²·GP/GQ']:.4g} N·s/m and actuator.viscous_coefficient CJ")
+        return super()._dt_limit_formula()
 
     def check(self) -> None:
+        self._valve_pressures()
+        self._chambers()
         super().check()
         self._spool_step()
         self._whole_steps()
         self._trim_or_given()
         self._event_structure()
+
+    def _valve_pressures(self) -> None:
+        v, a = self.servovalve, self.actuator
+        if v.characteristic == "orifice" or a.fluid == "compressible":
+            if v.return_pressure >= v.supply_pressure:
+                raise ValueError(
+                    f"servovalve.return_pressure = {v.return_pressure!r}: must be below "
+                    f"servovalve.supply_pressure = {v.supply_pressure!r}"
+                )
+        gains = dict(zip(("pressure gain GP", "flow gain GQ"), v.null_gains))
+        for name, value in gains.items():
+            if not 0 < value < math.inf:
+                keys = ("servovalve.rated_flow, servovalve.rated_pressure_drop, "
+                        "servovalve.null_leakage" if v.characteristic == "orifice"
+                        else "servovalve.pressure_gain, servovalve.flow_gain")
+                raise ValueError(f"the valve's {name} at null comes out as {value:.4g}: "
+                                 f"{keys} are beyond what a run can compute with")
+
+    def _chambers(self) -> None:
+        a = self.actuator
+        if a.fluid == "compressible" and a.chamber_volume <= a.piston_area * a.stroke_limit:
+            raise ValueError(
+                f"actuator.chamber_volume = {a.chamber_volume!r}: must exceed the swept "
+                f"volume AJ·XJM = {a.piston_area * a.stroke_limit:.4g} m³, so that no "
+                "chamber empties at an end stop"
+            )
 
     def _spool_step(self) -> None:
         dt, v = self.solver.dt, self.servovalve
@@ -355,16 +421,13 @@ class MechanismScenario(_Scenario):
     def moving_mass(self) -> float:
         return self.mechanism.mass
 
-    @property
-    def hydraulic_damping(self) -> float:
-        return self.mechanism.damping
+    moving_mass_key: ClassVar[tuple[str, str]] = ("m", "mechanism.mass")
 
-    @property
-    def stiffness(self) -> float:
-        return self.mechanism.stiffness
+    def damping_terms(self) -> dict[str, float]:
+        return {"mechanism.damping": self.mechanism.damping, **super().damping_terms()}
 
-    def _dt_limit_formula(self) -> str:
-        return "dt²·(k + σ0)/m + 2·dt·(c + σ1)/m < 4 (σ: the law's bristles, if any)"
+    def stiffness_terms(self) -> dict[str, float]:
+        return {"mechanism.stiffness": self.mechanism.stiffness, **super().stiffness_terms()}
 
 
 SCENARIO_KINDS: dict[str, type[_Scenario]] = {"ehsa": Scenario, "mechanism": MechanismScenario}

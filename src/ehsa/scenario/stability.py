@@ -1,30 +1,52 @@
-"""Stability limits of the explicit stepping (SPEC §4 and its generalisations)."""
+"""Stability limits of the explicit stepping (SPEC §4 and its generalisations).
+
+Each limit is the smallest step at which one of Jury's conditions on the stepping's
+recurrence fails, solved in closed form (no bisection, no cancellation), so that it is
+exact to rounding for every magnitude of its terms.
+"""
 
 import math
 
 
-def compressible_step_limit(mass: float, damping: float, stiffness: float, decay: float) -> float:
-    """Largest stable step [s] of the velocity update coupled to a pressure state: with
-    ``a = dt·c/m``, ``l = dt·λ`` (the pressure's own decay rate [1/s]) and
-    ``e = dt²·k/m`` (``k`` the hydraulic and other stiffness [N/m]), Jury's test on the
-    two-step recurrence asks ``4 − 2a − 2l − e + a·l > 0`` and ``|(1 − a)(1 − l)| < 1``."""
-    def stable(dt):
-        a, l, e = dt * damping / mass, dt * decay, dt * dt * stiffness / mass
-        return 4 - 2 * a - 2 * l - e + a * l > 0 and abs((1 - a) * (1 - l)) < 1
-
-    low, high = 0.0, 1.0
-    while stable(high):
-        high *= 2
-    for _ in range(200):
-        middle = 0.5 * (low + high)
-        low, high = (middle, high) if stable(middle) else (low, middle)
-    return low
+def _first_positive_root(a: float, b: float, c: float) -> float:
+    """The smallest ``x > 0`` with ``a·x² + b·x + c = 0`` for ``c > 0`` (``inf``: none),
+    by the root formulas that do not cancel."""
+    if a == 0.0:
+        return -c / b if b < 0 else math.inf
+    disc = b * b - 4 * a * c
+    if disc < 0:
+        return math.inf
+    q = -0.5 * (b + math.copysign(math.sqrt(disc), b))
+    roots = [r for r in (q / a, c / q if q else math.inf) if r > 0]
+    return min(roots, default=math.inf)
 
 
 def explicit_step_limit(mass: float, damping: float, stiffness: float) -> float:
     """Largest stable step [s] of the velocity-then-position update of a mass [kg] with
     a damping [N·s/m] and a stiffness [N/m]: ``dt²·k/m + 2·dt·c/m < 4`` (Jury's test on
-    its two-step recurrence); ``2·m/c`` without stiffness, ``2·√(m/k)`` without damping."""
-    if stiffness == 0.0:
-        return 2 * mass / damping if damping > 0 else math.inf
-    return (math.sqrt(damping**2 + 4 * stiffness * mass) - damping) / stiffness
+    its two-step recurrence), whose root is ``4·m/(c + √(c² + 4·k·m))``: ``2·m/c``
+    without stiffness, ``2·√(m/k)`` without damping, ``inf`` with neither."""
+    if damping == 0.0 and stiffness == 0.0:
+        return math.inf
+    return 4 * mass / (damping + math.hypot(damping, 2 * math.sqrt(stiffness) * math.sqrt(mass)))
+
+
+def compressible_step_limit(mass: float, damping: float, stiffness: float, decay: float) -> float:
+    """Largest stable step [s] of the velocity update coupled to a pressure state.
+
+    With ``a = dt·c/m``, ``l = dt·λ`` (the pressure's own decay rate [1/s]) and
+    ``e = dt²·k/m`` (``k`` the hydraulic and other stiffness [N/m]) the recurrence's
+    characteristic polynomial is ``z² − (2 − a − l − e)·z + (1 − a)(1 − l)``; Jury's test
+    asks ``4 − 2a − 2l − e + a·l > 0`` and ``|(1 − a)(1 − l)| ≤ 1``, three quadratics in
+    ``dt`` whose first positive root is the limit."""
+    alpha, ell, kappa = damping / mass, decay, stiffness / mass
+    scale = alpha + ell + math.sqrt(kappa)  # [1/s]: solve in dt·scale, which is O(1)
+    if scale == 0.0:
+        return math.inf
+    a, l, k = alpha / scale, ell / scale, (math.sqrt(kappa) / scale) ** 2
+    limits = [
+        _first_positive_root(a * l - k, -2 * (a + l), 4.0),  # 1 + trace + det > 0
+        _first_positive_root(a * l, -(a + l), 2.0),  # det > −1
+        1 / a + 1 / l if a > 0 and l > 0 else math.inf,  # det ≤ 1
+    ]
+    return min(limits) / scale

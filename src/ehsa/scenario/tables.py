@@ -14,6 +14,9 @@ ControllerKind = Literal[tuple(CONTROLLERS)]
 ValveCharacteristic = Literal[tuple(VALVE_CHARACTERISTICS)]
 Fluid = Literal[tuple(FLUIDS)]
 
+#: The most steps a run may have: step indices stay exact in a float64 (2⁵³).
+MAX_STEPS = 2.0**53
+
 
 class Solver(Table):
     """The grid ``t[i] = i·dt``, ``i = 0 … round(duration/dt)``, and the method."""
@@ -32,18 +35,27 @@ class Solver(Table):
 
     @property
     def output_every(self) -> int:
-        """``k = output_dt/dt``: traces keep every k-th step."""
-        return round(self.output_dt / self.dt)
+        """``k = output_dt/dt``: traces keep every k-th step (and always the last; a
+        ``k`` beyond ``N`` keeps the first and the last, as ``N`` does)."""
+        return min(round(self.output_dt / self.dt), self.steps)
 
     @model_validator(mode="after")
     def _grid(self):
+        ratio = self.duration / self.dt
+        if not ratio < MAX_STEPS:
+            raise ValueError(
+                f"solver.duration = {self.duration!r}: with solver.dt = {self.dt!r} it makes "
+                f"{ratio:.4g} steps, more than the {MAX_STEPS:.4g} a run can count; lower "
+                "solver.duration or raise solver.dt"
+            )
         if self.steps < 1:
             raise ValueError(
                 f"solver.duration = {self.duration!r}: must hold at least one step "
                 f"(≥ solver.dt / 2 = {self.dt / 2:.4g} s)"
             )
-        k = self.output_every
-        if k < 1 or not math.isclose(k * self.dt, self.output_dt, rel_tol=1e-9):
+        k = self.output_dt / self.dt
+        if not (k < MAX_STEPS and round(k) >= 1
+                and math.isclose(round(k) * self.dt, self.output_dt, rel_tol=1e-9)):
             raise ValueError(
                 f"solver.output_dt = {self.output_dt!r}: must be a whole multiple of "
                 f"solver.dt = {self.dt!r}"
@@ -117,23 +129,18 @@ class Servovalve(Table):
     initial_position: float = Field(description="XS at t = 0 [m]")
 
     @model_validator(mode="after")
-    def _consistent(self):
+    def _spool_inside(self):
         if abs(self.initial_position) > self.spool_limit:
             raise ValueError(
                 f"servovalve.initial_position = {self.initial_position!r}: must lie within "
                 f"±servovalve.spool_limit = {self.spool_limit!r}"
-            )
-        if self.return_pressure >= self.supply_pressure:
-            raise ValueError(
-                f"servovalve.return_pressure = {self.return_pressure!r}: must be below "
-                f"servovalve.supply_pressure = {self.supply_pressure!r}"
             )
         return self
 
     @property
     def orifice_coefficient(self) -> float:
         """``KV = Qr/(XSM·√(Δpr/2))`` [m²/(s·√Pa)]: each edge drops half the rated drop."""
-        return self.rated_flow / (self.spool_limit * math.sqrt(self.rated_pressure_drop / 2))
+        return self.rated_flow / self.spool_limit / math.sqrt(self.rated_pressure_drop) * math.sqrt(2)
 
     @property
     def null_gains(self) -> tuple[float, float]:
@@ -141,7 +148,7 @@ class Servovalve(Table):
         characteristic implies: ``GQ = KV·√((PS − PR)/2)``, ``GP = GQ/CN``."""
         if self.characteristic == "linear":
             return self.pressure_gain, self.flow_gain
-        flow = self.orifice_coefficient * math.sqrt((self.supply_pressure - self.return_pressure) / 2)
+        flow = self.orifice_coefficient * math.sqrt(self.supply_pressure - self.return_pressure) / math.sqrt(2)
         return flow / self.null_leakage, flow
 
 
@@ -169,12 +176,6 @@ class Actuator(Table):
             raise ValueError(
                 f"actuator.initial_position = {self.initial_position!r}: must lie within "
                 f"±actuator.stroke_limit = {self.stroke_limit!r}"
-            )
-        if self.chamber_volume <= self.piston_area * self.stroke_limit:
-            raise ValueError(
-                f"actuator.chamber_volume = {self.chamber_volume!r}: must exceed the swept "
-                f"volume AJ·XJM = {self.piston_area * self.stroke_limit:.4g} m³, so that no "
-                "chamber empties at an end stop"
             )
         return self
 
@@ -206,24 +207,27 @@ class Friction(Table):
     viscous_gain: float = Field(gt=0, description="CHV [N·s/m], hyperviscous")
     opposing_efficiency: float = Field(gt=0, le=1, description="ηopp [-], load-sensitive")
     aiding_efficiency: float = Field(ge=-1, le=1, description="ηaid [-], load-sensitive")
-    velocity_threshold: float | str = Field(description="DV [m/s] or 'auto', Karnopp")
+    velocity_threshold: float | Literal["auto"] = Field(description="DV [m/s] or 'auto', Karnopp")
     stribeck_velocity: float = Field(gt=0, description="VS [m/s], Stribeck and LuGre")
     sigma0: float = Field(gt=0, description="σ0 [N/m], LuGre and Dahl stiffness")
     sigma1: float = Field(ge=0, description="σ1 [N·s/m], LuGre bristle damping")
     dahl_exponent: float = Field(gt=0, description="α [-], Dahl")
 
-    @field_validator("velocity_threshold")
+    @field_validator("velocity_threshold", mode="before")
     @classmethod
     def _auto_or_positive(cls, value):
-        if value == "auto" or (isinstance(value, float) and value > 0):
+        if value == "auto":
             return value
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and 0 < value < math.inf:
+            return float(value)
         raise ValueError(
-            f"friction.velocity_threshold = {value!r}: must be > 0 [m/s] or 'auto'"
+            f"friction.velocity_threshold = {value!r}: must be a finite number > 0 [m/s] or 'auto'"
         )
 
     @model_validator(mode="after")
     def _static_at_least_dynamic(self):
-        if self.static_force < self.dynamic_force:
+        reads = FRICTION_LAWS[self.model].keys
+        if "static_force" in reads and "dynamic_force" in reads and self.static_force < self.dynamic_force:
             raise ValueError(
                 f"friction.static_force = {self.static_force!r}: must be ≥ "
                 f"friction.dynamic_force = {self.dynamic_force!r}"
