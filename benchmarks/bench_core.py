@@ -114,8 +114,10 @@ def main() -> None:
         compiled = min(compiled, time_compiled(args))
         seconds, c_metrics = time_c(command)
         in_c = min(in_c, seconds)
-    _, final_error, sign_change, rest, reversals, _ = kernel.run_steps(*args)
-    same = [repr(final_error), str(sign_change), str(rest), str(reversals)] == c_metrics[:4]
+    _, summary = kernel.run_steps(*args)
+    final_error, sign_change, rest, reversals = (summary[kernel.SERVO_SUMMARY.index(name)] for name in (
+        "final_error", "sign_change_step", "rest_step", "reversals"))
+    same = [repr(float(final_error)), str(int(sign_change)), str(int(rest)), str(int(reversals))] == c_metrics[:4]
     pure = python_snippet(PURE_PYTHON, NUMBA_DISABLE_JIT="1")
 
     cache = tempfile.mkdtemp(prefix="ehsa-bench-cache-")

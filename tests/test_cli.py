@@ -42,7 +42,7 @@ def test_run_prints_metrics_and_writes_traces_and_figure(tmp_path):
     out = ehsa_cli("run", "pcomg2", "--out", str(tmp_path / "out"))
     assert out.returncode == 0, out.stderr
     metrics = ehsa.simulate("pcomg2").metrics
-    table = {line.split()[0]: line.split()[1] for line in out.stdout.splitlines()[1:7]}
+    table = {line.split()[0]: line.split()[1] for line in out.stdout.splitlines()[1:-1]}
     assert list(table) == list(metrics)
     assert float(table["rest_time"]) == pytest.approx(metrics["rest_time"], rel=1e-5)
     assert float(table["final_error"]) == pytest.approx(metrics["final_error"], rel=1e-5)

@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .result import Result, trace_steps
+from .result import KIND_METRICS, Result, step_response, trace_steps
 from .scenario import MechanismScenario, Scenario
 from .trim import initial_state
 
@@ -526,7 +526,10 @@ def _result(scenario, plant, segments, y_end, mode_end, reversals, error_zeros, 
         friction_work=float(y_end[plant.work_index]),
         steps=steps,
     )
-    return Result(scenario=scenario, channels=channels, metrics=metrics)
+    if not isinstance(scenario, MechanismScenario):
+        metrics.update(step_response(scenario, channels["t"], channels["xj"], channels["dxj"]))
+    order = KIND_METRICS[scenario.kind]
+    return Result(scenario=scenario, channels=channels, metrics={k: metrics[k] for k in order})
 
 
 def _first_sign_change(plant: _ServoPlant, segments, zeros) -> float | None:

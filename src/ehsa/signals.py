@@ -5,6 +5,7 @@ Each signal samples itself on the fixed-step grid (``sample``), evaluates at any
 kinks (``breakpoints``), where an exact solver must restart.
 """
 
+import hashlib
 import math
 from pathlib import Path
 from typing import Annotated, Literal
@@ -15,7 +16,16 @@ from pydantic import Field, PrivateAttr, model_validator
 from ._table import Table
 
 
-class StepSignal(Table):
+class _Signal(Table):
+    """What every signal shape shares: an identity by content."""
+
+    @property
+    def content_key(self) -> str:
+        """Equal for two signals exactly when they give the same values."""
+        return self.model_dump_json()
+
+
+class StepSignal(_Signal):
     """``initial`` before ``time`` [s], ``amplitude`` (the final value) from it on.
 
     On the grid ``t[i] = i·dt`` the new value holds from index ``round(time/dt)``.
@@ -39,7 +49,7 @@ class StepSignal(Table):
         return [self.time]
 
 
-class _ContinuousSignal(Table):
+class _ContinuousSignal(_Signal):
     """A signal given by a formula ``_at(t)``, sampled at the grid times themselves."""
 
     def sample(self, steps: int, dt: float) -> np.ndarray:
@@ -139,8 +149,10 @@ class SquareSignal(_ContinuousSignal):
 
 class TableSignal(_ContinuousSignal):
     """A tabulated time series, linearly interpolated and held at its ends: inline
-    ``times`` [s] and ``values``, or ``file``, a CSV of two columns (time, value;
-    ``#`` lines are comments; a relative path is taken from the scenario's folder)."""
+    ``times`` [s] and ``values``, or ``file``, a CSV of two columns (time, value; ``#``
+    lines are comments, a first line of column names is skipped; a relative path is
+    taken from the scenario's folder). The file is read when the scenario is loaded:
+    the run uses the data of that moment."""
 
     kind: Literal["table"] = Field(description="signal shape")
     times: list[float] | None = Field(default=None, description="sample times [s], increasing")
@@ -148,6 +160,7 @@ class TableSignal(_ContinuousSignal):
     file: str | None = Field(default=None, description="CSV file (time, value)")
 
     _table: tuple = PrivateAttr(default=())
+    _digest: str = PrivateAttr(default="")
 
     @model_validator(mode="after")
     def _one_source(self):
@@ -160,10 +173,21 @@ class TableSignal(_ContinuousSignal):
                 f"table signal: times and values must have the same length ≥ 2 "
                 f"(got {len(times)} and {len(values)})"
             )
-        if not np.all(np.isfinite(values)) or not np.all(np.diff(times) > 0):
-            raise ValueError("table signal: times must increase strictly and values be finite")
+        finite = np.isfinite(times) & np.isfinite(values)
+        if not finite.all():
+            raise ValueError(f"table signal: row {int(np.argmin(finite))} is not finite "
+                             f"(time {times[~finite][0]!r}, value {values[~finite][0]!r})")
+        if not np.all(np.diff(times) > 0):
+            row = int(np.argmax(np.diff(times) <= 0)) + 1
+            raise ValueError(f"table signal: times must increase strictly (row {row}: "
+                             f"{times[row]!r} after {times[row - 1]!r})")
         self._table = (times, values)
+        self._digest = hashlib.sha256(times.tobytes() + values.tobytes()).hexdigest()
         return self
+
+    @property
+    def content_key(self) -> str:
+        return f"table:{self._digest}"
 
     def data(self) -> tuple[np.ndarray, np.ndarray]:
         """The table's (times [s], values)."""
@@ -172,12 +196,25 @@ class TableSignal(_ContinuousSignal):
     def _read(self) -> tuple[np.ndarray, np.ndarray]:
         if self.file is None:
             return np.asarray(self.times, float), np.asarray(self.values, float)
+        from ._memory import require_memory, size_text
+
+        path = Path(self.file)
+        name = f"table signal file {self.file!r}"
+        if not path.is_file():
+            raise ValueError(f"{name}: not a file" if path.exists() else f"{name}: no such file")
+        size = path.stat().st_size
+        # the parsed floats and numpy's buffers, for rows of at least 4 bytes ("0,0\n")
+        require_memory(8 * size, f"{name} ({size_text(size)})",
+                       "use a shorter table or resample it")
         try:
-            table = np.loadtxt(Path(self.file), delimiter=",", comments="#", ndmin=2)
-        except (OSError, ValueError) as error:
-            raise ValueError(f"table signal file {self.file!r}: {error}") from None
+            with path.open(encoding="utf-8") as lines:
+                skip = _header_lines(lines)
+            table = np.loadtxt(path, delimiter=",", comments="#", skiprows=skip, ndmin=2,
+                               encoding="utf-8")
+        except (OSError, ValueError, UnicodeDecodeError) as error:
+            raise ValueError(f"{name}: {error}") from None
         if table.shape[1] != 2:
-            raise ValueError(f"table signal file {self.file!r}: needs 2 columns (time, value)")
+            raise ValueError(f"{name}: needs 2 columns (time, value), has {table.shape[1]}")
         return table[:, 0].copy(), table[:, 1].copy()
 
     def _at(self, t):
@@ -186,6 +223,21 @@ class TableSignal(_ContinuousSignal):
 
     def breakpoints(self, until: float) -> list[float]:
         return list(self.data()[0])
+
+
+def _header_lines(lines) -> int:
+    """How many lines precede the data: comments, blank lines and a first line of
+    column names (one that does not read as numbers)."""
+    for count, line in enumerate(lines):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        try:
+            [float(cell) for cell in text.split(",")]
+        except ValueError:
+            return count + 1  # the column names
+        return count
+    return 0
 
 
 Signal = Annotated[

@@ -1,5 +1,7 @@
-"""``simulate()``: a validated scenario in, a :class:`~ehsa.result.Result` out."""
+"""``simulate()``: a validated scenario in, a :class:`~ehsa.result.Result` out; and
+``simulate_many()``: many runs through the batch core."""
 
+import math
 import operator
 import warnings
 from collections.abc import Sequence
@@ -8,11 +10,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ._memory import require_memory
 from .blocks import CONTROLLERS, END_STOPS, FLUIDS, FRICTION_LAWS, SPOOL_DYNAMICS, VALVE_CHARACTERISTICS
 from .core import stepping as kernel
-from .errors import ScenarioError, StabilityWarning
+from .errors import ScenarioError, StabilityWarning, argument_error
 from .result import Result, trace_steps
-from .scenario import MechanismScenario, Scenario, _Scenario, load_scenario
+from .scenario import MechanismScenario, Scenario, _Scenario, load_scenario, reference_scenario
 from .trim import initial_state
 
 
@@ -22,96 +25,243 @@ def simulate(scenario: Scenario | MechanismScenario | str | Path) -> Result:
 
     ``scenario`` comes from :func:`load_scenario`, or is a preset name or TOML path to
     load. Warns with :class:`~ehsa.errors.StabilityWarning` when the step makes the
-    hyperviscous law chatter.
+    hyperviscous law chatter. Raises :class:`~ehsa.errors.ScenarioError` before
+    running when the run would need more memory than the machine has, and when its
+    state becomes non-finite (naming the step and the likely cause).
     """
-    if isinstance(scenario, (str, Path)):
-        scenario = load_scenario(scenario)
-    if not isinstance(scenario, _Scenario):
-        raise TypeError(
-            "simulate(scenario): expected a Scenario from ehsa.load_scenario(), a preset "
-            f"name or a TOML path, got {type(scenario).__name__}"
-        )
+    scenario = _as_scenario(scenario, "simulate(scenario)")
     acting = scenario.effective()  # degradations folded in; the result keeps the original
     if scenario.solver.method == "event":
         from .reference import solve_events
 
         return replace(solve_events(acting), scenario=scenario)
     _warn_if_chattering(acting)
+    require_memory(*run_memory(acting))
     if isinstance(scenario, MechanismScenario):
-        return _simulate_mechanism(scenario)
-    return _simulate_servo(scenario, acting)
+        traces, summary = kernel.run_mechanism(*kernel_arguments(scenario))
+        check_finite(scenario, summary[kernel.MECHANISM_SUMMARY.index("diverged_step")])
+        return Result.from_traces(scenario, kernel.MECHANISM_CHANNELS, traces,
+                                  mechanism_metrics(scenario, summary, traces))
+    traces, summary = kernel.run_steps(*kernel_arguments(acting))
+    check_finite(scenario, summary[kernel.SERVO_SUMMARY.index("diverged_step")])
+    return Result.from_traces(scenario, servo_channels(scenario), traces,
+                              servo_metrics(scenario, summary))
 
 
-def _simulate_servo(scenario: Scenario, acting: Scenario) -> Result:
-    traces, final_error, sign_change, rest_index, reversals, work = kernel.run_steps(
-        *kernel_arguments(acting)
-    )
-    metrics = servo_metrics(scenario, final_error, sign_change, rest_index, reversals, work)
-    return Result.from_traces(scenario, kernel.TRACE_CHANNELS, traces, metrics)
+def _as_scenario(scenario, where: str) -> _Scenario:
+    if isinstance(scenario, (str, Path)):
+        return load_scenario(scenario)
+    if not isinstance(scenario, _Scenario):
+        raise TypeError(
+            f"{where}: expected a Scenario from ehsa.load_scenario(), a preset name or a "
+            f"TOML path, got {type(scenario).__name__}"
+        )
+    return scenario
 
 
-def servo_metrics(scenario, final_error, sign_change, rest_index, reversals, work) -> dict:
-    """SPEC §5's metrics from what the loop returns (step indices to times)."""
+# ------------------------------------------------------------------ metrics
+def servo_channels(scenario: Scenario) -> tuple[str, ...]:
+    """The servomechanism's traces: the chamber pressures only for a compressible fluid."""
+    if scenario.actuator.fluid == "compressible":
+        return kernel.TRACE_CHANNELS
+    return tuple(c for c in kernel.TRACE_CHANNELS if c not in ("p1", "p2"))
+
+
+def servo_metrics(scenario: Scenario, summary) -> dict:
+    """The metrics of a servomechanism run (:data:`ehsa.result.METRICS`) from the
+    kernel's summary (:data:`ehsa.core.stepping.SERVO_SUMMARY`): step indices to times."""
     dt = scenario.solver.dt
+    s = dict(zip(kernel.SERVO_SUMMARY, (float(x) for x in summary)))
+
+    def time_of(step: float) -> float | None:
+        return int(step) * dt if step >= 0 else None
+
+    response = s["rise_start_step"] >= 0  # the jack had a way to go
+    rise = (s["rise_end_step"] - s["rise_start_step"]) * dt if response and s["rise_end_step"] >= 0 else None
+    settled = s["settling_step"] <= scenario.solver.steps
     return {
-        "final_error": float(final_error),
-        "error_sign_change_time": int(sign_change) * dt if sign_change >= 0 else None,
-        "rest_time": int(rest_index) * dt if rest_index >= 0 else None,
-        "velocity_reversals": int(reversals),
-        "friction_work": float(work),
+        "final_error": s["final_error"],
+        "error_sign_change_time": time_of(s["sign_change_step"]),
+        "rest_time": time_of(s["rest_step"]),
+        "velocity_reversals": int(s["reversals"]),
+        "friction_work": s["friction_work"],
+        "rise_time": rise,
+        "overshoot": s["overshoot"] if response else None,
+        "settling_time": time_of(s["settling_step"]) if response and settled else None,
+        "peak_velocity": s["peak_velocity"],
         "steps": scenario.solver.steps,
     }
 
 
-def simulate_many(scenarios: Sequence, traces: Sequence[str] = (), every: int = 1) -> list[Result]:
+def mechanism_metrics(scenario: MechanismScenario, summary, traces) -> dict:
+    """The metrics of a friction-bench run from the kernel's summary and traces."""
+    s = dict(zip(kernel.MECHANISM_SUMMARY, (float(x) for x in summary)))
+    return {
+        "final_position": float(traces[-1, kernel.MECHANISM_CHANNELS.index("x")]),
+        "rest_time": int(s["rest_step"]) * scenario.solver.dt if s["rest_step"] >= 0 else None,
+        "velocity_reversals": int(s["reversals"]),
+        "friction_work": s["friction_work"],
+        "steps": scenario.solver.steps,
+    }
+
+
+# -------------------------------------------------------- non-finite states
+def check_finite(scenario: _Scenario, diverged_step: float) -> None:
+    """Raise the error of a run whose state became non-finite at ``diverged_step``."""
+    if diverged_step >= 0:
+        raise divergence_error(scenario, int(diverged_step))
+
+
+def divergence_error(scenario: _Scenario, step: int) -> ScenarioError:
+    """What to tell about a run whose state became non-finite at ``step``: where, and
+    the likely cause (the step near its limit, or the parameter farthest from the
+    reference set)."""
+    dt, limit = scenario.solver.dt, scenario.effective().dt_limit
+    if dt > 0.5 * limit:
+        cause = f"solver.dt = {dt!r} is {dt / limit:.0%} of the stability limit {limit:.4g} s"
+    else:
+        cause = _farthest_from_reference(scenario)
+    return ScenarioError(
+        f"the state became non-finite at step {step} (t = {step * dt:.6g} s): the stepping "
+        f"diverged; likely cause: {cause}"
+    )
+
+
+def _farthest_from_reference(scenario: _Scenario) -> str:
+    reference = _flat(reference_scenario(scenario.kind).to_dict())
+    ratios = {}
+    for key, value in _flat(scenario.to_dict()).items():
+        base = reference.get(key)
+        numbers = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (value, base))
+        if numbers and value and base:
+            ratios[key] = abs(math.log10(abs(value) / abs(base)))
+    if not ratios or max(ratios.values()) < 1:
+        return "a combination of options the stepping cannot follow at this step; lower solver.dt"
+    key = max(ratios, key=ratios.get)
+    return f"{key} = {_flat(scenario.to_dict())[key]!r}, far from the reference {reference[key]!r}"
+
+
+def _flat(tables: dict) -> dict:
+    return {f"{t}.{k}": v for t, table in tables.items() if isinstance(table, dict)
+            for k, v in table.items()}
+
+
+# ------------------------------------------------------------------ memory
+def run_memory(scenario: _Scenario, runs: int = 1, kept_rows: int | None = None,
+               kept_channels: int | None = None) -> tuple[int, str, str]:
+    """The bytes ``runs`` fixed-step runs of ``scenario`` would hold at once, what
+    they are and the key to change: the per-step inputs and delay lines, the traces
+    (``kept_rows`` of ``kept_channels`` each; by default every output row and channel)
+    and their copies in the results."""
+    solver = scenario.solver
+    steps = solver.steps
+    channels = len(kernel.TRACE_CHANNELS if scenario.kind == "ehsa" else kernel.MECHANISM_CHANNELS)
+    rows = trace_steps_count(steps, solver.output_every) if kept_rows is None else kept_rows
+    kept = channels if kept_channels is None else kept_channels
+    parts = {
+        "solver.duration (or a coarser solver.dt)": 8 * (steps + 1) * (2 if scenario.kind == "ehsa" else 1),
+        "solver.output_dt (a coarser trace sampling)": 8 * rows * runs * (channels + 2 * kept + 1),
+    }
+    if scenario.kind == "ehsa":
+        parts["sensor.noise (noise needs one draw a step)"] = 8 * (steps + 1) if scenario.sensor.noise else 0
+        parts["controller.delay or sensor.delay"] = 8 * (scenario.steps_of("controller.delay")
+                                                         + scenario.steps_of("sensor.delay") + 2)
+    key = max(parts, key=parts.get)
+    what = f"{'a run' if runs == 1 else f'{runs} runs'} of {steps} steps with {rows} trace rows"
+    return sum(parts.values()), what, f"lower {key}"
+
+
+def trace_steps_count(steps: int, stride: int) -> int:
+    """How many rows :func:`~ehsa.result.trace_steps` keeps, without making them."""
+    return steps // stride + 1 + (1 if steps % stride else 0)
+
+
+# ------------------------------------------------------------------ many runs
+def simulate_many(scenarios: Sequence, traces: Sequence[str] = (), every: int = 1,
+                  errors: str = "raise") -> list:
     """Run many scenarios; one :class:`~ehsa.result.Result` each, with the metrics of
     :func:`simulate` and only the traces named in ``traces`` that the run's kind has (and
     ``t``; none without ``traces``), at every ``every``-th row of its
     ``solver.output_dt`` sampling and always the last step.
 
-    Servomechanism runs at a fixed step that share their signals and their blocks go to
-    the batch core, many runs per compiled call, in parallel over the runs; the others
-    (the bench, the event solver, sensor noise) run one by one.
+    ``scenarios`` holds scenarios, preset names or TOML paths. A run that cannot be made
+    (no trim, a state that becomes non-finite) raises its
+    :class:`~ehsa.errors.ScenarioError`, or with ``errors = "keep"`` takes its place in
+    the list. Servomechanism runs at a fixed step that share their signals (by
+    content) and their blocks go to the batch core, many runs per compiled call, in
+    parallel over the runs; the others (the bench, the event solver, sensor noise) run
+    one by one.
     """
     from .result import TRACES
 
+    if isinstance(scenarios, (str, Path)) or not isinstance(scenarios, Sequence):
+        raise TypeError("simulate_many(scenarios): expected a list of scenarios, preset names "
+                        f"or TOML paths, got {type(scenarios).__name__}")
+    if isinstance(traces, str):
+        traces = [traces]
     for name in traces:
         if name not in TRACES or name == "t":
             raise ScenarioError(f"traces: {name!r} is not a trace (allowed: "
-                                f"{', '.join(n for n in TRACES if n != 't')})")
+                                f"{', '.join(n for n in TRACES if n != 't')})", "traces")
     if not isinstance(every, int) or isinstance(every, bool) or every < 1:
-        raise ScenarioError(f"every = {every!r}: must be a whole number ≥ 1 (output rows)")
+        raise argument_error("every", every, "must be a whole number ≥ 1 (output rows)")
+    if errors not in ("raise", "keep"):
+        raise argument_error("errors", errors, "must be 'raise' or 'keep'")
+    scenarios = [_as_scenario(s, "simulate_many(scenarios)") for s in scenarios]
     results: list = [None] * len(scenarios)
+
+    def fail(index: int, error: ScenarioError) -> None:
+        if errors == "raise":
+            raise error
+        results[index] = error
+
     groups: dict = {}
     for index, scenario in enumerate(scenarios):
         acting = scenario.effective()
         if scenario.kind != "ehsa" or scenario.solver.method != "fixed-step" or acting.sensor.noise:
-            results[index] = _decimated(simulate(scenario), traces, every)
+            try:
+                results[index] = _decimated(simulate(scenario), traces, every)
+            except ScenarioError as error:
+                fail(index, error)
             continue
         _warn_if_chattering(acting)
-        blocks = servo_blocks(acting)
+        try:
+            blocks = servo_blocks(acting)
+        except ScenarioError as error:  # no trim, say
+            fail(index, error)
+            continue
         shared = (acting.solver.dt, acting.solver.steps, acting.solver.output_every,
-                  acting.command.model_dump_json(), acting.load.model_dump_json(),
-                  _shared_blocks(blocks))
+                  acting.command.content_key, acting.load.content_key, _shared_blocks(blocks))
         groups.setdefault(shared, []).append((index, acting, blocks))
-    kept = [name for name in traces if name in kernel.TRACE_CHANNELS]
-    channels = np.array([kernel.TRACE_CHANNELS.index(name) for name in kept], dtype=np.int64)
     for members in groups.values():
-        _, acting, first = members[0]
-        solver = acting.solver
-        stride = solver.output_every * every if traces else 0
-        per_run = {j: np.array([blocks[j] for *_, blocks in members], dtype=float)
-                   for j in _PER_RUN_BLOCKS}
-        arguments = [per_run[j] if j in per_run else first[j] for j in range(len(first))]
-        *metrics, kept_traces = kernel.run_batch(
-            acting.command.sample(solver.steps, solver.dt), acting.load.sample(solver.steps, solver.dt),
-            solver.dt, stride, channels, *arguments)
-        for k, ((index, *_), values) in enumerate(zip(members, zip(*(m.tolist() for m in metrics)))):
-            scenario = scenarios[index]
-            run_metrics = servo_metrics(scenario, *values)
-            results[index] = (Result.from_traces(scenario, kept, kept_traces[k], run_metrics, stride)
-                              if traces else Result(scenario, {}, run_metrics))
+        _run_group(scenarios, members, traces, every, results, fail)
     return results
+
+
+def _run_group(scenarios, members, traces, every, results, fail) -> None:
+    """One batch-core call for runs that share their signals and blocks."""
+    _, acting, first = members[0]
+    solver = acting.solver
+    stride = min(solver.output_every * every, solver.steps) if traces else 0
+    kept = [name for name in traces if name in servo_channels(acting)]
+    rows = trace_steps_count(solver.steps, stride) if traces else 0
+    require_memory(*run_memory(acting, len(members), rows, len(kept)))
+    channels = np.array([kernel.TRACE_CHANNELS.index(name) for name in kept], dtype=np.int64)
+    per_run = {j: np.array([blocks[j] for *_, blocks in members], dtype=float)
+               for j in _PER_RUN_BLOCKS}
+    arguments = [per_run[j] if j in per_run else first[j] for j in range(len(first))]
+    summaries, kept_traces = kernel.run_batch(
+        acting.command.sample(solver.steps, solver.dt), acting.load.sample(solver.steps, solver.dt),
+        solver.dt, stride, channels, *arguments)
+    diverged = kernel.SERVO_SUMMARY.index("diverged_step")
+    for k, (index, *_) in enumerate(members):
+        scenario = scenarios[index]
+        if summaries[k, diverged] >= 0:
+            fail(index, divergence_error(scenario, int(summaries[k, diverged])))
+            continue
+        metrics = servo_metrics(scenario, summaries[k])
+        results[index] = (Result.from_traces(scenario, kept, kept_traces[k], metrics, stride)
+                          if traces else Result(scenario, {}, metrics))
 
 
 def _decimated(result: Result, traces: Sequence[str], every: int) -> Result:
@@ -132,18 +282,7 @@ _shared_blocks = operator.itemgetter(0, 2, 4, 5, 7, 8, 10, 11)
 _PER_RUN_BLOCKS = (1, 6, 9, 12, 13)
 
 
-def _simulate_mechanism(scenario: MechanismScenario) -> Result:
-    traces, rest_index, reversals, work = kernel.run_mechanism(*kernel_arguments(scenario))
-    metrics = {
-        "final_position": float(traces[-1, kernel.MECHANISM_CHANNELS.index("x")]),
-        "rest_time": rest_index * scenario.solver.dt if rest_index >= 0 else None,
-        "velocity_reversals": reversals,
-        "friction_work": work,
-        "steps": scenario.solver.steps,
-    }
-    return Result.from_traces(scenario, kernel.MECHANISM_CHANNELS, traces, metrics)
-
-
+# ------------------------------------------------------- kernel arguments
 def friction_arguments(scenario: _Scenario) -> tuple[int, bool, kernel.FrictionCoeffs]:
     """The friction law's kernel id, its stop-on-reversal flag and its coefficients."""
     f = scenario.friction

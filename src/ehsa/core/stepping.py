@@ -62,10 +62,26 @@ FRICTION_STRIBECK = 6
 FRICTION_LUGRE = 7
 FRICTION_DAHL = 8
 
-#: Columns of the trace array filled by :func:`run_steps`, in order.
-TRACE_CHANNELS = ("com", "xj", "dxj", "xs", "p12", "qj", "cor", "fr", "fatt", "ff")
+#: Columns of the trace array filled by :func:`run_steps`, in order (``p1``, ``p2``:
+#: the chamber pressures of a compressible fluid).
+TRACE_CHANNELS = ("com", "xj", "dxj", "xs", "p12", "qj", "cor", "fr", "fatt", "ff", "p1", "p2")
 #: Columns of the trace array filled by :func:`run_mechanism`, in order.
 MECHANISM_CHANNELS = ("x", "v", "force", "fatt", "ff")
+
+#: What :func:`run_steps` reports besides its traces, computed on every step, in order:
+#: the metrics of SPEC §5 (step indices, -1 where the event never happens), the step
+#: where the state first became non-finite (-1: never), and the step response towards
+#: the final command ``Com[N]`` from ``XJ[0]``: the steps where the jack first covers
+#: 10 % and 90 % of the way, the largest overshoot beyond ``Com[N]`` as a fraction of
+#: the way, the step after which it stays within :data:`SETTLING_BAND` of the way
+#: around ``Com[N]``, and the largest speed ``|DXJ|`` [m/s].
+SERVO_SUMMARY = ("final_error", "sign_change_step", "rest_step", "reversals", "friction_work",
+                 "diverged_step", "rise_start_step", "rise_end_step", "overshoot",
+                 "settling_step", "peak_velocity")
+#: What :func:`run_mechanism` reports besides its traces, as :data:`SERVO_SUMMARY`.
+MECHANISM_SUMMARY = ("rest_step", "reversals", "friction_work", "diverged_step")
+#: The settling band of the step response: a fraction of the way from ``XJ[0]`` to ``Com[N]``.
+SETTLING_BAND = 0.02
 
 
 class ControllerCoeffs(NamedTuple):
@@ -537,10 +553,9 @@ def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, chara
        with ``V[i+1]``, ``V1,2 = V0 ± AJ·XJ[i]``, held within [PR, PS].
 
     Returns the traces (rows ``0, every, 2·every, …`` and always ``N``; columns
-    :data:`TRACE_CHANNELS`) and the metrics of SPEC §5 computed on every step:
-    ``final_error`` [m], the step index of the first error sign change (-1: none), the
-    step index where the final run of ``V == 0`` begins (-1: moving at the end), the
-    number of velocity reversals and the friction work [J].
+    :data:`TRACE_CHANNELS`) and the summary :data:`SERVO_SUMMARY`, computed on every
+    step. A state that becomes non-finite ends the run at that step (its summary says
+    where; the traces after it are undefined).
     """
     n_steps = com.size - 1
     traces = np.empty((trace_rows(n_steps, every), len(TRACE_CHANNELS)))
@@ -555,7 +570,11 @@ def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, chara
     sensor_slot, output_slot, countdown = 0, 0, 0
     row, next_row = 0, 0
     last_nonzero_err, sign_change, rest_start = 0.0, -1, 0
-    reversals, power_sum = 0, 0.0
+    reversals, power_sum, diverged = 0, 0.0, -1
+    x0, target = xj, com[n_steps]
+    way = 1.0 / (target - x0) if target != x0 else 0.0  # the step response's scale [1/m]
+    band = SETTLING_BAND * abs(target - x0)
+    rise_start, rise_end, overshoot, settled, peak_speed = -1, -1, 0.0, 0, 0.0
     for i in range(n_steps + 1):
         err = com[i] - xj
         if sign_change < 0 and err * last_nonzero_err < 0.0:
@@ -564,6 +583,15 @@ def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, chara
             last_nonzero_err = err
         if v != 0.0:
             rest_start = i + 1
+        covered = (xj - x0) * way
+        if rise_start < 0 and covered >= 0.1:
+            rise_start = i
+        if rise_end < 0 and covered >= 0.9:
+            rise_end = i
+        overshoot = max(overshoot, covered - 1.0)
+        if abs(xj - target) > band:
+            settled = i + 1
+        peak_speed = max(peak_speed, abs(v))
 
         # ring buffers: write at the slot, read the oldest value, which comes next
         if digital is None:  # the ideal loop: numba prunes the other branch
@@ -617,12 +645,17 @@ def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, chara
             traces[row, 7] = load
             traces[row, 8] = fatt
             traces[row, 9] = ff
+            traces[row, 10] = p1
+            traces[row, 11] = p2
             row += 1
             next_row += every
         if i == n_steps:
             break
 
         v_next = v + dt * (fatt - ff) / MJ
+        if not np.isfinite(v_next):
+            diverged = i
+            break
         if stop_rule and v != 0.0 and v_next * v <= 0.0:
             v_next = 0.0
         if stops == STOPS_ELASTIC:
@@ -640,9 +673,19 @@ def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, chara
             p2 = _clamp(p2 + dt * BETA / (V0 - AJ * xj) * (piston - q2), valve.PR, valve.PS)
         xs, dxs, xj, v = xs_next, dxs_next, xj_next, v_next
 
-    final_error = com[n_steps] - xj
-    rest_index = rest_start if v == 0.0 else -1
-    return traces, final_error, sign_change, rest_index, reversals, power_sum * dt
+    summary = np.empty(len(SERVO_SUMMARY))
+    summary[0] = target - xj
+    summary[1] = sign_change
+    summary[2] = rest_start if v == 0.0 else -1
+    summary[3] = reversals
+    summary[4] = power_sum * dt
+    summary[5] = diverged
+    summary[6] = rise_start
+    summary[7] = rise_end
+    summary[8] = overshoot if way != 0.0 else 0.0
+    summary[9] = settled
+    summary[10] = peak_speed
+    return traces, summary
 
 
 # ------------------------------------------------- the friction test bench's loop
@@ -658,14 +701,15 @@ def run_mechanism(force, dt, every, mech, friction, stop_rule, fric):
     FF)/m``, set to ``vb`` on a reversal of ``vr`` where the law says so;
     ``x' = x + dt·v'``; then the friction state.
 
-    Returns the traces (columns :data:`MECHANISM_CHANNELS`), the step index where the
-    final run of ``vr == 0`` begins (-1: none), the reversals of ``vr`` and the friction
-    work ``Σ FF·vr·dt`` [J].
+    Returns the traces (columns :data:`MECHANISM_CHANNELS`) and the summary
+    :data:`MECHANISM_SUMMARY`: the step index where the final run of ``vr == 0`` begins
+    (-1: none), the reversals of ``vr``, the friction work ``Σ FF·vr·dt`` [J] and the
+    step where the state became non-finite (-1: never), which ends the run.
     """
     n_steps = force.size - 1
     traces = np.empty((trace_rows(n_steps, every), len(MECHANISM_CHANNELS)))
     x, v, z = mech.x0, mech.v0, 0.0
-    row, next_row, rest_start, reversals, power_sum = 0, 0, 0, 0, 0.0
+    row, next_row, rest_start, reversals, power_sum, diverged = 0, 0, 0, 0, 0.0, -1
     for i in range(n_steps + 1):
         vr = v - mech.vb
         if vr != 0.0:
@@ -684,6 +728,9 @@ def run_mechanism(force, dt, every, mech, friction, stop_rule, fric):
             break
 
         v_next = v + dt * (fatt - ff) / mech.m
+        if not np.isfinite(v_next):
+            diverged = i
+            break
         vr_next = v_next - mech.vb
         if stop_rule and vr != 0.0 and vr_next * vr <= 0.0:
             v_next, vr_next = mech.vb, 0.0
@@ -693,8 +740,12 @@ def run_mechanism(force, dt, every, mech, friction, stop_rule, fric):
         power_sum += ff * vr
         z = friction_state(friction, z, vr_next, dt, fric)
         v = v_next
-    rest_index = rest_start if v - mech.vb == 0.0 else -1
-    return traces, rest_index, reversals, power_sum * dt
+    summary = np.empty(len(MECHANISM_SUMMARY))
+    summary[0] = rest_start if v - mech.vb == 0.0 else -1
+    summary[1] = reversals
+    summary[2] = power_sum * dt
+    summary[3] = diverged
+    return traces, summary
 
 
 @njit(cache=True)
@@ -729,22 +780,18 @@ def run_batch(com, fr, dt, every, channels, controller, ctrls, digital, noise, s
     :class:`ControllerCoeffs`, :class:`ServovalveCoeffs`, :class:`FrictionCoeffs`,
     :class:`ActuatorCoeffs` and :class:`InitialState`, field by field in their order.
 
-    Returns the metrics of :func:`run_steps` as one array each, and the traces kept:
-    ``traces[r, j, c]`` is run ``r``'s :data:`TRACE_CHANNELS` column ``channels[c]`` at
-    row ``j`` (steps ``0, every, 2·every, …`` and always ``N``); ``every = 0`` keeps
-    none (``traces`` has no rows)."""
+    Returns the summaries of :func:`run_steps`, one row per run (columns
+    :data:`SERVO_SUMMARY`), and the traces kept: ``traces[r, j, c]`` is run ``r``'s
+    :data:`TRACE_CHANNELS` column ``channels[c]`` at row ``j`` (steps ``0, every,
+    2·every, …`` and always ``N``); ``every = 0`` keeps none (``traces`` has no rows)."""
     runs = ctrls.shape[0]
     n_steps = com.size - 1
     stride = every if every > 0 else n_steps
     n_rows = trace_rows(n_steps, stride) if every > 0 else 0
     traces = np.empty((runs, n_rows, channels.size))
-    final_error = np.empty(runs)
-    sign_change = np.empty(runs, np.int64)
-    rest_index = np.empty(runs, np.int64)
-    reversals = np.empty(runs, np.int64)
-    work = np.empty(runs)
+    summaries = np.empty((runs, len(SERVO_SUMMARY)))
     for r in prange(runs):
-        run_traces, final_error[r], sign_change[r], rest_index[r], reversals[r], work[r] = run_steps(
+        run_traces, summary = run_steps(
             com, fr, dt, stride, controller,
             ControllerCoeffs(*to_fixed_tuple(ctrls[r], N_CONTROLLER)), digital, noise, spool,
             characteristic, ServovalveCoeffs(*to_fixed_tuple(valves[r], N_SERVOVALVE)),
@@ -752,6 +799,7 @@ def run_batch(com, fr, dt, every, channels, controller, ctrls, digital, noise, s
             fluid, stops, ActuatorCoeffs(*to_fixed_tuple(jacks[r], N_ACTUATOR)),
             InitialState(*to_fixed_tuple(initials[r], N_INITIAL)),
         )
+        summaries[r, :] = summary
         for c in range(channels.size):
             traces[r, :, c] = run_traces[:n_rows, channels[c]]
-    return final_error, sign_change, rest_index, reversals, work, traces
+    return summaries, traces

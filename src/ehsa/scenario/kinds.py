@@ -133,9 +133,10 @@ class _Scenario(Table):
         """A copy with dotted-key ``overrides`` applied, validated like a file: the
         tables they touch whole, then the cross-key checks (:meth:`check`); the other
         tables, valid already, are shared. Errors raise ``ScenarioError``."""
-        from .loading import _set_dotted, validate_tables  # loading builds on the kinds
+        from .loading import _set_dotted, check_overrides, validate_tables  # loading builds on the kinds
 
         model = type(self)
+        overrides = check_overrides(overrides)
         touched = {key.partition(".")[0] for key in overrides}
         data = {name: getattr(self, name).model_dump() for name in touched if name in model.model_fields}
         for key, value in overrides.items():
@@ -148,8 +149,9 @@ class _Scenario(Table):
         return copy
 
     def to_dict(self) -> dict[str, Any]:
-        """The resolved scenario as nested tables of plain values."""
-        return self.model_dump()
+        """The resolved scenario as nested tables of plain values (a table signal's
+        unused source, ``None``, left out)."""
+        return self.model_dump(exclude_none=True)
 
     def to_toml(self) -> str:
         """The resolved scenario as a TOML document that loads back to itself."""

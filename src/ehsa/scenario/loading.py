@@ -39,8 +39,12 @@ def load_scenario(
 
     ``overrides`` maps dotted keys to values, e.g.
     ``{"friction.model": "hyperviscous", "solver.dt": 5e-7}``.
-    Raises :class:`~ehsa.errors.ScenarioError` naming every bad key.
+    Raises :class:`~ehsa.errors.ScenarioError` naming every bad key, ``TypeError``
+    for a ``source`` or ``overrides`` of the wrong type.
     """
+    if not isinstance(source, (str, Path)):
+        raise TypeError(f"load_scenario(source): expected a preset name or a TOML path, got "
+                        f"{type(source).__name__} (overrides go in the second argument)")
     layer = _read_source(source)
     return _resolve(layer.get("kind", "ehsa"), layer, overrides, str(source))
 
@@ -52,12 +56,23 @@ def reference_scenario(
     return _resolve(kind, {}, overrides, f"reference ({kind})")
 
 
+def check_overrides(overrides: Any) -> Mapping[str, Any]:
+    """``overrides`` if it maps dotted keys (strings) to values, else ``TypeError``."""
+    if overrides is None:
+        return {}
+    if not isinstance(overrides, Mapping) or not all(isinstance(k, str) for k in overrides):
+        raise TypeError("overrides: expected a mapping of dotted keys to values, e.g. "
+                        f"{{'solver.dt': 5e-7}}, got {type(overrides).__name__} {overrides!r:.60}")
+    return overrides
+
+
 def _resolve(kind, layer, overrides, source) -> Scenario | MechanismScenario:
-    if kind not in SCENARIO_KINDS:
+    overrides = check_overrides(overrides)
+    if not isinstance(kind, str) or kind not in SCENARIO_KINDS:
         raise ScenarioError(f"kind = {kind!r}: must be one of {', '.join(map(repr, SCENARIO_KINDS))}")
     data = tomllib.loads(_preset_text(REFERENCE_FILES[kind].removesuffix(".toml")))
     _lay_over(data, layer)
-    for key, value in (overrides or {}).items():
+    for key, value in overrides.items():
         _set_dotted(data, key, value, SCENARIO_KINDS[kind])
     return _validate(data, source)
 
@@ -179,7 +194,8 @@ _KEY_HINTS = {
 
 def _locate(model: type[BaseModel], loc: tuple) -> tuple[str, type[BaseModel]]:
     """The dotted key of a pydantic error location, and the table that holds it
-    (a signal's shape tag, which pydantic adds to the location, is dropped)."""
+    (a signal's shape tag, which pydantic adds to the location, is dropped, as are the
+    names of the alternatives of a scalar union)."""
     parts, table, key = list(loc), model, []
     while parts:
         part = parts.pop(0)
@@ -188,14 +204,19 @@ def _locate(model: type[BaseModel], loc: tuple) -> tuple[str, type[BaseModel]]:
         if field is None or not parts:
             break
         annotation = field.annotation
-        if typing.get_origin(annotation) in (typing.Union, types.UnionType):
-            shapes = {typing.get_args(m.model_fields["kind"].annotation)[0]: m
-                      for m in typing.get_args(annotation)}
+        union = typing.get_origin(annotation) in (typing.Union, types.UnionType)
+        members = typing.get_args(annotation) if union else (annotation,)
+        tables = [m for m in members if isinstance(m, type) and issubclass(m, BaseModel)]
+        if len(tables) > 1:  # a signal: its shapes, by their kind
+            shapes = {typing.get_args(m.model_fields["kind"].annotation)[0]: m for m in tables}
             table = shapes.get(parts[0], table)
             if parts[0] in shapes:
                 parts.pop(0)
-        elif isinstance(annotation, type) and issubclass(annotation, BaseModel):
-            table = annotation
+        elif tables:
+            table = tables[0]
+        else:  # a scalar or a list: what pydantic adds names the alternative tried
+            parts = [p for p in parts if isinstance(p, int)]
+            break
     return ".".join(key + [str(p) for p in parts]), table
 
 
