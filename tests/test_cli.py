@@ -132,8 +132,12 @@ def test_convergence_command(tmp_path):
     assert [r[0] for r in rows] == ["stick-slip"] * 3 + ["karnopp"] * 3
     errors = [float(r[2]) for r in rows[:3]]
     assert errors[0] > errors[1] > errors[2]  # the stick-slip error shrinks with dt
+    import json
+
     table = (tmp_path / "coulomb-oscillator-convergence.csv").read_text()
-    assert table.startswith(f"# ehsa {ehsa.__version__}") and "\nmodel,dt [s]," in table
+    assert table.startswith("model,dt [s],")
+    described = json.loads((tmp_path / "coulomb-oscillator-convergence.csv.json").read_text())
+    assert described["ehsa_version"] == ehsa.__version__ and described["source"] == "coulomb-oscillator"
     assert (tmp_path / "coulomb-oscillator-convergence.png").exists()
 
 
@@ -159,8 +163,8 @@ def test_friction_map_command(tmp_path):
 @pytest.mark.parametrize("args, message", [
     (("compare", "pcomg2", "--models", "stick-slip,coulomb"), "--models = 'stick-slip,coulomb': each must be one of"),
     (("convergence", "pcomg2", "--models", "lugre"), "--models: lugre has no exact reference"),
-    (("convergence", "pcomg2", "--levels", "0"), "--levels = 0: must be from 1 to 12"),
-    (("friction-map", "lugre", "--amplitude", "-1"), "--amplitude = -1.0: must be > 0 [m]"),
+    (("convergence", "pcomg2", "--levels", "0"), "--levels = 0: must be a whole number from 1 to 12"),
+    (("friction-map", "lugre", "--amplitude", "-1"), "--amplitude = -1.0: must be a finite number > 0 [m]"),
     (("friction-map", "lugre", "--kind", "robot"), "kind = 'robot': must be one of 'ehsa', 'mechanism'"),
     (("run", "pcomg2", "--set", "solver.method=event", "--set", "friction.model=lugre"),
      "solver.method = 'event': needs friction.model in"),

@@ -127,10 +127,10 @@ def test_trim_starts_in_equilibrium(run, kind):
 
 
 def test_trim_refuses_what_cannot_be_held():
-    with pytest.raises(ehsa.ScenarioError, match=r"solver\.initial_state = 'trim': no equilibrium within the current, stroke and pressure limits for a load of 3e\+04 N"):
+    with pytest.raises(ehsa.ScenarioError, match=r"solver\.initial_state = 'trim': no equilibrium at t = 0: the load 3e\+04 N exceeds the jack's largest force AJ·PS = 2\.1e\+04 N"):
         ehsa.simulate(ehsa.load_scenario("pcarg2", {"solver.initial_state": "trim",
                                                     "load.amplitude": 30000.0}))
-    with pytest.raises(ehsa.ScenarioError, match=r"no equilibrium within the current, stroke and pressure limits for a load of 1\.4e\+04 N"):
+    with pytest.raises(ehsa.ScenarioError, match=r"no equilibrium at t = 0: the load 1\.4e\+04 N needs more than the .* N the valve gives at controller\.current_limit = 0\.01 A"):
         ehsa.simulate(ehsa.load_scenario("pcarg2", {"solver.initial_state": "trim",
                                                     "controller.kind": "pi",
                                                     "servovalve.torque_motor_gain": 0.5,

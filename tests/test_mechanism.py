@@ -62,7 +62,11 @@ def test_bench_errors(overrides, message):
 
 def test_bench_csv_and_figure(tmp_path, run):
     r = run("belt-stick-slip")
+    import json
+
     text = r.to_csv(tmp_path / "b.csv").read_text()
-    assert "\nt,x,v,force,fatt,ff\n" in text and "# units: t [s], x [m], v [m/s]" in text
+    assert text.startswith("t,x,v,force,fatt,ff\n")
+    units = json.loads((tmp_path / "b.csv.json").read_text())["traces"]
+    assert [units[name]["unit"] for name in ("t", "x", "v", "force")] == ["s", "m", "m/s", "N"]
     r.plot(tmp_path / "b.png")
     assert (tmp_path / "b.png").read_bytes()[:4] == b"\x89PNG"

@@ -1,6 +1,7 @@
 """Outputs carry their provenance and appear whole or not at all."""
 
 import io
+import json
 
 import numpy as np
 import pytest
@@ -10,21 +11,29 @@ import ehsa
 from ehsa._io import write_atomically
 
 
-def test_csv_holds_the_traces_the_version_and_the_resolved_scenario(tmp_path, run):
+def test_csv_holds_the_traces_and_its_sidecar_the_version_and_the_resolved_scenario(tmp_path, run):
     r = run("pcarg2-ls")
     path = r.to_csv(tmp_path / "traces.csv")
-    text = path.read_text()
-    comments = [line[2:] for line in text.splitlines() if line.startswith("# ")]
-    assert comments[0] == f"ehsa {ehsa.__version__}"
-    start = comments.index("resolved scenario:") + 1
-    toml = "\n".join(line for line in comments[start:] if not line.startswith("units:"))
-    assert tomllib.loads(toml) == r.scenario.to_dict()
-    header, *rows = [line for line in text.splitlines() if not line.startswith("#")]
+    described = json.loads((tmp_path / "traces.csv.json").read_text())
+    assert described["ehsa_version"] == ehsa.__version__ and described["source"] == "pcarg2-ls"
+    assert described["scenario"] == r.scenario.to_dict()
+    assert described["traces"]["p12"] == {"unit": "Pa", "description": "differential pressure P12"}
+    assert described["metrics"]["rest_time"] == {"value": r.metrics["rest_time"], "unit": "s"}
+    header, *rows = path.read_text().splitlines()
     names = header.split(",")
     assert names == ["t", "com", "xj", "dxj", "xs", "p12", "qj", "cor", "fr", "fatt", "ff"]
     data = np.loadtxt(io.StringIO("\n".join(rows)), delimiter=",")
     for column, name in zip(data.T, names):
         assert np.array_equal(column, getattr(r, name)), name
+
+
+def test_pandas_reads_the_trace_csv_without_options(tmp_path, run):
+    import pandas
+    r = run("pcomg2", {"actuator.fluid": "compressible"})
+    frame = pandas.read_csv(r.to_csv(tmp_path / "traces.csv"))
+    assert list(frame.columns) == list(r.channels)
+    for name in r.channels:
+        assert np.array_equal(frame[name].to_numpy(), r.channels[name]), name
 
 
 def test_png_carries_the_version_and_the_resolved_scenario(tmp_path, run):
@@ -54,7 +63,7 @@ def test_a_rewrite_replaces_the_file_whole(tmp_path, run):
     first = r.to_csv(tmp_path / "x.csv").read_text()
     second = r.to_csv(tmp_path / "x.csv").read_text()
     assert first == second
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.csv"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.csv", "x.csv.json"]
 
 
 def test_outputs_get_the_usual_permissions(tmp_path, run):

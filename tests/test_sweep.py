@@ -90,29 +90,29 @@ def test_chunking_and_workers_do_not_change_the_table(study, tmp_path):
 
 
 def test_default_chunks_are_large_and_leave_every_worker_several():
-    pending = list(range(1000))
+    pending = [range(1000)]
     assert [len(c) for c in _chunks(pending, None, 1)] == [256, 256, 256, 232]
     for workers in (2, 3, 16):
         chunks = _chunks(pending, None, workers)
-        assert sum(chunks, []) == pending
+        assert [r for c in chunks for r in c] == list(range(1000))
         assert len(chunks) >= CHUNKS_PER_WORKER * workers and max(map(len, chunks)) <= DEFAULT_CHUNK
-    assert _chunks(pending[:3], None, 8) == [[0], [1], [2]]
-    assert [len(c) for c in _chunks(pending[:10], 4, 2)] == [4, 4, 2]
-    assert _chunks([0, 1, 2, 5, 6, 9], 2, 1) == [[0, 1], [2], [5, 6], [9]]  # never across a gap
+    assert _chunks([range(3)], None, 8) == [range(0, 1), range(1, 2), range(2, 3)]
+    assert [len(c) for c in _chunks([range(10)], 4, 2)] == [4, 4, 2]
+    gaps = [range(0, 3), range(5, 7), range(9, 10)]
+    assert _chunks(gaps, 2, 1) == [range(0, 2), range(2, 3), range(5, 7), range(9, 10)]  # never across a gap
 
 
 def test_chunks_keeping_long_traces_are_smaller(tmp_path):
-    from ehsa.result import TRACES
     from ehsa.sweep import TRACE_CHUNK_BYTES
 
-    names = [n for n in TRACES if n != "t"]
+    names = [n for n in ehsa.simulate("pcomg2").channels if n != "t"]  # every trace of the servo
     path = tmp_path / "long.toml"
     path.write_text(f'scenario = "pcomg2"\nseed = 1\ntraces = {{names = {names!r}}}\n'
                     '[overrides]\n"solver.output_dt" = 1e-6\n'.replace("'", '"'))
     sweep = load_sweep(path)
     per_run = 8 * 60001 * (len(names) + 1)  # every step of 0.06 s at 1e-6 s, each trace and t
     assert sweep.largest_chunk == TRACE_CHUNK_BYTES // per_run < DEFAULT_CHUNK
-    assert max(map(len, _chunks(list(range(1000)), None, 1, sweep.largest_chunk))) == sweep.largest_chunk
+    assert max(map(len, _chunks([range(1000)], None, 1, sweep.largest_chunk))) == sweep.largest_chunk
 
 
 def test_an_interrupted_sweep_resumes_without_recomputing(study, tmp_path):
@@ -165,19 +165,21 @@ def test_a_killed_sweep_keeps_its_finished_chunks_and_resumes_only_the_rest(tmp_
 
 def test_a_second_sweep_into_the_same_folder_needs_resume(study, tmp_path):
     run_sweep(study, tmp_path / "out", workers=1)
-    with pytest.raises(ehsa.ScenarioError, match=r"holds a sweep already; pass --resume"):
+    with pytest.raises(ehsa.ScenarioError, match=r"holds this sweep already; resume it or choose another folder"):
         run_sweep(study, tmp_path / "out", workers=1)
 
 
 @pytest.mark.parametrize("text, message", [
     ('scenario = "pcomg2"\nseed = 1\ncolour = 3\n', r"colour: unknown key"),
-    ('scenario = "pcomg2"\n', r"seed: missing"),
+    ('scenario = "pcomg2"\n[parameters]\n"load.amplitude" = {distribution = "uniform", low = 0.0, high = 1.0}\n',
+     r"seed: missing \(a required key with random parameters: load\.amplitude\)"),
     ('scenario = "pcomg2"\nseed = -2\n', r"seed = -2: Input should be greater than or equal to 0"),
     ('scenario = "pcomg2"\nseed = 1\nmetrics = ["speed"]\n', r"metrics: 'speed' is not a metric"),
     ('scenario = "pcomg2"\nseed = 1\n[parameters]\n"solver.dt" = []\n', r"parameters\.solver\.dt: a grid axis needs at least one value"),
-    ('scenario = "pcomg2"\nseed = 1\n[parameters]\n"load.amplitude" = {distribution = "cauchy"}\n', r"parameters\.load\.amplitude"),
+    ('scenario = "pcomg2"\nseed = 1\n[parameters]\n"load.amplitude" = {distribution = "cauchy"}\n',
+     r"^parameters\.load\.amplitude\.distribution = 'cauchy': must be one of 'uniform', 'normal', 'lognormal'$"),
     ('scenario = "pcomg2"\nseed = 1\n[parameters]\n"load.amplitude" = {distribution = "normal", mean = 1.0, std = 0.0}\n',
-     r"std = 0\.0: Input should be greater than 0"),
+     r"^parameters\.load\.amplitude\.std = 0\.0: Input should be greater than 0$"),
     ('scenario = "pcomg2"\nseed = 1\n[parameters]\n"load.amplitude" = {distribution = "normal", mean = 1.0, std = 1.0, bounds = [2.0, 1.0]}\n',
      r"bounds = \[2\.0, 1\.0\]: must be increasing"),
     ('scenario = "pcomg2"\nseed = 1\n[overrides]\n"solver.dt" = 1e-6\n[parameters]\n"solver.dt" = [1e-6]\n', r"also in \[overrides\]"),
@@ -205,7 +207,7 @@ def test_sweep_command(tmp_path, study):
     zero = subprocess.run([sys.executable, "-m", "ehsa", "sweep", str(study.folder / "study.toml"),
                            "--out", str(tmp_path / "zero"), "--chunk", "0"],
                           capture_output=True, text=True, timeout=600)
-    assert zero.returncode == 2 and zero.stderr == "ehsa: error: --chunk = 0: must be ≥ 1 (runs per chunk)\n"
+    assert zero.returncode == 2 and zero.stderr == "ehsa: error: --chunk = 0: must be a whole number ≥ 1 (runs per chunk)\n"
     usage = subprocess.run([sys.executable, "-m", "ehsa", "sweep", "--help"],
                            capture_output=True, text=True, timeout=600).stdout
     assert f"default {DEFAULT_CHUNK}" in " ".join(usage.split()) and f"at least {CHUNKS_PER_WORKER}" in usage
@@ -287,7 +289,7 @@ def test_a_dask_cluster_gives_the_local_table(study, tmp_path):
 
 
 def test_an_absent_scheduler_is_a_clear_error(study, tmp_path):
-    with pytest.raises(ehsa.ScenarioError, match=r"--scheduler = 'tcp://127\.0\.0\.1:1': no Dask scheduler answers"):
+    with pytest.raises(ehsa.ScenarioError, match=r"^scheduler = 'tcp://127\.0\.0\.1:1': no Dask scheduler answers"):
         run_sweep(study, tmp_path / "out", scheduler="tcp://127.0.0.1:1")
 
 
@@ -346,7 +348,7 @@ def test_kept_traces_survive_an_interruption(tmp_path):
 def test_unknown_trace_name(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text('scenario = "pcomg2"\nseed = 5\ntraces = {names = ["speed"]}\n')
-    with pytest.raises(ehsa.ScenarioError, match=r"traces\.names: 'speed' is not a trace"):
+    with pytest.raises(ehsa.ScenarioError, match=r"traces\.names: 'speed' is not a trace of this sweep's runs \(allowed: com, xj"):
         load_sweep(path)
 
 

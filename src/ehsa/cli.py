@@ -30,8 +30,20 @@ def _overrides(assignments: list[str] | None) -> dict:
     return dict(parse_override(a) for a in assignments or [])
 
 
+def _print_version(asked: bool) -> None:
+    if asked:
+        from . import __version__
+
+        typer.echo(f"ehsa {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _overview(context: typer.Context) -> None:
+def _overview(
+    context: typer.Context,
+    version: Annotated[bool, typer.Option("--version", callback=_print_version, is_eager=True,
+                                          help="print ehsa's version and exit")] = False,
+) -> None:
     if context.invoked_subcommand is None:
         typer.echo(context.get_help())
 
@@ -59,12 +71,16 @@ def run(
     set_: SetOption = None,
     out: Annotated[Path, typer.Option(help="output folder")] = Path("results"),
 ) -> None:
-    """Simulate a scenario: print its metrics, write traces (CSV) and a figure (PNG)."""
-    from .result import METRICS
+    """Simulate a scenario: print its metrics, write traces (CSV, with its metadata in
+    a .json beside it) and a figure (PNG)."""
+    from ._io import check_writable_folder
+    from .result import METRICS, sidecar
     from .scenario import load_scenario
     from .simulation import simulate
 
-    result = simulate(load_scenario(scenario, _overrides(set_)))
+    resolved = load_scenario(scenario, _overrides(set_))
+    check_writable_folder(out)  # before the work, not after it
+    result = simulate(resolved)
     stem = Path(scenario).stem
     typer.echo(f"{'metric':24s} {'value':>14s}  unit")
     for name, value in result.metrics.items():
@@ -73,7 +89,7 @@ def run(
     csv, png = out / f"{stem}.csv", out / f"{stem}.png"
     result.to_csv(csv)
     result.plot(png)
-    typer.echo(f"wrote {csv} and {png}")
+    typer.echo(f"wrote {csv}, {sidecar(csv)} and {png}")
 
 
 @app.command()
@@ -113,12 +129,9 @@ def _g(value, digits=4) -> str:
 
 
 def _write_table(path: Path, scenario, header: list[str], rows: list[list[str]]) -> None:
-    from ._io import write_text_atomically
-    from .result import provenance
+    from .result import scenario_metadata, write_table
 
-    comment = "\n".join(f"# {line}" for line in provenance(scenario).splitlines())
-    body = "\n".join(",".join(r) for r in [header, *rows])
-    write_text_atomically(path, f"{comment}\n{body}\n")
+    write_table(path, header, rows, scenario_metadata(scenario))
 
 
 @app.command()
@@ -135,7 +148,10 @@ def convergence(
     from .scenario import load_scenario
     from .studies import convergence as study
 
+    from ._io import check_writable_folder
+
     resolved = load_scenario(scenario, _overrides(set_))
+    check_writable_folder(out)
     rows = study(resolved, models.split(",") if models else None, levels)
     header = ["model", "dt [s]", "max position error [m]", "rest_time error [s]",
               "final error [m]", "CPU [s]"]
@@ -163,7 +179,10 @@ def compare(
     from .scenario import load_scenario
     from .studies import compare as study, final_value
 
+    from ._io import check_writable_folder
+
     resolved = load_scenario(scenario, _overrides(set_))
+    check_writable_folder(out)
     rows = study(resolved, models.split(","))
     final = "final error [m]" if resolved.kind == "ehsa" else "final position [m]"
     header = ["model", "rest_time [s]", final, "reversals", "friction work [J]", "CPU [s]",
@@ -195,12 +214,13 @@ def friction_map(
     from .scenario import reference_scenario
     from .studies import check_models, friction_map as study
 
+    from ._io import check_writable_folder
+
     check_models([model])
-    if not frequency > 0:
-        raise ScenarioError(f"--frequency = {frequency!r}: must be > 0 [Hz]")
     resolved = reference_scenario(kind, {**_overrides(set_), "friction.model": model})
     f = resolved.friction
     amplitudes = amplitude or [0.5 * f.dynamic_force / f.sigma0, 20 * f.static_force / f.sigma0]
+    check_writable_folder(out)
     result = study(resolved, amplitudes, frequency)
     typer.echo(f"{model}: static band at rest ±{result.static_force:.4g} N")
     for a in sorted(result.loops):
@@ -215,50 +235,56 @@ def bode(
     scenario: ScenarioArg,
     amplitude: Annotated[float, typer.Option(help="command amplitude [m]")] = 1e-4,
     frequencies: Annotated[str | None, typer.Option(help="comma-separated [Hz]; default 1 … 300 Hz")] = None,
-    at: Annotated[float, typer.Option(help="report the phase at this frequency [Hz]")] = 10.0,
+    at: Annotated[float, typer.Option(help="report the phase at this frequency [Hz] (measured there)")] = 10.0,
     set_: SetOption = None,
     out: OutOption = Path("results"),
 ) -> None:
     """Frequency response XJ/Com from sine sweeps of the nonlinear model at one
-    amplitude, beside the linearised model; −3 dB bandwidth and the phase at --at."""
+    amplitude, beside the linearised model; −3 dB bandwidths (the linearised one exact,
+    the nonlinear one refined around its crossing) and the phase at --at. Writes the
+    figure and the data (CSV)."""
     import numpy as np
 
+    from ._io import check_writable_folder
+    from .errors import finite_positive
     from .plotting import plot_bode, save_figure
-    from .result import provenance
+    from .result import provenance, scenario_metadata, write_table
     from .scenario import load_scenario
     from .studies import bode as study
 
     resolved = load_scenario(scenario, _overrides(set_))
-    if resolved.kind != "ehsa":
-        raise ScenarioError(f"scenario {scenario!r}: bode needs a servomechanism (kind = 'ehsa')")
     try:
         grid = ([float(f) for f in frequencies.split(",")] if frequencies
                 else list(np.logspace(0, np.log10(300), 12)))
     except ValueError:
         raise ScenarioError(f"--frequencies = {frequencies!r}: expected numbers [Hz], e.g. 1,10,100") from None
-    if not at > 0:
-        raise ScenarioError(f"--at = {at!r}: must be > 0 [Hz]")
-    result = study(resolved, amplitude, grid)
-    _print_table(
-        ["f [Hz]", "gain [dB]", "phase [deg]", "linear gain [dB]", "linear phase [deg]"],
-        [[f"{f:.4g}", f"{g:.3f}", f"{p:.2f}", f"{lg:.3f}", f"{lp:.2f}"]
-         for f, g, p, lg, lp in zip(result.frequency, result.db(result.gain), result.phase,
-                                    result.db(result.linear_gain), result.linear_phase)])
+    at = finite_positive("at", at, "Hz")
+    check_writable_folder(out)
+    result = study(resolved, amplitude, [*grid, at])
+    header = ["f [Hz]", "gain [dB]", "phase [deg]", "linear gain [dB]", "linear phase [deg]"]
+    rows = [[f"{f:.6g}", f"{g:.6g}", f"{p:.6g}", f"{lg:.6g}", f"{lp:.6g}"]
+            for f, g, p, lg, lp in zip(result.frequency, result.db(result.gain), result.phase,
+                                       result.db(result.linear_gain), result.linear_phase)]
+    _print_table(header, [[f"{float(c):.4g}" for c in row] for row in rows])
+    bands = {}
     for name, linear in (("nonlinear", False), ("linearised", True)):
-        band = result.bandwidth(linear)
-        typer.echo(f"{name}: −3 dB bandwidth {_g(band)} Hz, phase at {at:g} Hz "
+        bands[name] = result.bandwidth(linear)
+        typer.echo(f"{name}: −3 dB bandwidth {_g(bands[name])} Hz, phase at {at:g} Hz "
                    f"{result.phase_at(at, linear):.2f} deg")
     stem = Path(scenario).stem
-    path = out / f"{stem}-bode.png"
+    path, csv = out / f"{stem}-bode.png", out / f"{stem}-bode.csv"
+    metadata = {**scenario_metadata(resolved), "amplitude [m]": result.amplitude,
+                "bandwidth [Hz]": bands}
+    write_table(csv, header, rows, metadata)
     save_figure(plot_bode(result, f"{stem}: XJ/Com, dt = {resolved.solver.dt:g} s"), path,
                 provenance(resolved))
-    typer.echo(f"wrote {path}")
+    typer.echo(f"wrote {path} and {csv}")
 
 
 @app.command()
 def sweep(
     path: Annotated[Path, typer.Argument(help="sweep file (TOML)")],
-    out: Annotated[Path, typer.Option(help="output folder")] = Path("sweep"),
+    out: Annotated[Path, typer.Option(help="output folder (it belongs to this sweep)")] = Path("sweep"),
     workers: Annotated[int, typer.Option(
         help="processes of one thread each; 1: this process, all cores as numba threads")] = 1,
     resume: Annotated[bool, typer.Option(help="complete an interrupted sweep in --out")] = False,
@@ -267,16 +293,17 @@ def sweep(
         help="runs per chunk (per compiled call, part file and Dask task); default "
         "256, fewer to give each worker at least 4",
         show_default=False)] = None,
+    timeout: Annotated[float, typer.Option(
+        help="seconds a Dask cluster may not answer, or have no worker, before the sweep stops")] = 60.0,
 ) -> None:
     """Run a parameter sweep or Monte Carlo study into OUT/runs.parquet."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from .sweep import finished_runs, load_sweep, run_sweep
+    from .sweep import check_options, finished_ranges, load_sweep, run_sweep
 
-    if workers < 1:
-        raise ScenarioError(f"--workers = {workers}: must be ≥ 1")
+    check_options(workers, chunk, timeout)
     plan = load_sweep(path)
-    done = len(finished_runs(out)) if resume else 0
+    done = sum(map(len, finished_ranges(out))) if resume and out.is_dir() else 0
     columns = (TextColumn("runs"), BarColumn(), MofNCompleteColumn(),
                TextColumn("{task.fields[rate]:.1f} runs/s"), TimeRemainingColumn())
     with Progress(*columns, transient=True) as bar:
@@ -287,7 +314,7 @@ def sweep(
             elapsed = bar.tasks[0].elapsed or 1e-9
             bar.update(task, rate=(bar.tasks[0].completed - done) / elapsed)
 
-        table = run_sweep(plan, out, workers, resume, chunk, advance, scheduler)
+        table = run_sweep(plan, out, workers, resume, chunk, advance, scheduler, timeout)
     traces = f", their traces in {table.parent / 'traces.parquet'}" if plan.spec.traces else ""
     typer.echo(f"{plan.runs} runs in {table}{traces}")
 
@@ -365,8 +392,11 @@ def valve_curves(
     from .scenario import load_scenario
     from .studies import valve_curves as study
 
+    from ._io import check_writable_folder
+
     resolved = load_scenario(scenario, _overrides(set_))
     curves = study(resolved)
+    check_writable_folder(out)
     v = resolved.servovalve
     typer.echo(f"orifice valve at null: GP = {curves.null_pressure_gain:.6g} Pa/m, "
                f"GQ = {curves.null_flow_gain:.6g} m²/s")
@@ -380,24 +410,46 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
     return f"warning: {message}\n"
 
 
+#: The options whose values the library checks, by the name of the argument it takes
+#: them as: its messages start with the argument, and show the option here instead.
+OPTION_OF_ARGUMENT = {name: f"--{name}" for name in (
+    "models", "levels", "amplitude", "frequency", "frequencies", "at", "chunk", "workers",
+    "out", "scheduler", "timeout", "metric", "x", "y")}
+
+
+def _as_option(error: ScenarioError) -> str:
+    """The message of ``error`` with its argument, if any, named as the option."""
+    message, argument = str(error), error.argument
+    if argument in OPTION_OF_ARGUMENT and message.startswith(argument):
+        return OPTION_OF_ARGUMENT[argument] + message[len(argument):]
+    return message
+
+
 def main() -> None:
-    """Entry point: run the app, turning every input error into one line on stderr."""
+    """Entry point: run the app, turning every input error into one line on stderr
+    (``EHSA_DEBUG=1`` shows the traceback of an internal error)."""
+    import os
+
     warnings.formatwarning = _one_line_warning
     try:
         code = app(standalone_mode=False)
     except typer.Exit as exit_:
         code = exit_.exit_code
-    except typer.Abort:
+    except (typer.Abort, KeyboardInterrupt):
         code = 130
     except ScenarioError as error:
-        _fail(str(error), 2)
+        _fail(_as_option(error), 2)
     except OSError as error:
         _fail(f"{error.filename or ''}: {error.strerror or error}".lstrip(": "), 1)
+    except MemoryError:
+        _fail("out of memory: the job needs more than the machine has free", 1)
     except Exception as error:
-        # typer's usage errors (click's ClickException, vendored in recent typer)
-        if not hasattr(error, "format_message"):
+        if hasattr(error, "format_message"):  # typer's usage errors (click's ClickException)
+            _fail(error.format_message(), getattr(error, "exit_code", 2))
+        if os.environ.get("EHSA_DEBUG"):
             raise
-        _fail(error.format_message(), getattr(error, "exit_code", 2))
+        _fail(f"internal error ({type(error).__name__}: {error}); please report it with the "
+              "command that made it (EHSA_DEBUG=1 shows where it happened)", 3)
     sys.exit(code if isinstance(code, int) else 0)
 
 

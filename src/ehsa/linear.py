@@ -99,12 +99,42 @@ def linear_system(scenario) -> signal.StateSpace:
     return signal.StateSpace(A, B, C, np.zeros((1, 2)))
 
 
-def command_response(scenario, frequencies_hz: np.ndarray) -> np.ndarray:
-    """The complex frequency response ``XJ/Com = C·(jω·I − A)⁻¹·B`` at
-    ``frequencies_hz`` (solved directly: no transfer-function polynomials)."""
-    system = linear_system(scenario)
+def frequency_response(system: signal.StateSpace, frequencies_hz: np.ndarray) -> np.ndarray:
+    """The complex frequency response ``XJ/Com = C·(jω·I − A)⁻¹·B`` of ``system`` at
+    ``frequencies_hz`` (0 included: the DC gain), solved directly, without
+    transfer-function polynomials."""
     identity = np.eye(system.A.shape[0])
     return np.array([
         (system.C @ np.linalg.solve(2j * np.pi * f * identity - system.A, system.B[:, 0]))[0]
-        for f in np.asarray(frequencies_hz)
+        for f in np.atleast_1d(np.asarray(frequencies_hz, float))
     ])
+
+
+def command_response(scenario, frequencies_hz: np.ndarray) -> np.ndarray:
+    """:func:`frequency_response` of ``scenario``'s linearised model."""
+    return frequency_response(linear_system(scenario), frequencies_hz)
+
+
+def bandwidth(system: signal.StateSpace) -> float | None:
+    """The −3 dB bandwidth of ``XJ/Com`` [Hz]: the lowest frequency where the gain is 3 dB
+    below the DC gain, found on a log grid that spans the system's poles and refined to
+    rounding by Brent's method on the gain; None if it never falls that far."""
+    from scipy.optimize import brentq
+
+    dc = abs(frequency_response(system, [0.0])[0])
+    poles = np.abs(np.linalg.eigvals(system.A))
+    poles = poles[poles > 0]
+    if not dc > 0 or not np.isfinite(dc) or not poles.size:
+        return None
+    target = np.log(dc) - 3 / 20 * np.log(10)
+
+    def excess(log_f: float) -> float:
+        return float(np.log(abs(frequency_response(system, [10**log_f])[0])) - target)
+
+    grid = np.linspace(np.log10(poles.min() / (2 * np.pi)) - 3, np.log10(poles.max() / (2 * np.pi)) + 3, 600)
+    values = np.log(np.abs(frequency_response(system, 10**grid))) - target
+    below = np.flatnonzero(values < 0)
+    if not below.size or below[0] == 0:
+        return None
+    j = below[0]
+    return float(10 ** brentq(excess, grid[j - 1], grid[j], xtol=1e-14, rtol=1e-15))

@@ -9,6 +9,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
 from ._io import write_atomically
+from .errors import ScenarioError
 
 MM, UM, MPA = 1e3, 1e6, 1e-6
 
@@ -33,32 +34,54 @@ def _zoom(result, values, start=None):
 
 
 def plot_response(result) -> Figure:
-    """Com, XJ, DXJ, XS, P12, Fatt and FF against time (left), and the same quantities
-    over the rest phase (right; the position as the error Com − XJ in µm)."""
+    """Com, XJ, DXJ, XS, P12 (and P1, P2 of a compressible fluid), Fatt, FF and FR
+    against time (left), the same over the rest phase (middle; the position as the error
+    Com − XJ in µm), and, where the friction law chatters, a window of a few hundred
+    output rows at the end that shows the per-step reversals (right). A dotted line
+    marks ``rest_time``; FF is drawn wide and pale under Fatt, so both show where
+    they are equal (at rest)."""
     s = result.scenario
+    pressures = {"P12": result.p12 * MPA}
+    if "p1" in result.channels:
+        pressures.update(P1=result.p1 * MPA, P2=result.p2 * MPA)
+    forces = {"FF": result.ff, "Fatt": result.fatt}
+    if np.any(result.fr != 0.0):
+        forces["FR"] = result.fr
     panels = [
         ("position [mm]", {"Com": result.com * MM, "XJ": result.xj * MM}),
         ("DXJ [mm/s]", {"DXJ": result.dxj * MM}),
         ("XS [mm]", {"XS": result.xs * MM}),
-        ("P12 [MPa]", {"P12": result.p12 * MPA}),
-        ("force [N]", {"FF": result.ff, "Fatt": result.fatt}),
+        ("pressure [MPa]", pressures),
+        ("force [N]", forces),
     ]
     zoom_panels = [("error Com − XJ [µm]", {"Com − XJ": result.err * UM}), *panels[1:]]
-    figure = Figure(figsize=(12, 13), layout="constrained")
-    axes = figure.subplots(len(panels), 2, sharex="col")
-    for ax, (ylabel, curves) in zip(axes[:, 0], panels):
-        for name, values in curves.items():
-            ax.plot(result.t, values, "k--" if name == "Com" else "-", label=name)
-        ax.set_ylabel(ylabel)
-    for ax, (ylabel, curves) in zip(axes[:, 1], zoom_panels):
-        for name, values in curves.items():
-            ax.plot(*_zoom(result, values), label=name)
-        ax.set_ylabel(ylabel)
+    chattering = result.metrics["velocity_reversals"] > CHATTER_REVERSALS
+    figure = Figure(figsize=(18 if chattering else 12, 13), layout="constrained")
+    axes = figure.subplots(len(panels), 3 if chattering else 2, sharex="col")
+    windows = [(result.t, None), (result.t, rest_phase_start(result))]
+    if chattering:
+        windows.append((result.t, result.t[max(result.t.size - CHATTER_WINDOW, 0)]))
+    for column, (_, start) in enumerate(windows):
+        for ax, (ylabel, curves) in zip(axes[:, column], panels if column == 0 else zoom_panels):
+            for name, values in curves.items():
+                t, y = (result.t, values) if start is None else _zoom(result, values, start)
+                style = _CURVE_STYLE.get(name, {})
+                if column == 2:
+                    style = {**style, "marker": ".", "ms": 3}
+                ax.plot(*_drawn(t, y), label=name, **style)
+            ax.set_ylabel(ylabel)
+            if result.metrics.get("rest_time") is not None and (start is None or start <= result.metrics["rest_time"]):
+                ax.axvline(result.metrics["rest_time"], color="0.4", ls=":", lw=1,
+                           label="rest_time" if ax is axes[0, column] else None)
     axes[0, 1].set_title("rest phase (zoom)")
+    if chattering:
+        axes[0, 2].set_title(f"the last {min(CHATTER_WINDOW, result.t.size)} output rows "
+                             f"(every {s.solver.output_dt:g} s): {result.metrics['velocity_reversals']} "
+                             "velocity reversals in the run", fontsize=9)
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
         if len(ax.get_lines()) > 1:
-            ax.legend()
+            ax.legend(fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     figure.suptitle(
@@ -66,6 +89,33 @@ def plot_response(result) -> Figure:
         f"traces every {s.solver.output_dt:g} s"
     )
     return figure
+
+
+#: More velocity reversals than this make the response figure show a per-step window.
+CHATTER_REVERSALS = 100
+#: Output rows in that window.
+CHATTER_WINDOW = 40
+#: Most points a curve is drawn with; longer traces are drawn by their min–max envelope.
+MAX_DRAWN = 200_000
+
+_CURVE_STYLE = {
+    "Com": {"color": "k", "ls": "--"},
+    "FF": {"lw": 4, "alpha": 0.45},
+    "Fatt": {"lw": 1},
+}
+
+
+def _drawn(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` as drawn: as it is up to :data:`MAX_DRAWN` points, else each bucket
+    of consecutive samples by its minimum and maximum, so chattering keeps its band."""
+    if t.size <= MAX_DRAWN:
+        return t, y
+    per = -(-t.size // (MAX_DRAWN // 2))
+    whole = t.size // per * per
+    buckets = y[:whole].reshape(-1, per)
+    times = t[:whole].reshape(-1, per)[:, [0, -1]].ravel()
+    envelope = np.column_stack([buckets.min(axis=1), buckets.max(axis=1)]).ravel()
+    return np.append(times, t[whole:]), np.append(envelope, y[whole:])
 
 
 def plot_result(result) -> Figure:
@@ -254,13 +304,14 @@ def plot_bode(bode, title: str) -> Figure:
     gain, phase = figure.subplots(2, 1, sharex=True)
     label = f"nonlinear, amplitude {bode.amplitude * MM:g} mm"
     gain.semilogx(bode.frequency, bode.db(bode.gain), "o-", label=label)
-    gain.semilogx(bode.frequency, bode.db(bode.linear_gain), "k--", label="linearised")
+    gain.semilogx(bode.dense_frequency, bode.db(bode.dense_gain), "k--", label="linearised")
     phase.semilogx(bode.frequency, bode.phase, "o-", label=label)
-    phase.semilogx(bode.frequency, bode.linear_phase, "k--", label="linearised")
-    for linear, style in ((False, "C0:"), (True, "k:")):
+    phase.semilogx(bode.dense_frequency, bode.dense_phase, "k--", label="linearised")
+    for linear, colour in ((False, "C0"), (True, "k")):
         band = bode.bandwidth(linear)
         if band:
-            gain.axvline(band, color=style[:-1], ls=":", lw=1)
+            gain.axvline(band, color=colour, ls=":", lw=1,
+                         label=f"{'linearised' if linear else 'nonlinear'} −3 dB: {band:.4g} Hz")
     gain.axhline(bode.db(bode.gain)[0] - 3, color="grey", lw=0.8)
     gain.set_ylabel("|XJ/Com| [dB]")
     phase.set_ylabel("phase [deg]")
@@ -351,11 +402,36 @@ def grid_means(xs, ys, values, grid_x, grid_y) -> np.ndarray:
     return means
 
 
+#: The figure formats, by file suffix, and the metadata keys that carry the provenance.
+FIGURE_FORMATS = {
+    "png": ("Software", "Description"),
+    "pdf": ("Creator", "Subject"),
+    "svg": ("Creator", "Description"),
+}
+
+
+def figure_format(path: str | Path) -> str:
+    """The format a figure path's suffix names; ``ScenarioError`` for any other."""
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if suffix not in FIGURE_FORMATS:
+        raise ScenarioError(f"path = {str(path)!r}: a figure is saved as "
+                            f"{', '.join('.' + f for f in FIGURE_FORMATS)} (by its suffix)", "path")
+    return suffix
+
+
 def save_figure(figure: Figure, path: str | Path, provenance: str) -> Path:
-    """Save ``figure`` as PNG, whole or not at all; ``provenance`` (ehsa version and the
-    resolved scenario) goes into the PNG's text chunks and its first line on the canvas."""
-    figure.text(0.995, 0.002, provenance.splitlines()[0], ha="right", va="bottom", fontsize=7)
-    metadata = {"Software": provenance.splitlines()[0], "Description": provenance}
+    """Save ``figure`` in the format of its suffix (:data:`FIGURE_FORMATS`), whole or
+    not at all; ``provenance`` (ehsa version and the resolved scenario) goes into the
+    file's metadata and its first line into a footer below the axes."""
+    kind = figure_format(path)
+    first = provenance.splitlines()[0]
+    footer = 0.22 / figure.get_figheight()  # a 7-point line, in figure heights
+    engine = figure.get_layout_engine()
+    if engine is not None and hasattr(engine, "set"):
+        engine.set(rect=(0, footer, 1, 1 - footer))
+    figure.text(0.995, 0.25 * footer, first, ha="right", va="bottom", fontsize=7)
+    software, description = FIGURE_FORMATS[kind]
+    metadata = {software: first, description: provenance}
     return write_atomically(
-        path, lambda tmp: figure.savefig(tmp, format="png", dpi=110, metadata=metadata)
+        path, lambda tmp: figure.savefig(tmp, format=kind, dpi=110, metadata=metadata)
     )

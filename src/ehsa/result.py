@@ -1,13 +1,16 @@
 """The outcome of a run: named traces, the metrics of SPEC §5 and their views."""
 
-import io
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ._io import write_text_atomically
+from ._io import write_all_atomically
+
+#: Rows formatted at once when a CSV is written (bounds the text held in memory).
+CSV_ROWS_AT_ONCE = 100_000
 
 #: Every trace either scenario kind has, with its SI unit and meaning.
 TRACES = {
@@ -50,6 +53,10 @@ METRICS = {
     "steps": ("-", "integration steps"),
 }
 
+#: The metrics that count (whole numbers); the others are floats, or None where the
+#: event they time never happens.
+INTEGER_METRICS = {"velocity_reversals", "steps"}
+
 #: The metrics of each scenario kind, in the order results list them.
 KIND_METRICS = {
     "ehsa": ("final_error", "error_sign_change_time", "rest_time", "velocity_reversals",
@@ -90,6 +97,32 @@ def trace_steps(steps: int, stride: int) -> np.ndarray:
     """The steps a trace keeps: ``0, stride, 2·stride, …`` and always the last, ``N``."""
     rows = np.arange(0, steps + 1, stride)
     return rows if rows[-1] == steps else np.append(rows, steps)
+
+
+def sidecar(path: str | Path) -> Path:
+    """Where the metadata of the CSV ``path`` goes: ``PATH.json`` beside it."""
+    path = Path(path)
+    return path.with_name(path.name + ".json")
+
+
+def write_table(path: str | Path, header: list[str], rows: list[list[str]], metadata: dict) -> Path:
+    """A small table as CSV, one line of column names then the rows, with ``metadata``
+    (provenance, units) in :func:`sidecar`; both whole or not at all."""
+    path = Path(path)
+    text = "\n".join(",".join(row) for row in [header, *rows]) + "\n"
+    write_all_atomically({
+        path: lambda tmp: tmp.write_text(text, encoding="utf-8"),
+        sidecar(path): lambda tmp: tmp.write_text(json.dumps(metadata, indent=1), encoding="utf-8"),
+    })
+    return path
+
+
+def scenario_metadata(scenario) -> dict[str, Any]:
+    """The provenance of an output made from ``scenario``: ehsa's version, the
+    scenario's source and its resolved tables."""
+    from . import __version__
+
+    return {"ehsa_version": __version__, "source": scenario.source, "scenario": scenario.to_dict()}
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,22 +168,42 @@ class Result:
         return provenance(self.scenario)
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write the traces as CSV (``#`` comment lines carry the provenance and units)."""
-        units = ", ".join(f"{name} [{TRACES[name][0]}]" for name in self.channels)
-        buffer = io.StringIO()
-        np.savetxt(
-            buffer,
-            np.column_stack(list(self.channels.values())),
-            delimiter=",",
-            fmt="%.17g",
-            header=",".join(self.channels),
-            comments="",
-        )
-        comment = "\n".join(f"# {line}" for line in [*self.header().splitlines(), f"units: {units}"])
-        return write_text_atomically(path, f"{comment}\n{buffer.getvalue()}")
+        """Write the traces as CSV: one line of column names (the trace names), then
+        one row per sample, so that any CSV reader takes it as it is
+        (``pandas.read_csv(path)``). The units, the metrics, the ehsa version and the
+        resolved scenario go beside it, in ``PATH.json`` (:meth:`metadata`)."""
+        path = Path(path)
+
+        def write_rows(tmp: Path) -> None:
+            columns = list(self.channels.values())
+            with tmp.open("w", encoding="utf-8") as file:
+                file.write(",".join(self.channels) + "\n")
+                for start in range(0, len(columns[0]), CSV_ROWS_AT_ONCE):
+                    block = np.column_stack([c[start:start + CSV_ROWS_AT_ONCE] for c in columns])
+                    np.savetxt(file, block, delimiter=",", fmt="%.17g")
+
+        write_all_atomically({
+            path: write_rows,
+            sidecar(path): lambda tmp: tmp.write_text(json.dumps(self.metadata(), indent=1), encoding="utf-8"),
+        })
+        return path
+
+    def metadata(self) -> dict[str, Any]:
+        """What an output of this result records beside its data: the ehsa version, the
+        scenario's source and resolved tables, each trace's unit and meaning, and the
+        metrics with their units."""
+        return {
+            **scenario_metadata(self.scenario),
+            "traces": {name: {"unit": TRACES[name][0], "description": TRACES[name][1]}
+                       for name in self.channels},
+            "metrics": {name: {"value": value, "unit": METRICS[name][0]}
+                        for name, value in self.metrics.items()},
+        }
 
     def plot(self, path: str | Path | None = None):
-        """The response figure (matplotlib ``Figure``); saved as PNG when ``path`` is given."""
+        """The response figure (matplotlib ``Figure``); saved when given a ``path`` in
+        the format its suffix names (``.png``, ``.pdf``, ``.svg``), with the provenance
+        in the file's metadata."""
         from .plotting import plot_result, save_figure
 
         figure = plot_result(self)

@@ -10,7 +10,8 @@ import numpy as np
 
 from .blocks import FRICTION_LAWS
 from .core import stepping as kernel
-from .errors import ScenarioError
+from ._memory import require_memory
+from .errors import ScenarioError, argument_error, finite_positive
 from .result import Result
 from .simulation import friction_arguments, simulate
 
@@ -30,11 +31,11 @@ def final_value(metrics: dict) -> float:
 
 def check_models(models: Sequence[str]) -> list[str]:
     """The model names, each checked against the registry."""
+    if isinstance(models, str) or not all(isinstance(m, str) for m in models):
+        raise argument_error("models", models, "must be a list of friction model names")
     unknown = [m for m in models if m not in FRICTION_LAWS]
     if unknown or not models:
-        raise ScenarioError(
-            f"--models = {','.join(models)!r}: each must be one of {', '.join(FRICTION_LAWS)}"
-        )
+        raise argument_error("models", ",".join(models), f"each must be one of {', '.join(FRICTION_LAWS)}")
     return list(models)
 
 
@@ -106,11 +107,11 @@ def convergence(scenario, models: Sequence[str] | None = None, levels: int = 5) 
     lacking = [m for m in models if FRICTION_LAWS[m].reference is None]
     if lacking:
         raise ScenarioError(
-            f"--models: {', '.join(lacking)} has no exact reference (models with one: "
-            f"{', '.join(REFERENCED_MODELS)})"
+            f"models: {', '.join(lacking)} has no exact reference (models with one: "
+            f"{', '.join(REFERENCED_MODELS)})", "models"
         )
-    if not 1 <= levels <= 12:
-        raise ScenarioError(f"--levels = {levels}: must be from 1 to 12")
+    if isinstance(levels, bool) or not isinstance(levels, int) or not 1 <= levels <= 12:
+        raise argument_error("levels", levels, "must be a whole number from 1 to 12")
     references = References(scenario)
     simulate(scenario.updated({"solver.duration": scenario.solver.dt}))  # compile first
     rows = []
@@ -164,7 +165,15 @@ class FrictionMap:
 
 
 def friction_map(scenario, amplitudes: Sequence[float], frequency: float, periods: int = 4) -> FrictionMap:
-    """The friction law of ``scenario`` alone, under prescribed motion."""
+    """The friction law of ``scenario`` alone, under prescribed motion: ``periods``
+    periods of ``x = A·sin(2π·f·t)`` for each amplitude ``A`` [m] at ``frequency`` f
+    [Hz], stepped at the scenario's ``dt`` (refused up front where that would not fit
+    in memory)."""
+    frequency = finite_positive("frequency", frequency, "Hz")
+    amplitudes = [finite_positive("amplitude", a, "m") for a in amplitudes]
+    steps = periods / frequency / scenario.solver.dt
+    require_memory(8 * 6 * (steps + 1), f"a friction map of {steps:.4g} steps a loop",
+                   "raise the frequency (or the scenario's solver.dt)", "frequency")
     kind, _, coeffs = friction_arguments(scenario)
     f = scenario.friction
     v_max = 10 * max(f.stribeck_velocity, f.velocity_band(scenario.solver.dt, scenario.moving_mass))
@@ -178,8 +187,6 @@ def friction_map(scenario, amplitudes: Sequence[float], frequency: float, period
     dt = scenario.solver.dt
     loops = {}
     for amplitude in amplitudes:
-        if not amplitude > 0:
-            raise ScenarioError(f"--amplitude = {amplitude!r}: must be > 0 [m]")
         t = np.arange(round(periods / frequency / dt) + 1) * dt
         omega = 2 * math.pi * frequency
         x, v = amplitude * np.sin(omega * t), amplitude * omega * np.cos(omega * t)
@@ -208,6 +215,9 @@ def valve_curves(scenario, points: int = 801) -> ValveCurves:
     """The orifice characteristic of ``scenario``'s valve beside its linear gains."""
     from .simulation import servovalve_coefficients
 
+    if scenario.kind != "ehsa":
+        raise ScenarioError(f"scenario {scenario.source!r}: the valve curves need a servomechanism "
+                            f"(kind = 'ehsa'), not kind = {scenario.kind!r}")
     v = scenario.servovalve
     coeffs = servovalve_coefficients(v)
     xs = np.linspace(-v.spool_limit, v.spool_limit, points)
@@ -222,14 +232,20 @@ def valve_curves(scenario, points: int = 801) -> ValveCurves:
 @dataclass(frozen=True)
 class Bode:
     """Frequency response of ``XJ/Com``: the nonlinear model from sine sweeps at one
-    amplitude, and the linearised model."""
+    amplitude (the first harmonic of XJ), and the linearised model, exactly."""
 
-    frequency: np.ndarray  # [Hz]
+    frequency: np.ndarray  # the sweep's frequencies [Hz], refinement points included
     amplitude: float  # [m]
-    gain: np.ndarray  # nonlinear, |XJ₁|/A (first harmonic)
+    gain: np.ndarray  # nonlinear, |XJ₁|/A
     phase: np.ndarray  # nonlinear [deg]
-    linear_gain: np.ndarray
+    linear_gain: np.ndarray  # the linearised model at the sweep's frequencies
     linear_phase: np.ndarray  # [deg]
+    dense_frequency: np.ndarray  # a dense log grid for drawing the linearised model [Hz]
+    dense_gain: np.ndarray
+    dense_phase: np.ndarray  # [deg]
+    nonlinear_bandwidth: float | None  # [Hz], located by refining around the crossing
+    linear_bandwidth: float | None  # [Hz], the root of the LTI gain
+    system: object  # the linearised model (scipy.signal.StateSpace)
 
     @staticmethod
     def db(gain: np.ndarray) -> np.ndarray:
@@ -237,54 +253,100 @@ class Bode:
 
     def bandwidth(self, linear: bool = False) -> float | None:
         """The first frequency where the gain falls 3 dB below its low-frequency value
-        [Hz] (log-interpolated); None if it never does within the sweep."""
-        db = self.db(self.linear_gain if linear else self.gain)
-        below = np.flatnonzero(db < db[0] - 3)
-        if not below.size:
-            return None
-        j = below[0]
-        if j == 0:
-            return float(self.frequency[0])
-        f0, f1 = np.log10(self.frequency[j - 1]), np.log10(self.frequency[j])
-        fraction = (db[0] - 3 - db[j - 1]) / (db[j] - db[j - 1])
-        return float(10 ** (f0 + fraction * (f1 - f0)))
+        [Hz]: the nonlinear sweep's lowest frequency, the linearised model's DC gain;
+        None if the nonlinear gain never falls that far within the sweep."""
+        return self.linear_bandwidth if linear else self.nonlinear_bandwidth
 
     def phase_at(self, frequency: float, linear: bool = False) -> float:
-        """The phase [deg] at ``frequency`` [Hz], log-interpolated."""
-        phase = np.unwrap(np.radians(self.linear_phase if linear else self.phase))
+        """The phase [deg] at ``frequency`` [Hz]: the linearised model's exactly (its
+        branch continued from low frequency), the nonlinear one log-interpolated
+        between the sweep's points."""
+        frequency = finite_positive("frequency", frequency, "Hz")
+        if linear:
+            from .linear import frequency_response
+
+            grid = np.union1d(self.dense_frequency[self.dense_frequency < frequency], [frequency])
+            return float(np.degrees(np.unwrap(np.angle(frequency_response(self.system, grid)))[-1]))
+        phase = np.unwrap(np.radians(self.phase))
         return float(np.degrees(np.interp(np.log10(frequency), np.log10(self.frequency), phase)))
 
 
 def bode(scenario, amplitude: float, frequencies: Sequence[float], settle: float = 0.05,
-         measure: int = 3) -> Bode:
+         measure: int = 3, refine: int = 8) -> Bode:
     """Sine sweeps of the command (``offset`` = the scenario's initial command) at each
-    frequency: the first ``settle`` seconds (at least four periods) are discarded, the
-    first harmonic of XJ over the next ``measure`` periods is fitted by least squares."""
-    from .linear import command_response
+    frequency [Hz]: the first ``settle`` seconds (at least four periods) are discarded,
+    the first harmonic of XJ over the next ``measure`` periods is fitted by least
+    squares. Where the gain falls 3 dB below its value at the lowest frequency, up to
+    ``refine`` more sweeps locate the crossing (regula falsi on log f, to 0.1 %)."""
+    from .linear import bandwidth, frequency_response, linear_system
 
-    if not amplitude > 0:
-        raise ScenarioError(f"--amplitude = {amplitude!r}: must be > 0 [m]")
-    frequencies = np.asarray(sorted(frequencies), float)
-    if not frequencies.size or np.any(frequencies <= 0):
-        raise ScenarioError(f"--frequencies: must be positive [Hz], got {frequencies.tolist()}")
+    if scenario.kind != "ehsa":
+        raise ScenarioError(f"scenario {scenario.source!r}: a Bode diagram needs a servomechanism "
+                            f"(kind = 'ehsa'), not kind = {scenario.kind!r}")
+    amplitude = finite_positive("amplitude", amplitude, "m")
+    if isinstance(frequencies, (str, bytes)) or not len(frequencies):
+        raise argument_error("frequencies", frequencies, "must be a list of frequencies [Hz]")
+    grid = sorted({finite_positive("frequencies", f, "Hz") for f in frequencies})
+    measured = {f: _first_harmonic(scenario, amplitude, f, settle, measure) for f in grid}
+    crossing = _crossing(measured)
+    for _ in range(refine if crossing else 0):
+        (f0, g0), (f1, g1) = crossing
+        target = abs(measured[grid[0]]) * 10 ** (-3 / 20)
+        x0, x1 = np.log10(f0), np.log10(f1)
+        if x1 - x0 < 4.3e-4:  # 0.1 % in frequency
+            break
+        y0, y1 = np.log(abs(g0) / target), np.log(abs(g1) / target)
+        x = x0 + (x1 - x0) * y0 / (y0 - y1)
+        x = min(max(x, x0 + 0.05 * (x1 - x0)), x1 - 0.05 * (x1 - x0))  # keep bracketing
+        f = float(10 ** x)
+        measured[f] = _first_harmonic(scenario, amplitude, f, settle, measure)
+        crossing = _crossing(measured)
+    frequency = np.array(sorted(measured))
+    response = np.array([measured[f] for f in frequency]) / amplitude
+    system = linear_system(scenario)
+    linear = frequency_response(system, frequency)
+    dense = np.logspace(np.log10(frequency[0]) - 1, np.log10(frequency[-1]) + 0.5, 400)
+    dense_response = frequency_response(system, dense)
+    return Bode(frequency, amplitude, np.abs(response), np.degrees(np.unwrap(np.angle(response))),
+                np.abs(linear), np.degrees(np.unwrap(np.angle(linear))),
+                dense, np.abs(dense_response), np.degrees(np.unwrap(np.angle(dense_response))),
+                _interpolated_crossing(measured) if crossing else None, bandwidth(system), system)
+
+
+def _first_harmonic(scenario, amplitude: float, f: float, settle: float, measure: int) -> complex:
+    """XJ's first harmonic [m] under a sine command of ``amplitude`` at ``f`` [Hz], as
+    ``s + j·c`` of ``s·sin + c·cos``: its modulus and phase against the command."""
     dt = scenario.solver.dt
-    offset = scenario.command.value(0.0)
-    gains, phases = [], []
-    for f in frequencies:
-        every = max(1, int(1 / (f * 400 * dt)))
-        start = max(settle, 4 / f)
-        steps = every * int(np.ceil((start + measure / f) / dt / every))
-        result = simulate(scenario.updated({
-            "command.kind": "sine", "command.offset": offset, "command.amplitude": amplitude,
-            "command.frequency": float(f), "command.phase": 0.0, "command.time": 0.0,
-            "solver.duration": steps * dt, "solver.output_dt": every * dt,
-        }))
-        keep = result.t >= start
-        t, xj = result.t[keep], result.xj[keep]
-        basis = np.column_stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t), np.ones_like(t)])
-        (s, c, _), *_ = np.linalg.lstsq(basis, xj, rcond=None)
-        gains.append(np.hypot(s, c) / amplitude)
-        phases.append(np.degrees(np.arctan2(c, s)))
-    linear = command_response(scenario, frequencies)
-    return Bode(frequencies, amplitude, np.array(gains), np.degrees(np.unwrap(np.radians(phases))),
-                np.abs(linear), np.degrees(np.unwrap(np.angle(linear))))
+    every = max(1, int(1 / (f * 400 * dt)))
+    start = max(settle, 4 / f)
+    steps = every * int(np.ceil((start + measure / f) / dt / every))
+    result = simulate(scenario.updated({
+        "command.kind": "sine", "command.offset": scenario.command.value(0.0),
+        "command.amplitude": amplitude, "command.frequency": float(f), "command.phase": 0.0,
+        "command.time": 0.0, "solver.duration": steps * dt, "solver.output_dt": every * dt,
+    }))
+    keep = result.t >= start
+    t, xj = result.t[keep], result.xj[keep]
+    basis = np.column_stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t), np.ones_like(t)])
+    (sine, cosine, _), *_ = np.linalg.lstsq(basis, xj, rcond=None)
+    return complex(sine, cosine)
+
+
+def _crossing(measured: dict) -> tuple | None:
+    """The first pair of neighbouring sweep points across which the gain falls below 3 dB
+    under the lowest frequency's: ((f0, XJ₁(f0)), (f1, XJ₁(f1))), or None."""
+    points = sorted(measured.items())
+    target = abs(points[0][1]) * 10 ** (-3 / 20)
+    for (f0, g0), (f1, g1) in zip(points, points[1:]):
+        if abs(g0) >= target > abs(g1):
+            return (f0, g0), (f1, g1)
+    return None
+
+
+def _interpolated_crossing(measured: dict) -> float:
+    """The −3 dB frequency [Hz], log-interpolated between the (refined) bracketing points."""
+    (f0, g0), (f1, g1) = _crossing(measured)
+    target = 20 * np.log10(abs(min(measured.items())[1])) - 3
+    d0, d1 = 20 * np.log10(abs(g0)), 20 * np.log10(abs(g1))
+    x0, x1 = np.log10(f0), np.log10(f1)
+    return float(10 ** (x0 + (target - d0) / (d1 - d0) * (x1 - x0)))

@@ -1,10 +1,10 @@
 """Parameter sweeps and Monte Carlo runs of a scenario.
 
-A sweep file (TOML) names a ``scenario`` (preset or path), a ``seed``, the number of
-``samples``, the ``metrics`` to keep (default: all), an ``[overrides]`` table of dotted
-keys for every run and a ``[parameters]`` table keyed by dotted key, each either a list
-(a grid axis; several lists make the full-factorial grid, crossed with the samples) or a
-distribution::
+A sweep file (TOML) names a ``scenario`` (preset or path), a ``seed`` (needed by
+random parameters), the number of ``samples``, the ``metrics`` to keep (default: all of
+the scenario kind's), an ``[overrides]`` table of dotted keys for every run and a
+``[parameters]`` table keyed by dotted key, each either a list (a grid axis; several
+lists make the full-factorial grid, crossed with the samples) or a distribution::
 
     "friction.static_force" = [1800.0, 2000.0, 2200.0]
     "servovalve.flow_gain" = {distribution = "normal", mean = 0.2, std = 0.01, bounds = [0.15, 0.25]}
@@ -17,22 +17,34 @@ depend on how the runs are chunked. Bounds truncate a distribution exactly (inve
 CDF of a uniform draw between the bounds' CDF values).
 
 Results: ``DIR/runs.parquet``, one row per run (``run``, ``seed``, ``status``,
-``message``, every swept parameter by its dotted key, every kept metric); with
-``traces = {names = ["xj", ...], every = k}``, each successful run's traces (every k-th
-output row and the last step) in ``DIR/traces.parquet``: one row per run, ``run`` and
-``t`` and each name as a list column (:func:`read_traces`). Chunks of runs are written as
-Arrow IPC part files under ``DIR/parts/`` and ``DIR/trace-parts/`` (each whole or not at
-all) and compacted at the end, so an interrupted sweep keeps every finished chunk and ``resume`` runs only the
-missing ones. Chunks run in local processes or on an existing Dask cluster, with the same
-table either way.
+``message``, every swept parameter by its dotted key, every kept metric; the column
+types are decided once from the resolved sweep); with ``traces = {names = ["xj", ...],
+every = k}``, each successful run's traces (every k-th output row and the last step) in
+``DIR/traces.parquet``: one row per run, ``run`` and ``t`` and each name as a list column
+(:func:`read_traces`). A run that cannot be made (a step above the stability limit, no
+trim, a state that becomes non-finite) is a row with status ``invalid`` and its message.
+
+The folder belongs to its sweep: ``DIR/sweep.json`` records the resolved sweep (the
+base scenario with its tables' data, the parameters, metrics and traces) and ehsa's
+version, and a resume with anything else is refused; while a sweep writes, ``DIR/.lock``
+keeps any other out. Chunks of runs are written as Arrow IPC part files under
+``DIR/parts/`` and ``DIR/trace-parts/`` (each whole or not at all) and compacted at the
+end, a part at a time, so an interrupted sweep keeps every finished chunk and ``resume``
+runs only the missing ones. Chunks run in local processes or on an existing Dask
+cluster, with the same table either way.
 """
 
-import itertools
+import json
 import math
 import multiprocessing
+import os
+import shutil
+import threading
+import time
 import tomllib
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -42,10 +54,11 @@ import numpy as np
 from pydantic import Field, ValidationError, model_validator
 from scipy.special import ndtr, ndtri  # the standard normal's CDF and its inverse
 
-from ._io import write_atomically
+from ._io import write_atomically, write_text_atomically
+from ._memory import require_memory, size_text
 from ._table import Table
-from .errors import ScenarioError
-from .result import METRICS
+from .errors import ScenarioError, argument_error
+from .result import INTEGER_METRICS, KIND_METRICS, METRICS
 
 
 class _Law(Table):
@@ -104,6 +117,7 @@ class LogNormal(_Law):
         return ndtr(math.log(x / self.median) / self.sigma) if x > 0 else 0.0
 
 
+DISTRIBUTIONS = {"uniform": Uniform, "normal": Normal, "lognormal": LogNormal}
 Distribution = Annotated[Uniform | Normal | LogNormal, Field(discriminator="distribution")]
 
 
@@ -118,7 +132,7 @@ class SweepFile(Table):
     """The sweep file's contract (see the module)."""
 
     scenario: str
-    seed: int = Field(ge=0)
+    seed: int | None = Field(default=None, ge=0)
     samples: int = Field(default=1, ge=1)
     metrics: list[str] | None = None
     traces: KeptTraces | None = None
@@ -127,16 +141,12 @@ class SweepFile(Table):
 
     @model_validator(mode="after")
     def _consistent(self):
-        from .result import TRACES
-
-        traces = [n for n in TRACES if n != "t"]  # t is always kept
-        for name in self.traces.names if self.traces else []:
-            if name not in traces:
-                raise ValueError(f"traces.names: {name!r} is not a trace (allowed: {', '.join(traces)}; "
-                                 "t comes with them)")
         for name in self.metrics or []:
             if name not in METRICS:
                 raise ValueError(f"metrics: {name!r} is not a metric (allowed: {', '.join(METRICS)})")
+        random = [key for key, value in self.parameters.items() if not isinstance(value, list)]
+        if random and self.seed is None:
+            raise ValueError(f"seed: missing (a required key with random parameters: {', '.join(random)})")
         for key, value in self.parameters.items():
             if isinstance(value, list) and not value:
                 raise ValueError(f"parameters.{key}: a grid axis needs at least one value")
@@ -170,9 +180,10 @@ class Sweep:
         """Number of runs: grid points × samples."""
         return math.prod(len(v) for v in self.grid_axes.values()) * self.spec.samples
 
-    @property
+    @cached_property
     def metrics(self) -> list[str]:
-        return self.spec.metrics or list(METRICS)
+        """The metrics kept: the file's, or every metric of the scenario's kind."""
+        return self.spec.metrics or list(KIND_METRICS[self.base.kind])
 
     @cached_property
     def _truncations(self) -> dict[str, tuple[float, float]]:
@@ -202,6 +213,26 @@ class Sweep:
 
         return load_scenario(self.scenario_source(), self.spec.overrides)
 
+    @cached_property
+    def column_types(self) -> dict[str, str]:
+        """Each column of the run table and its Arrow type, decided from the resolved
+        sweep: a grid axis of booleans is ``bool``, of whole numbers ``int64``, of
+        numbers ``float64``, of anything else (words, or words and numbers) ``string``
+        (the values as written); a distribution ``float64``; a metric by its kind."""
+        types = {"run": "int64", "seed": "int64", "status": "string", "message": "string"}
+        for key, axis in self.grid_axes.items():
+            types[key] = _axis_type(axis)
+        types.update(dict.fromkeys(self.distributions, "float64"))
+        types.update({m: "int64" if m in INTEGER_METRICS else "float64" for m in self.metrics})
+        return types
+
+    @cached_property
+    def schema(self):
+        """The run table's Arrow schema (:attr:`column_types`)."""
+        import pyarrow as pa
+
+        return pa.schema([(name, getattr(pa, kind)()) for name, kind in self.column_types.items()])
+
     @property
     def largest_chunk(self) -> int:
         """The most runs a default chunk holds: :data:`DEFAULT_CHUNK`, fewer where
@@ -210,20 +241,91 @@ class Sweep:
         kept = self.spec.traces
         if not kept:
             return DEFAULT_CHUNK
-        from .result import trace_steps
+        return max(min(DEFAULT_CHUNK, TRACE_CHUNK_BYTES // self._trace_bytes_per_run()), 1)
+
+    def _trace_bytes_per_run(self) -> int:
+        from .simulation import trace_steps_count
 
         solver = self.base.solver
-        rows = trace_steps(solver.steps, solver.output_every * kept.every).size
-        return max(min(DEFAULT_CHUNK, TRACE_CHUNK_BYTES // (8 * rows * (len(kept.names) + 1))), 1)
+        rows = trace_steps_count(solver.steps, min(solver.output_every * self.spec.traces.every, solver.steps))
+        return 8 * rows * (len(self.spec.traces.names) + 1)
 
     def scenario_source(self) -> str:
         source = self.spec.scenario
         path = Path(source)
         return str(self.folder / path) if source.endswith(".toml") and not path.is_absolute() else source
 
+    def resolved(self) -> dict[str, Any]:
+        """What the sweep is, all of it: the base scenario resolved (a table signal's
+        data by its digest), the parameters, metrics, traces, seed and samples. Two
+        sweeps whose resolved forms differ cannot share a folder."""
+        base = self.base
+        signals = [name for name in ("command", "load", "force") if name in type(base).model_fields]
+        return {
+            "scenario": self.spec.scenario,
+            "base": base.to_dict(),
+            "signals": {name: getattr(base, name).content_key for name in signals},
+            "seed": self.spec.seed,
+            "samples": self.spec.samples,
+            "metrics": self.metrics,
+            "traces": self.spec.traces.model_dump() if self.spec.traces else None,
+            "overrides": self.spec.overrides,
+            "parameters": {k: v if isinstance(v, list) else v.model_dump()
+                           for k, v in self.spec.parameters.items()},
+        }
+
+    def check(self) -> None:
+        """The checks that need the base scenario: each parameter key exists in it,
+        each kept trace and metric belongs to its kind."""
+        from .scenario import check_key
+
+        base = self.base
+        for key in self.spec.parameters:
+            shapes = self.grid_axes.get(f"{key.partition('.')[0]}.kind", [])
+            check_key(base, key, f"parameters.{key}", shapes)
+        allowed = set(KIND_METRICS[base.kind])
+        for name in self.spec.metrics or []:
+            if name not in allowed:
+                raise ScenarioError(f"metrics: {name!r} is not a metric of a {base.kind!r} scenario "
+                                    f"(allowed: {', '.join(KIND_METRICS[base.kind])})")
+        if self.spec.traces:
+            self._check_traces(base)
+
+    def _check_traces(self, base) -> None:
+        from .core.stepping import MECHANISM_CHANNELS
+        from .simulation import servo_channels
+
+        channels = servo_channels(base) if base.kind == "ehsa" else MECHANISM_CHANNELS
+        for name in self.spec.traces.names:
+            if name not in channels:
+                raise ScenarioError(f"traces.names: {name!r} is not a trace of this sweep's runs "
+                                    f"(allowed: {', '.join(channels)}; t comes with them)")
+        if base.kind == "ehsa" and {"p1", "p2"} & set(self.spec.traces.names) and "actuator.fluid" in self.grid_axes:
+            raise ScenarioError("traces.names: p1 and p2 exist only for compressible runs, and the "
+                                "sweep varies actuator.fluid")
+
+
+def _axis_type(axis: list) -> str:
+    if all(isinstance(v, bool) for v in axis):
+        return "bool_"
+    if all(isinstance(v, int) and not isinstance(v, bool) for v in axis):
+        return "int64"
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in axis):
+        return "float64"
+    return "string"
+
+
+def _cell(value: Any, kind: str) -> Any:
+    """A parameter's value as its column holds it (words as written, the rest as JSON)."""
+    if kind != "string" or isinstance(value, str):
+        return value
+    return json.dumps(value)
+
 
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file; errors name the key, the value and what is allowed."""
+    if not isinstance(path, (str, Path)):
+        raise TypeError(f"load_sweep(path): expected a sweep file path, got {type(path).__name__}")
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"sweep {str(path)!r}: no such file")
@@ -234,16 +336,46 @@ def load_sweep(path: str | Path) -> Sweep:
     try:
         sweep = Sweep(SweepFile.model_validate(data), path.resolve().parent)
     except ValidationError as error:
-        raise ScenarioError("; ".join(_describe(e) for e in error.errors())) from None
-    sweep.base  # the scenario and its overrides must be valid
+        raise ScenarioError(_describe(error.errors(), data)) from None
+    sweep.check()
     return sweep
 
 
-def _describe(error: Mapping[str, Any]) -> str:
-    loc = [str(p) for p in error["loc"] if p not in ("uniform", "normal", "lognormal")]
-    key = ".".join(loc)
+def _describe(errors: list, data: Mapping[str, Any]) -> str:
+    """One clause per problem, in the sweep file's words (never pydantic's names for
+    its alternatives), each once."""
+    clauses = []
+    for error in errors:
+        clause = _clause_of(error, data)
+        if clause and clause not in clauses:
+            clauses.append(clause)
+    return "; ".join(clauses)
+
+
+def _clause_of(error: Mapping[str, Any], data: Mapping[str, Any]) -> str | None:
+    loc = [str(p) for p in error["loc"]]
+    if loc[:1] != ["parameters"] or len(loc) < 3:
+        return str(error["ctx"]["error"]) if error["type"] == "value_error" else _clause(".".join(loc), error)
+    key = loc[1]
+    value = data.get("parameters", {}).get(key)
+    if isinstance(value, list) or not isinstance(value, Mapping):
+        if isinstance(value, list):
+            return None if error["type"] != "list_type" else _clause(f"parameters.{key}", error)
+        return (f"parameters.{key} = {value!r}: must be a list of values (a grid axis) or a "
+                'distribution table, e.g. {distribution = "normal", mean = 1.0, std = 0.1}')
+    if error["type"] == "list_type":  # a table: the list alternative does not apply
+        return None
+    kind = value.get("distribution")
+    if kind not in DISTRIBUTIONS:
+        return (f"parameters.{key}.distribution = {kind!r}: must be one of "
+                f"{', '.join(map(repr, DISTRIBUTIONS))}")
     if error["type"] == "value_error":
-        return str(error["ctx"]["error"])
+        return f"parameters.{key}: {error['ctx']['error']}"
+    inner = [p for p in loc[3:] if p != kind]  # past the union's and the shape's names
+    return _clause(".".join([f"parameters.{key}", *inner]), error)
+
+
+def _clause(key: str, error: Mapping[str, Any]) -> str:
     if error["type"] == "extra_forbidden":
         return f"{key}: unknown key"
     if error["type"] == "missing":
@@ -251,43 +383,53 @@ def _describe(error: Mapping[str, Any]) -> str:
     return f"{key} = {error['input']!r}: {error['msg']}"
 
 
-def _run_chunk(sweep: Sweep, runs: list[int]) -> tuple[list[dict[str, Any]], Any]:
+# ------------------------------------------------------------------- running
+def _run_chunk(sweep: Sweep, runs: range) -> tuple[list[dict[str, Any]], Any]:
     """A chunk's rows (each run's parameters, its status and the kept metrics; None
     where the run is invalid, with the message) and, with kept traces, their Arrow table
     (one row per valid run: ``run``, then ``t`` and each name as lists), else None. The
     valid runs go to the batch core together (:func:`ehsa.simulation.simulate_many`)."""
     from .simulation import simulate_many
 
+    types = sweep.column_types
     rows, valid = [], []
     for run in runs:
         parameters = sweep.parameters_of(run)
-        row = {"run": run, "seed": sweep.spec.seed, **parameters}
+        row = {"run": run, "seed": sweep.spec.seed,
+               **{key: _cell(value, types[key]) for key, value in parameters.items()}}
         try:
             valid.append((row, sweep.base.updated(parameters)))
-            row.update(status="ok", message="")
         except ScenarioError as error:
-            row.update(status="invalid", message=str(error), **dict.fromkeys(sweep.metrics))
+            _invalid(row, error, sweep)
         rows.append(row)
     kept = sweep.spec.traces
     names, every = (kept.names, kept.every) if kept else ([], 1)
-    results = simulate_many([scenario for _, scenario in valid], names, every)
+    results = simulate_many([scenario for _, scenario in valid], names, every, errors="keep")
+    done = []
     for (row, _), result in zip(valid, results):
-        row.update({name: result.metrics.get(name) for name in sweep.metrics})
-    traces = _trace_table([row["run"] for row, _ in valid], results, ["t", *names]) if kept else None
+        if isinstance(result, ScenarioError):
+            _invalid(row, result, sweep)
+            continue
+        row.update(status="ok", message="", **{name: result.metrics.get(name) for name in sweep.metrics})
+        done.append((row["run"], result))
+    traces = _trace_table([run for run, _ in done], [r for _, r in done], ["t", *names]) if kept else None
     return rows, traces
 
 
+def _invalid(row: dict, error: ScenarioError, sweep: Sweep) -> None:
+    row.update(status="invalid", message=str(error), **dict.fromkeys(sweep.metrics))
+
+
 def _trace_table(runs: list[int], results: list, names: list[str]):
-    """One row per run: ``run`` and each trace the runs have, as a list column."""
+    """One row per run: ``run`` and each trace, as a list column."""
     import pyarrow as pa
 
     columns = {"run": pa.array(runs, pa.int64())}
     for name in names:
-        if all(name in result.channels for result in results):
-            arrays = [result.channels[name] for result in results]
-            offsets = np.cumsum([0, *(a.size for a in arrays)], dtype=np.int64)
-            values = np.concatenate(arrays) if arrays else np.empty(0)
-            columns[name] = pa.LargeListArray.from_arrays(pa.array(offsets), pa.array(values, pa.float64()))
+        arrays = [result.channels[name] for result in results]
+        offsets = np.cumsum([0, *(a.size for a in arrays)], dtype=np.int64)
+        values = np.concatenate(arrays) if arrays else np.empty(0)
+        columns[name] = pa.LargeListArray.from_arrays(pa.array(offsets), pa.array(values, pa.float64()))
     return pa.table(columns)
 
 
@@ -298,19 +440,176 @@ def _one_thread() -> None:
     numba.set_num_threads(1)
 
 
-def _run_task(sweep: Sweep, runs: list[int]) -> tuple[list[dict[str, Any]], Any]:
+def _worker_start(parent: int) -> None:
+    """A spawned worker: one numba thread, and a watch that ends it when its parent,
+    ``parent``, dies (even by ``kill -9``), rather than leaving it waiting forever."""
+    _one_thread()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _run_task(sweep: Sweep, runs: range) -> tuple[list[dict[str, Any]], Any]:
     """A chunk as a Dask task: the cluster's threads share the cores, so the batch core
     runs on this one alone (numba's thread count is per calling thread)."""
     _one_thread()
     return _run_chunk(sweep, runs)
 
 
+#: Runs per chunk at most by default: enough for the batch core's threads and for a part
+#: file to cost little beside its runs (a run of 6·10⁴ steps takes about 2 ms).
+DEFAULT_CHUNK = 256
+#: Chunks per worker at least by default, so that workers finishing early find more.
+CHUNKS_PER_WORKER = 4
+#: The kept traces a default chunk holds at most in memory [bytes].
+TRACE_CHUNK_BYTES = 256 * 2**20
+#: How long a Dask cluster may not answer, or have no worker, before the sweep stops [s].
+CLUSTER_TIMEOUT = 60.0
+
+
+def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = False,
+              chunk: int | None = None, progress: Callable[[int], None] | None = None,
+              scheduler: str | None = None, timeout: float = CLUSTER_TIMEOUT) -> Path:
+    """Run every (missing) run of ``sweep`` into the folder ``out``; return the path of
+    ``out/runs.parquet``.
+
+    Chunks of ``chunk`` runs go to this process (``workers = 1``: the batch core's
+    threads), to ``workers`` local processes, or to the Dask cluster whose scheduler
+    listens at ``scheduler`` (``tcp://host:port``; a cluster that does not answer or has
+    no worker for ``timeout`` seconds stops the sweep, keeping what is done); either
+    way each finished chunk is written as it arrives and ``progress`` is called with its
+    size. By default a chunk is :data:`DEFAULT_CHUNK` runs, fewer where that would leave
+    a worker (process or Dask thread) fewer than :data:`CHUNKS_PER_WORKER` chunks, or
+    hold more kept traces than :data:`TRACE_CHUNK_BYTES`.
+
+    ``out`` belongs to this sweep: a folder that holds another sweep, or this one
+    without ``resume``, or that another process is writing, is refused.
+    """
+    if not isinstance(sweep, Sweep):
+        raise TypeError(f"run_sweep(sweep): expected a Sweep from ehsa.load_sweep(), got {type(sweep).__name__}")
+    check_options(workers, chunk, timeout)
+    out = Path(out)
+    with _locked(out):
+        _claim(out, sweep, resume)
+        pending = _missing(sweep.runs, finished_ranges(out, sweep) if resume else [])
+        _check_sizes(sweep, out, pending, chunk)
+        import pyarrow as pa
+
+        for rows, traces in _chunk_results(sweep, pending, chunk, workers, scheduler, timeout):
+            first = rows[0]["run"]
+            if traces is not None:  # before the rows: a finished chunk has its traces
+                _write_part(_part_path(out, first, "trace-parts"), traces)
+            _write_part(_part_path(out, first), pa.Table.from_pylist(rows, schema=sweep.schema))
+            if progress:
+                progress(len(rows))
+        return compact(out, sweep)
+
+
+def check_options(workers: int = 1, chunk: int | None = None, timeout: float = CLUSTER_TIMEOUT) -> None:
+    """Refuse :func:`run_sweep`'s options where they are not what it takes."""
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
+        raise argument_error("chunk", chunk, "must be a whole number ≥ 1 (runs per chunk)")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise argument_error("workers", workers, "must be a whole number ≥ 1")
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not 0 < timeout < math.inf:
+        raise argument_error("timeout", timeout, "must be a finite number > 0 [s]")
+
+
+# ----------------------------------------------------- the folder of a sweep
+MANIFEST = "sweep.json"
+
+
+@contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """Hold ``out/.lock`` for the block: a second writer gets a clear error, not a
+    folder of interleaved runs. The lock ends with the process, however it ends."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        handle = open(out / ".lock", "a+")
+    except OSError as error:
+        raise OSError(error.errno, error.strerror, str(out)) from None
+    with handle:
+        if not _try_lock(handle):
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            raise ScenarioError(f"out = {str(out)!r}: in use by another ehsa sweep ({holder}); "
+                                "wait for it to end or choose another folder", "out")
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"pid {os.getpid()}\n")
+        handle.flush()
+        yield
+
+
+def _try_lock(handle) -> bool:
+    try:
+        import fcntl
+    except ImportError:  # Windows
+        import msvcrt
+
+        try:
+            msvcrt.locking(handle.fileno(), msvcrt.LK_NBLCK, 1)
+            return True
+        except OSError:
+            return False
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return True
+    except OSError:
+        return False
+
+
+def _claim(out: Path, sweep: Sweep, resume: bool) -> None:
+    """Make ``out`` this sweep's folder, or check that it is: refuse another sweep's
+    results, a folder of something else, or this sweep again without ``resume``."""
+    from . import __version__
+
+    manifest = out / MANIFEST
+    mine = {"ehsa_version": __version__, "sweep": sweep.resolved()}
+    if manifest.exists():
+        try:
+            theirs = json.loads(manifest.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as error:
+            raise ScenarioError(f"out = {str(out)!r}: its {MANIFEST} is unreadable ({error}); "
+                                "choose another folder", "out") from None
+        if theirs != json.loads(json.dumps(mine)):
+            raise ScenarioError(f"out = {str(out)!r}: holds another sweep's results "
+                                f"({_difference(theirs, mine)}); choose another folder", "out")
+        if not resume:
+            raise ScenarioError(f"out = {str(out)!r}: holds this sweep already; resume it or "
+                                "choose another folder", "out")
+        for folder in (out / "parts", out / "trace-parts"):  # a kill may leave a part being written
+            for unfinished in folder.glob(".part-*.tmp"):
+                unfinished.unlink()
+        return
+    others = [p.name for p in out.iterdir() if p.name != ".lock"]
+    if others:
+        raise ScenarioError(f"out = {str(out)!r}: not empty and not a sweep's folder (it holds "
+                            f"{', '.join(sorted(others)[:3])}{'…' if len(others) > 3 else ''}); "
+                            "choose an empty or new folder", "out")
+    write_text_atomically(manifest, json.dumps(mine, indent=1))
+
+
+def _difference(theirs: dict, mine: dict) -> str:
+    if theirs.get("ehsa_version") != mine["ehsa_version"]:
+        return f"made by ehsa {theirs.get('ehsa_version')}, this is {mine['ehsa_version']}"
+    old, new = theirs.get("sweep", {}), json.loads(json.dumps(mine["sweep"]))
+    differ = [key for key in new if old.get(key) != new[key]]
+    if "traces" in differ and old.get("traces") is None:
+        return "it kept no traces, and traces cannot be added to finished runs"
+    return f"its {', '.join(differ)} differ{'s' if len(differ) == 1 else ''}"
+
+
 def _part_path(folder: Path, first: int, kind: str = "parts") -> Path:
-    return folder / kind / f"part-{first:09d}.arrow"
+    return folder / kind / f"part-{first:012d}.arrow"
 
 
-def _parts(out: Path) -> list[Path]:
-    return sorted((out / "parts").glob("part-*.arrow"))
+def _parts(out: Path, kind: str = "parts") -> list[Path]:
+    return sorted((out / kind).glob("part-*.arrow"))
 
 
 def _write_part(path: Path, table) -> None:
@@ -321,130 +620,241 @@ def _write_part(path: Path, table) -> None:
     write_atomically(path, lambda tmp: feather.write_feather(table, tmp, compression="uncompressed"))
 
 
-def finished_runs(out: Path) -> set[int]:
-    """Run ids already written in ``out``'s part files."""
+def _read_part(path: Path, schema=None, columns=None):
+    """A part file's table; ``ScenarioError`` naming the file where it is damaged or
+    not of this sweep (its columns differ from ``schema``)."""
+    import pyarrow as pa
     import pyarrow.feather as feather
 
-    done = set()
+    try:
+        table = feather.read_table(path, columns=columns, memory_map=True)
+    except (pa.ArrowException, OSError, ValueError) as error:
+        raise ScenarioError(f"part file {str(path)!r} is damaged ({' '.join(str(error).split())[:120]}); "
+                            "delete it and resume to run its chunk again") from None
+    if schema is not None and columns is None and not table.schema.equals(schema):
+        raise ScenarioError(f"part file {str(path)!r} does not belong to this sweep (its columns "
+                            "differ); delete it and resume to run its chunk again")
+    return table
+
+
+def finished_ranges(out: Path, sweep: Sweep | None = None) -> list[range]:
+    """The runs written in ``out``'s part files, as ascending ranges (a part holds
+    the consecutive runs of one chunk). With ``sweep``, each part is checked against
+    its schema and, where traces are kept, its trace part must be there."""
+    ranges = []
     for part in _parts(out):
-        done.update(feather.read_table(part, columns=["run"]).column("run").to_pylist())
-    return done
+        runs = _read_part(part, sweep.schema if sweep else None).column("run").to_numpy()
+        if not runs.size or not np.array_equal(runs, np.arange(runs[0], runs[0] + runs.size)):
+            raise ScenarioError(f"part file {str(part)!r} does not hold one chunk of consecutive "
+                                "runs; delete it and resume to run its chunk again")
+        if ranges and runs[0] < ranges[-1].stop:
+            raise ScenarioError(f"part file {str(part)!r} repeats runs of the part before it; "
+                                "delete it and resume")
+        traced = _part_path(out, int(runs[0]), "trace-parts")
+        if sweep is not None and sweep.spec.traces and not traced.exists():
+            raise ScenarioError(f"trace part {str(traced)!r} is missing for runs {runs[0]}–{runs[-1]}; "
+                                f"delete {str(part)!r} and resume to run them again")
+        ranges.append(range(int(runs[0]), int(runs[-1]) + 1))
+    return ranges
 
 
-#: Runs per chunk at most by default: enough for the batch core's threads and for a part
-#: file to cost little beside its runs (a run of 6·10⁴ steps takes about 2 ms).
-DEFAULT_CHUNK = 256
-#: Chunks per worker at least by default, so that workers finishing early find more.
-CHUNKS_PER_WORKER = 4
-#: The kept traces a default chunk holds at most in memory [bytes].
-TRACE_CHUNK_BYTES = 256 * 2**20
+def finished_runs(out: str | Path) -> set[int]:
+    """The run ids already written in ``out``'s part files (for a small sweep)."""
+    return {run for block in finished_ranges(Path(out)) for run in block}
 
 
-def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = False,
-              chunk: int | None = None, progress: Callable[[int], None] | None = None,
-              scheduler: str | None = None) -> Path:
-    """Run every (missing) run of ``sweep`` into ``out``; return ``out/runs.parquet``.
-
-    Chunks of ``chunk`` runs go to this process (``workers = 1``: the batch core's
-    threads), to ``workers`` local processes, or to the Dask cluster whose scheduler
-    listens at ``scheduler`` (``tcp://host:port``); either way each finished chunk is
-    written as it arrives and ``progress`` is called with its size. By default a chunk
-    is :data:`DEFAULT_CHUNK` runs, fewer where that would leave a worker (process or
-    Dask thread) fewer than :data:`CHUNKS_PER_WORKER` chunks, or hold more kept traces
-    than :data:`TRACE_CHUNK_BYTES`.
-    """
-    if chunk is not None and chunk < 1:
-        raise ScenarioError(f"--chunk = {chunk}: must be ≥ 1 (runs per chunk)")
-    out = Path(out)
-    if (out / "parts").exists() and not resume and any((out / "parts").iterdir()):
-        raise ScenarioError(f"--out {str(out)!r}: holds a sweep already; pass --resume to complete it")
-    if resume:  # a killed sweep may leave a part it was writing: never a part file
-        for folder in (out / "parts", out / "trace-parts"):
-            for unfinished in folder.glob(".part-*.tmp"):
-                unfinished.unlink()
-    done = finished_runs(out) if resume else set()
-    pending = [r for r in range(sweep.runs) if r not in done]
-    import pyarrow as pa
-
-    for rows, traces in _chunk_results(sweep, pending, chunk, workers, scheduler):
-        first = rows[0]["run"]
-        if traces is not None:  # before the rows: a finished chunk has its traces
-            _write_part(_part_path(out, first, "trace-parts"), traces)
-        _write_part(_part_path(out, first), pa.Table.from_pylist(rows))
-        if progress:
-            progress(len(rows))
-    return compact(out)
+def _missing(runs: int, done: list[range]) -> list[range]:
+    """The runs of ``range(runs)`` not in the ascending ranges ``done``."""
+    missing, start = [], 0
+    for block in done:
+        if block.start > start:
+            missing.append(range(start, block.start))
+        start = max(start, block.stop)
+    if start < runs:
+        missing.append(range(start, runs))
+    return missing
 
 
-def _chunks(pending: list[int], chunk: int | None, workers: int,
-            largest: int = DEFAULT_CHUNK) -> list[list[int]]:
-    """``pending`` (ascending) in chunks of ``chunk`` runs, or by default of at most
-    ``largest``, fewer to give each of ``workers`` several; a chunk never spans a gap
-    (finished runs), so that every part file holds a range of runs and the parts in
+def _check_sizes(sweep: Sweep, out: Path, pending: list[range], chunk: int | None) -> None:
+    """Refuse up front a sweep whose chunks would not fit in memory or whose tables would
+    not fit on the disk: the run table (each column's bytes, messages counted long)
+    written twice (parts, then Parquet), and the kept traces likewise."""
+    runs = sum(len(block) for block in pending)
+    per_row = 8 * len(sweep.column_types) + 200
+    per_run = per_row + (sweep._trace_bytes_per_run() if sweep.spec.traces else 0)
+    needed = 2 * runs * per_run
+    free = shutil.disk_usage(out).free
+    if needed > free:
+        raise ScenarioError(f"the sweep's {runs} runs would need about {size_text(needed)} on disk in "
+                            f"{str(out)!r}, more than the {size_text(free)} free; lower samples or "
+                            "the grid, or keep fewer traces")
+    if sweep.spec.traces:
+        largest = min(chunk or sweep.largest_chunk, runs) or 1
+        require_memory(largest * 2 * sweep._trace_bytes_per_run(),
+                       f"a chunk of {largest} runs keeping traces",
+                       "keep fewer traces (traces.every, traces.names) or lower chunk")
+
+
+def _chunks(pending: list[range], chunk: int | None, workers: int,
+            largest: int = DEFAULT_CHUNK) -> list[range]:
+    """The ascending ``pending`` ranges in chunks of ``chunk`` runs, or by default of at
+    most ``largest``, fewer to give each of ``workers`` several; a chunk never spans a
+    gap (finished runs), so that every part file holds a range of runs and the parts in
     order hold the runs in order."""
     if chunk is None:
-        balanced = len(pending) // (CHUNKS_PER_WORKER * workers) if workers > 1 else largest
+        total = sum(len(block) for block in pending)
+        balanced = total // (CHUNKS_PER_WORKER * workers) if workers > 1 else largest
         chunk = max(min(largest, balanced), 1)
-    gaps = [i for i in range(1, len(pending)) if pending[i] != pending[i - 1] + 1]
-    ranges = [pending[a:b] for a, b in zip([0, *gaps], [*gaps, len(pending)])]
-    return [r[i:i + chunk] for r in ranges for i in range(0, len(r), chunk)]
+    return [block[i:i + chunk] for block in pending for i in range(0, len(block), chunk)]
 
 
-def _chunk_results(sweep: Sweep, pending: list[int], chunk: int | None, workers: int,
-                   scheduler: str | None) -> Iterable[tuple[list[dict[str, Any]], Any]]:
+def _chunk_results(sweep: Sweep, pending: list[range], chunk: int | None, workers: int,
+                   scheduler: str | None, timeout: float) -> Iterable[tuple[list[dict[str, Any]], Any]]:
     """The rows and traces of each chunk, as they finish."""
     largest = sweep.largest_chunk
     if scheduler:
-        try:
-            from distributed import Client, as_completed
-        except ImportError:
-            raise ScenarioError("--scheduler: needs dask.distributed (pip install 'ehsa[cluster]')") from None
-        try:
-            client = Client(scheduler, timeout="10s")
-        except OSError as error:
-            raise ScenarioError(f"--scheduler = {scheduler!r}: no Dask scheduler answers ({error})") from None
-        with client:
-            chunks = _chunks(pending, chunk, max(sum(client.nthreads().values()), 1), largest)
-            shared = client.scatter(sweep, broadcast=True)
-            futures = client.map(_run_task, [shared] * len(chunks), chunks, pure=False)
-            for future in as_completed(futures):
-                yield future.result()
+        yield from _on_cluster(sweep, pending, chunk, largest, scheduler, timeout)
     elif workers <= 1:
         yield from (_run_chunk(sweep, c) for c in _chunks(pending, chunk, 1, largest))
     else:
         # spawned, not forked: a fork would copy numba's running thread pool
         spawn = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=spawn, initializer=_one_thread) as pool:
-            yield from pool.map(_run_chunk, itertools.repeat(sweep), _chunks(pending, chunk, workers, largest))
+        with ProcessPoolExecutor(max_workers=workers, mp_context=spawn, initializer=_worker_start,
+                                 initargs=(os.getpid(),)) as pool:
+            chunks = _chunks(pending, chunk, workers, largest)
+            yield from pool.map(_run_chunk, [sweep] * len(chunks), chunks)
 
 
-def compact(out: Path) -> Path:
+def _on_cluster(sweep: Sweep, pending: list[range], chunk: int | None, largest: int,
+                scheduler: str, timeout: float) -> Iterable[tuple[list[dict[str, Any]], Any]]:
+    """The chunks as tasks of the Dask cluster at ``scheduler``, as they finish; a
+    cluster that does not answer, loses every worker or fails a task stops the sweep
+    with one clear error within ``timeout`` seconds."""
+    try:
+        import distributed
+    except ImportError:
+        raise ScenarioError("scheduler: needs dask.distributed (pip install 'ehsa[cluster]')",
+                            "scheduler") from None
+    client = _connect(distributed, scheduler, timeout)
+    try:
+        chunks = _chunks(pending, chunk, max(sum(client.nthreads().values()), 1), largest)
+        shared = client.scatter(sweep, broadcast=True)
+        waiting = set(client.map(_run_task, [shared] * len(chunks), chunks, pure=False))
+        idle_since = time.monotonic()
+        while waiting:
+            done, waiting = _wait_some(distributed, waiting, min(1.0, timeout))
+            for future in done:
+                yield _task_result(future, scheduler)
+            if done or _has_workers(client, timeout):
+                idle_since = time.monotonic()
+            elif time.monotonic() - idle_since > timeout:
+                raise ScenarioError(f"scheduler = {scheduler!r}: the cluster has had no worker for "
+                                    f"{timeout:g} s; the finished chunks are kept (resume later)",
+                                    "scheduler")
+    except (OSError, distributed.comm.core.CommClosedError) as error:
+        raise ScenarioError(f"scheduler = {scheduler!r}: the cluster stopped answering ({error}); the "
+                            "finished chunks are kept (resume later)", "scheduler") from None
+    finally:
+        _close(client)
+
+
+def _connect(distributed, scheduler: str, timeout: float):
+    """A client of the scheduler at ``scheduler``, or ``ScenarioError`` within
+    ``timeout`` seconds: a malformed address, nothing listening, or something that is
+    not a Dask scheduler (which can leave a handshake hanging, hence the watch)."""
+    from distributed.comm import parse_address
+
+    try:
+        scheme, location = parse_address(scheduler, strict=True)
+        host, _, port = location.rpartition(":")
+        if scheme not in ("tcp", "tls", "ws", "wss") or not host or not 0 < int(port) < 65536:
+            raise ValueError
+    except (ValueError, TypeError):
+        raise argument_error("scheduler", scheduler, "must be a Dask scheduler address, "
+                             "tcp://HOST:PORT (or tls://, ws://, wss://) with a port from 1 to 65535") from None
+    made: dict = {}
+
+    def connect() -> None:
+        try:
+            made["client"] = distributed.Client(scheduler, timeout=f"{timeout}s")
+        except Exception as error:  # noqa: BLE001: reported below, in one line
+            made["error"] = error
+
+    thread = threading.Thread(target=connect, daemon=True)
+    thread.start()
+    thread.join(timeout + 5)
+    if "client" in made:
+        return made["client"]
+    reason = made.get("error") or f"no answer within {timeout:g} s: not a Dask scheduler?"
+    raise ScenarioError(f"scheduler = {scheduler!r}: no Dask scheduler answers "
+                        f"({' '.join(str(reason).split())[:160]})", "scheduler")
+
+
+def _wait_some(distributed, futures: set, seconds: float) -> tuple[set, set]:
+    """The futures done within ``seconds`` (at least one, unless the time runs out)."""
+    try:
+        done, waiting = distributed.wait(futures, timeout=seconds, return_when="FIRST_COMPLETED")
+    except TimeoutError:
+        return set(), futures
+    return set(done), set(waiting)
+
+
+def _has_workers(client, timeout: float) -> bool:
+    try:
+        return bool(client.nthreads())
+    except Exception:  # noqa: BLE001: an unreachable scheduler has no worker for us
+        return False
+
+
+def _task_result(future, scheduler: str):
+    try:
+        return future.result()
+    except ScenarioError:
+        raise
+    except Exception as error:  # noqa: BLE001: a worker killed, a task lost
+        raise ScenarioError(f"scheduler = {scheduler!r}: a chunk failed on the cluster "
+                            f"({type(error).__name__}: {' '.join(str(error).split())[:160]}); the "
+                            "finished chunks are kept (resume later)", "scheduler") from None
+
+
+def _close(client) -> None:
+    try:
+        client.close(timeout=5)
+    except Exception:  # noqa: BLE001: a cluster that is gone needs no goodbye
+        pass
+
+
+def compact(out: Path, sweep: Sweep | None = None) -> Path:
     """Gather the part files into ``runs.parquet``, sorted by run, and the trace parts
-    of finished chunks into ``traces.parquet``, one row group per chunk (each file
-    whole or not at all)."""
-    import pyarrow as pa
-    import pyarrow.feather as feather
+    of finished chunks into ``traces.parquet``, one row group per chunk, a part at a
+    time (each file whole or not at all)."""
     import pyarrow.parquet as pq
 
+    finished_ranges(out, sweep)  # every part whole, of this sweep, in order
     parts = _parts(out)
-    table = pa.concat_tables([feather.read_table(p) for p in parts], promote_options="default")
+    schema = sweep.schema if sweep else _read_part(parts[0]).schema
+
+    def write_rows(tmp: Path) -> None:
+        with pq.ParquetWriter(tmp, schema) as writer:
+            for part in parts:
+                writer.write_table(_read_part(part, schema))
+
     path = out / "runs.parquet"
-    write_atomically(path, lambda tmp: pq.write_table(table.sort_by("run"), tmp))
-    traced = [t for t in (out / "trace-parts" / p.name for p in parts) if t.exists()]
-    if traced:
+    write_atomically(path, write_rows)
+    if sweep is not None and sweep.spec.traces:
+        traced = [out / "trace-parts" / p.name for p in parts]
         write_atomically(out / "traces.parquet", lambda tmp: _concatenate(traced, tmp))
     return path
 
 
 def _concatenate(parts: list[Path], path: Path) -> None:
     """Stream the Arrow IPC ``parts`` into one Parquet file, a part at a time."""
-    import pyarrow.feather as feather
     import pyarrow.parquet as pq
 
-    schema = feather.read_table(parts[0]).schema  # floats: dictionaries would only cost time
+    schema = _read_part(parts[0]).schema  # floats: dictionaries would only cost time
     with pq.ParquetWriter(path, schema, use_dictionary=False) as writer:
         for part in parts:
-            writer.write_table(feather.read_table(part, memory_map=True))
+            writer.write_table(_read_part(part, schema))
 
 
 def read_traces(out: str | Path, runs: Iterable[int] | None = None) -> dict[int, dict[str, np.ndarray]]:
@@ -474,13 +884,27 @@ class SweepTable:
 
     @classmethod
     def read(cls, folder: str | Path) -> "SweepTable":
+        """The run table of the sweep folder ``folder``; ``ScenarioError`` where it is
+        missing, is not a sweep's table, or would not fit in memory."""
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
         path = Path(folder) / "runs.parquet"
         if not path.is_file():
-            raise ScenarioError(f"sweep-report: {str(path)!r} does not exist (run ehsa sweep first)")
-        table = pq.read_table(path)
-        names = table.column_names
+            raise ScenarioError(f"{str(path)!r} does not exist (ehsa.run_sweep or the sweep command "
+                                "writes it)")
+        try:
+            metadata = pq.read_metadata(path)
+            names = metadata.schema.names
+            if not {"run", "status"} <= set(names):
+                raise ScenarioError(f"{str(path)!r} is not a sweep's run table (it has no run and "
+                                    "status columns)")
+            require_memory(metadata.num_rows * len(names) * 64, f"reading {str(path)!r}",
+                           "summarise it in parts (pyarrow.parquet reads a row group at a time)")
+            table = pq.read_table(path)
+        except (pa.ArrowException, OSError) as error:
+            raise ScenarioError(f"{str(path)!r} is not a readable Parquet file "
+                                f"({' '.join(str(error).split())[:120]})") from None
         fixed = {"run", "seed", "status", "message"}
         metrics = [n for n in names if n in METRICS]
         parameters = [n for n in names if n not in fixed and n not in METRICS]

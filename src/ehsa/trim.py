@@ -34,7 +34,8 @@ def force_per_current(scenario) -> float:
 
 
 def initial_state(scenario) -> kernel.InitialState:
-    """The state at t = 0 of a servomechanism scenario."""
+    """The state at t = 0 of a servomechanism scenario; ``ScenarioError`` naming why
+    where a trim has no equilibrium."""
     v, a, c = scenario.servovalve, scenario.actuator, scenario.controller
     middle = 0.5 * (v.supply_pressure + v.return_pressure)
     if scenario.solver.initial_state == "given":
@@ -44,7 +45,11 @@ def initial_state(scenario) -> kernel.InitialState:
 
     com, fr, ka = scenario.command.value(0.0), scenario.load.value(0.0), a.aerodynamic_stiffness
     limit = c.current_limit
-    if c.kind in ("pi", "pid"):
+    if abs(com) > a.stroke_limit:
+        raise _no_trim(f"the command at t = 0, {com:.4g} m, lies beyond ±actuator.stroke_limit = "
+                       f"{a.stroke_limit:.4g} m")
+    integral = c.kind in ("pi", "pid")
+    if integral:
         xj = com
         residual = lambda cor: _static_force(scenario, cor) - fr - ka * xj  # noqa: E731
         bracket = (-limit, limit)
@@ -54,24 +59,40 @@ def initial_state(scenario) -> kernel.InitialState:
             return _static_force(scenario, cor) - fr - ka * xj
 
         bracket = (-a.stroke_limit, a.stroke_limit)
-    low, high = residual(bracket[0]), residual(bracket[1])
-    if low * high > 0 or abs(fr + ka * com) >= a.piston_area * (v.supply_pressure - v.return_pressure):
-        raise ScenarioError(
-            "solver.initial_state = 'trim': no equilibrium within the current, stroke and "
-            f"pressure limits for a load of {fr + ka * com:.4g} N"
-        )
-    root = brentq(residual, *bracket, xtol=1e-300, rtol=8.9e-16, maxiter=500)
-    if c.kind in ("pi", "pid"):
-        cor, integral = root, root
+    if residual(bracket[0]) * residual(bracket[1]) > 0:
+        raise _no_trim(_why_no_equilibrium(scenario, com, fr + ka * com, integral))
+    # the tolerance scaled to the unknown: the root finder never chases denormals
+    root = brentq(residual, *bracket, xtol=1e-18 * bracket[1], rtol=8.9e-16, maxiter=500)
+    if integral:
+        cor, integral_state = root, root
     else:
-        xj, integral = root, 0.0
+        xj, integral_state = root, 0.0
         cor = c.proportional_gain * (com - xj)
     if abs(cor) >= limit:
-        raise ScenarioError(
-            f"solver.initial_state = 'trim': no equilibrium, the current {cor:.4g} A "
-            "reaches controller.current_limit"
-        )
+        raise _no_trim(f"the current {cor:.4g} A it needs reaches controller.current_limit = "
+                       f"{limit:.4g} A")
     xs = v.torque_motor_gain / v.feedback_spring * cor
     p12 = _static_force(scenario, cor) / a.piston_area
-    return kernel.InitialState(xs=xs, dxs=0.0, xj=xj, v=0.0, integral=integral,
+    return kernel.InitialState(xs=xs, dxs=0.0, xj=xj, v=0.0, integral=integral_state,
                                p1=middle + p12 / 2, p2=middle - p12 / 2)
+
+
+def _no_trim(why: str):
+    return ScenarioError(f"solver.initial_state = 'trim': no equilibrium at t = 0: {why}")
+
+
+def _why_no_equilibrium(scenario, com: float, load: float, integral: bool) -> str:
+    """The limit that leaves no equilibrium: the jack's force, the current, or (without
+    an integral term) the stroke the proportional error would need."""
+    v, a, c = scenario.servovalve, scenario.actuator, scenario.controller
+    span = v.supply_pressure - (v.return_pressure if v.characteristic == "orifice" else 0.0)
+    most = a.piston_area * span
+    if abs(load) >= most:
+        formula = "AJ·(PS − PR)" if v.characteristic == "orifice" else "AJ·PS"
+        return f"the load {load:.4g} N exceeds the jack's largest force {formula} = {most:.4g} N"
+    at_limit = abs(_static_force(scenario, c.current_limit))
+    if abs(load) >= at_limit:
+        return (f"the load {load:.4g} N needs more than the {at_limit:.4g} N the valve gives at "
+                f"controller.current_limit = {c.current_limit:.4g} A")
+    return (f"the proportional error that holds the load {load:.4g} N would put the jack beyond "
+            f"±actuator.stroke_limit = {a.stroke_limit:.4g} m")

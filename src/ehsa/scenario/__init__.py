@@ -15,6 +15,8 @@ checks, ``stability`` the step limits, ``loading`` the sources and error message
 from .kinds import SCENARIO_KINDS, MechanismScenario, Scenario, _Scenario
 from .loading import (
     SHAPED_TABLES,
+    check_key,
+    check_overrides,
     load_scenario,
     parse_override,
     preset_description,
@@ -29,6 +31,8 @@ __all__ = [
     "MechanismScenario",
     "Scenario",
     "_Scenario",
+    "check_key",
+    "check_overrides",
     "compressible_step_limit",
     "explicit_step_limit",
     "load_scenario",

@@ -5,7 +5,7 @@ import functools
 import tomllib
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any
@@ -183,6 +183,31 @@ def _set_dotted(data: dict[str, Any], key: str, value: Any, model: type[_Scenari
             f"override {key!r}: unknown table {table!r} (allowed: {', '.join(tables)})"
         )
     _lay_over(data, {table: {name: value}})
+
+
+def check_key(scenario: _Scenario, key: str, where: str, shapes: Sequence[str] = ()) -> None:
+    """Refuse a dotted ``key`` that ``scenario`` has no place for, naming it as
+    ``where`` (``parameters.friction.statc_force``); a signal table's keys are those of
+    its shape, or of any of ``shapes`` (the kinds it is given elsewhere)."""
+    model = type(scenario)
+    table, sep, name = key.partition(".")
+    if not sep or "." in name or not name:
+        raise ScenarioError(f"{where}: expected TABLE.KEY, e.g. solver.dt")
+    tables = [t for t in model.model_fields if t != "kind"]
+    if table not in tables:
+        raise ScenarioError(f"{where}: unknown table {table!r} (allowed: {', '.join(tables)})")
+    current = getattr(scenario, table)
+    if table in SHAPED_TABLES:
+        by_kind = {typing.get_args(m.model_fields["kind"].annotation)[0]: m
+                   for m in typing.get_args(model.model_fields[table].annotation)}
+        allowed = {field for kind in {current.kind, *shapes} if kind in by_kind
+                   for field in by_kind[kind].model_fields}
+    else:
+        allowed = set(type(current).model_fields)
+    if name not in allowed:
+        hint = f"; {_KEY_HINTS[key]}" if key in _KEY_HINTS else ""
+        listed = [f for f in type(current).model_fields if f in allowed] + sorted(allowed - set(type(current).model_fields))
+        raise ScenarioError(f"{where}: unknown key {name!r} of [{table}] (allowed: {', '.join(listed)}){hint}")
 
 
 #: Unknown keys that users reach for, and where the concept lives instead.
