@@ -128,17 +128,27 @@ def divergence_error(scenario: _Scenario, step: int) -> ScenarioError:
 
 
 def _farthest_from_reference(scenario: _Scenario) -> str:
-    reference = _flat(reference_scenario(scenario.kind).to_dict())
-    ratios = {}
-    for key, value in _flat(scenario.to_dict()).items():
+    """The parameter most likely at the edge of its range: the one farthest (by orders
+    of magnitude, at least one) from the reference set, else one set where the
+    reference has none (0)."""
+    reference, values = _flat(reference_scenario(scenario.kind).to_dict()), _flat(scenario.to_dict())
+    ratios, unreferenced = {}, []
+    for key, value in values.items():
+        if key.partition(".")[0] in ("solver", "command", "load", "force"):  # inputs, not parameters
+            continue
         base = reference.get(key)
-        numbers = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (value, base))
-        if numbers and value and base:
+        if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (value, base)):
+            continue
+        if value and base:
             ratios[key] = abs(math.log10(abs(value) / abs(base)))
-    if not ratios or max(ratios.values()) < 1:
-        return "a combination of options the stepping cannot follow at this step; lower solver.dt"
-    key = max(ratios, key=ratios.get)
-    return f"{key} = {_flat(scenario.to_dict())[key]!r}, far from the reference {reference[key]!r}"
+        elif value and not base:
+            unreferenced.append(key)
+    if ratios and max(ratios.values()) >= 1:
+        key = max(ratios, key=ratios.get)
+        return f"{key} = {values[key]!r}, far from the reference {reference[key]!r}"
+    if unreferenced:
+        return ", ".join(f"{key} = {values[key]!r} (0 in the reference set)" for key in unreferenced)
+    return "a combination of options the stepping cannot follow at this step; lower solver.dt"
 
 
 def _flat(tables: dict) -> dict:

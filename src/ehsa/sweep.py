@@ -260,11 +260,12 @@ class Sweep:
         data by its digest), the parameters, metrics, traces, seed and samples. Two
         sweeps whose resolved forms differ cannot share a folder."""
         base = self.base
-        signals = [name for name in ("command", "load", "force") if name in type(base).model_fields]
+        tables = [name for name in ("command", "load", "force")  # tabulated: their data
+                  if name in type(base).model_fields and getattr(base, name).kind == "table"]
         return {
             "scenario": self.spec.scenario,
             "base": base.to_dict(),
-            "signals": {name: getattr(base, name).content_key for name in signals},
+            "signals": {name: getattr(base, name).content_key for name in tables},
             "seed": self.spec.seed,
             "samples": self.spec.samples,
             "metrics": self.metrics,
@@ -494,9 +495,11 @@ def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = Fa
     check_options(workers, chunk, timeout)
     out = Path(out)
     with _locked(out):
-        _claim(out, sweep, resume)
-        pending = _missing(sweep.runs, finished_ranges(out, sweep) if resume else [])
+        fresh = _claim(out, sweep, resume)
+        pending = _missing(sweep.runs, [] if fresh else finished_ranges(out, sweep))
         _check_sizes(sweep, out, pending, chunk)
+        if fresh:
+            write_text_atomically(out / MANIFEST, json.dumps(_manifest(sweep), indent=1))
         import pyarrow as pa
 
         for rows, traces in _chunk_results(sweep, pending, chunk, workers, scheduler, timeout):
@@ -527,6 +530,7 @@ MANIFEST = "sweep.json"
 def _locked(out: Path) -> Iterator[None]:
     """Hold ``out/.lock`` for the block: a second writer gets a clear error, not a
     folder of interleaved runs. The lock ends with the process, however it ends."""
+    created = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
         handle = open(out / ".lock", "a+")
@@ -542,7 +546,13 @@ def _locked(out: Path) -> Iterator[None]:
         handle.truncate()
         handle.write(f"pid {os.getpid()}\n")
         handle.flush()
-        yield
+        try:
+            yield
+        except BaseException:
+            if created and [p.name for p in out.iterdir()] == [".lock"]:  # refused before any work
+                (out / ".lock").unlink()
+                out.rmdir()
+            raise
 
 
 def _try_lock(handle) -> bool:
@@ -563,13 +573,18 @@ def _try_lock(handle) -> bool:
         return False
 
 
-def _claim(out: Path, sweep: Sweep, resume: bool) -> None:
-    """Make ``out`` this sweep's folder, or check that it is: refuse another sweep's
-    results, a folder of something else, or this sweep again without ``resume``."""
+def _manifest(sweep: Sweep) -> dict[str, Any]:
     from . import __version__
 
+    return {"ehsa_version": __version__, "sweep": sweep.resolved()}
+
+
+def _claim(out: Path, sweep: Sweep, resume: bool) -> bool:
+    """Whether ``out`` is free for this sweep (True), or is this sweep's to resume
+    (False); refuse another sweep's results, a folder of something else, or this sweep
+    again without ``resume``."""
     manifest = out / MANIFEST
-    mine = {"ehsa_version": __version__, "sweep": sweep.resolved()}
+    mine = _manifest(sweep)
     if manifest.exists():
         try:
             theirs = json.loads(manifest.read_text(encoding="utf-8"))
@@ -585,13 +600,13 @@ def _claim(out: Path, sweep: Sweep, resume: bool) -> None:
         for folder in (out / "parts", out / "trace-parts"):  # a kill may leave a part being written
             for unfinished in folder.glob(".part-*.tmp"):
                 unfinished.unlink()
-        return
+        return False
     others = [p.name for p in out.iterdir() if p.name != ".lock"]
     if others:
         raise ScenarioError(f"out = {str(out)!r}: not empty and not a sweep's folder (it holds "
                             f"{', '.join(sorted(others)[:3])}{'…' if len(others) > 3 else ''}); "
                             "choose an empty or new folder", "out")
-    write_text_atomically(manifest, json.dumps(mine, indent=1))
+    return True
 
 
 def _difference(theirs: dict, mine: dict) -> str:
@@ -738,8 +753,8 @@ def _on_cluster(sweep: Sweep, pending: list[range], chunk: int | None, largest: 
     client = _connect(distributed, scheduler, timeout)
     try:
         chunks = _chunks(pending, chunk, max(sum(client.nthreads().values()), 1), largest)
-        shared = client.scatter(sweep, broadcast=True)
-        waiting = set(client.map(_run_task, [shared] * len(chunks), chunks, pure=False))
+        # each task carries the sweep (a few kB): a lost worker's tasks can run elsewhere
+        waiting = set(client.map(_run_task, [sweep] * len(chunks), chunks, pure=False))
         idle_since = time.monotonic()
         while waiting:
             done, waiting = _wait_some(distributed, waiting, min(1.0, timeout))
@@ -791,11 +806,15 @@ def _connect(distributed, scheduler: str, timeout: float):
 
 
 def _wait_some(distributed, futures: set, seconds: float) -> tuple[set, set]:
-    """The futures done within ``seconds`` (at least one, unless the time runs out)."""
+    """The futures done within ``seconds`` (at least one, unless the time runs out);
+    a future the cluster lost or cancelled counts as done (its result says why)."""
     try:
         done, waiting = distributed.wait(futures, timeout=seconds, return_when="FIRST_COMPLETED")
     except TimeoutError:
         return set(), futures
+    except Exception:  # noqa: BLE001: cancelled futures: report the first as failed
+        lost = {f for f in futures if f.cancelled() or f.status in ("error", "lost")}
+        return lost or set(list(futures)[:1]), futures - lost
     return set(done), set(waiting)
 
 
@@ -807,14 +826,19 @@ def _has_workers(client, timeout: float) -> bool:
 
 
 def _task_result(future, scheduler: str):
+    """A finished chunk's rows and traces, or the error of a chunk the cluster lost."""
     try:
-        return future.result()
+        result = future.result()
     except ScenarioError:
         raise
     except Exception as error:  # noqa: BLE001: a worker killed, a task lost
-        raise ScenarioError(f"scheduler = {scheduler!r}: a chunk failed on the cluster "
-                            f"({type(error).__name__}: {' '.join(str(error).split())[:160]}); the "
-                            "finished chunks are kept (resume later)", "scheduler") from None
+        why = f"{type(error).__name__}: {' '.join(str(error).split())[:160]}"
+    else:
+        if isinstance(result, tuple):
+            return result
+        why = f"the task ended {future.status}"
+    raise ScenarioError(f"scheduler = {scheduler!r}: a chunk failed on the cluster ({why}); the "
+                        "finished chunks are kept (resume later)", "scheduler")
 
 
 def _close(client) -> None:
