@@ -120,3 +120,89 @@ def test_event_reference_follows_a_square_command(run):
     errors = [np.max(np.abs(run("pcomg2", {**square, "solver.dt": dt}).xj - exact.xj))
               for dt in (1e-6, 2.5e-7)]
     assert errors[1] < errors[0] / 3
+
+
+SHAPES = {
+    "step": {"kind": "step", "initial": 0.0, "amplitude": 1e-4, "time": 0.001},
+    "ramp": {"kind": "ramp", "initial": 0.0, "amplitude": 1e-4, "time": 0.0, "duration": 0.002},
+    "sine": {"kind": "sine", "offset": 0.0, "amplitude": 1e-4, "frequency": 50.0, "phase": 0.0, "time": 0.0},
+    "chirp": {"kind": "chirp", "offset": 0.0, "amplitude": 1e-4, "start_frequency": 10.0,
+              "end_frequency": 100.0, "duration": 0.004, "time": 0.0},
+    "square": {"kind": "square", "offset": 0.0, "amplitude": 1e-4, "frequency": 200.0, "duty": 0.5, "time": 0.0},
+    "table": {"kind": "table", "times": [0.0, 0.002, 0.005], "values": [0.0, 1e-4, 5e-5]},
+    "table file": {"kind": "table", "file": "com.csv"},
+}
+
+
+@pytest.mark.parametrize("shape", list(SHAPES))
+@pytest.mark.parametrize("table", ["command", "load"])
+def test_every_signal_kind_goes_through_every_output(tmp_path, shape, table):
+    """The scenario file, its resolved TOML (``show``), ``run`` (CSV, sidecar, PNG),
+    ``Result.to_csv`` and ``plot`` in every format, for each signal shape."""
+    import json
+    import subprocess
+    import sys
+    import tomllib
+
+    import tomli_w
+
+    (tmp_path / "com.csv").write_text("time,value\n0.0,0.0\n0.003,1e-4\n")  # a header row
+    signal = dict(SHAPES[shape])
+    if table == "load":
+        signal = {k: (v * 8e7 if isinstance(v, float) and k in ("initial", "amplitude", "offset") else v)
+                  for k, v in signal.items()}
+        if shape == "table":
+            signal["values"] = [v * 8e7 for v in signal["values"]]
+    path = tmp_path / "case.toml"
+    path.write_text(tomli_w.dumps({"solver": {"duration": 0.005}, table: signal}))
+    scenario = ehsa.load_scenario(path)
+    assert tomllib.loads(scenario.to_toml()) == scenario.to_dict()
+    again = tmp_path / "again.toml"
+    again.write_text(scenario.to_toml())
+    assert ehsa.load_scenario(again).to_dict() == scenario.to_dict()  # loads back to itself
+    result = ehsa.simulate(scenario)
+    result.to_csv(tmp_path / "r.csv")
+    assert json.loads((tmp_path / "r.csv.json").read_text())["scenario"] == scenario.to_dict()
+    for suffix, magic in ((".png", b"\x89PNG"), (".pdf", b"%PDF"), (".svg", b"<?xml")):
+        result.plot(tmp_path / f"r{suffix}")
+        assert (tmp_path / f"r{suffix}").read_bytes()[:len(magic)] == magic
+    if table == "load":
+        return  # the command line takes both tables alike
+    shown = subprocess.run([sys.executable, "-m", "ehsa", "show", str(path)], capture_output=True, text=True)
+    assert shown.returncode == 0 and tomllib.loads(shown.stdout) == scenario.to_dict()
+    ran = subprocess.run([sys.executable, "-m", "ehsa", "run", str(path), "--out", str(tmp_path / "out")],
+                         capture_output=True, text=True, timeout=600)
+    assert ran.returncode == 0, ran.stderr
+    assert (tmp_path / "out" / "case.csv").exists() and (tmp_path / "out" / "case.png").exists()
+
+
+def test_a_table_file_with_a_header_row_is_read(tmp_path):
+    (tmp_path / "load.csv").write_text("# from the bench\ntime [s],load [N]\n0.0,0.0\n0.01,8000.0\n")
+    (tmp_path / "case.toml").write_text('[load]\nkind = "table"\nfile = "load.csv"\n')
+    assert ehsa.load_scenario(tmp_path / "case.toml").load.value(0.005) == pytest.approx(4000.0)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("0.0,0.0\n0.01,x\n", r"could not convert string 'x' to float64 at row 1, column 2"),
+    ("0.0,0.0,1.0\n0.01,1.0,2.0\n", r"needs 2 columns \(time, value\), has 3"),
+    ("0.0,0.0\n0.01,nan\n", r"row 1 is not finite"),
+])
+def test_a_table_file_that_is_not_numbers_is_one_line(tmp_path, text, message):
+    (tmp_path / "load.csv").write_text(text)
+    (tmp_path / "case.toml").write_text('[load]\nkind = "table"\nfile = "load.csv"\n')
+    with pytest.raises(ehsa.ScenarioError, match=message):
+        ehsa.load_scenario(tmp_path / "case.toml")
+
+
+def test_runs_group_by_the_tables_content_not_by_its_file(tmp_path):
+    """Two scenarios loaded from one file before and after it changed run with their own
+    data in one batch."""
+    (tmp_path / "load.csv").write_text("0.0,0.0\n0.001,4000.0\n")
+    (tmp_path / "case.toml").write_text('[load]\nkind = "table"\nfile = "load.csv"\n[solver]\nduration = 0.005\n')
+    before = ehsa.load_scenario(tmp_path / "case.toml")
+    (tmp_path / "load.csv").write_text("0.0,0.0\n0.001,8000.0\n")
+    after = ehsa.load_scenario(tmp_path / "case.toml")
+    batch = ehsa.simulate_many([before, after], traces=["xj"])
+    for scenario, result in zip((before, after), batch):
+        assert np.array_equal(result.xj, ehsa.simulate(scenario).xj)
+    assert not np.array_equal(batch[0].xj, batch[1].xj)

@@ -297,6 +297,7 @@ def sweep(
         help="seconds a Dask cluster may not answer, or have no worker, before the sweep stops")] = 60.0,
 ) -> None:
     """Run a parameter sweep or Monte Carlo study into OUT/runs.parquet."""
+    from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from .sweep import check_options, finished_ranges, load_sweep, run_sweep
@@ -306,7 +307,8 @@ def sweep(
     done = sum(map(len, finished_ranges(out))) if resume and out.is_dir() else 0
     columns = (TextColumn("runs"), BarColumn(), MofNCompleteColumn(),
                TextColumn("{task.fields[rate]:.1f} runs/s"), TimeRemainingColumn())
-    with Progress(*columns, transient=True) as bar:
+    console = Console(stderr=True)  # progress on stderr, shown only to a terminal
+    with Progress(*columns, transient=True, console=console, disable=not console.is_terminal) as bar:
         task = bar.add_task("sweep", total=plan.runs, completed=done, rate=0.0)
 
         def advance(runs: int) -> None:

@@ -1,6 +1,7 @@
 """Figures of a response in readable units (mm, mm/s, MPa, N), with a zoom on the rest
 phase where the friction models part ways. matplotlib is imported only here."""
 
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -323,35 +324,78 @@ def plot_bode(bode, title: str) -> Figure:
     return figure
 
 
+def axis_label(table, name: str) -> str:
+    """A swept parameter's or metric's name with its unit: ``final_error [m]``."""
+    from .result import METRICS
+    from .scenario import key_unit
+
+    unit = METRICS[name][0] if name in METRICS else key_unit(table.kind, name)
+    return f"{name} [{unit}]" if unit else name
+
+
+def varying_metrics(table) -> tuple[list[str], dict[str, float]]:
+    """The kept metrics that vary over the ok runs, and the constant ones with their
+    value (left out of the plots, named in their title)."""
+    varying, constant = [], {}
+    for metric in table.metrics:
+        values = table.numeric(metric)
+        finite = values[np.isfinite(values)]
+        if finite.size and np.all(finite == finite[0]) and finite.size == values.size:
+            constant[metric] = float(finite[0])
+        elif finite.size:
+            varying.append(metric)
+    return varying, constant
+
+
+def _grid(figure: Figure, count: int, width: float = 4.2, height: float = 3.4):
+    """``count`` axes in a near-square grid, the figure sized to hold them."""
+    columns = max(1, math.ceil(math.sqrt(count)))
+    rows = max(1, math.ceil(count / columns))
+    figure.set_size_inches(width * columns, height * rows + 0.6)
+    axes = np.atleast_1d(figure.subplots(rows, columns, squeeze=False)).ravel()
+    for spare in axes[count:]:
+        spare.set_visible(False)
+    return axes[:count]
+
+
+def _constant_note(figure: Figure, constant: dict[str, float]) -> None:
+    if constant:
+        figure.suptitle("constant over the runs: " + ", ".join(f"{k} = {v:.6g}" for k, v in constant.items()),
+                        fontsize=9)
+
+
 def plot_sweep_histograms(table) -> Figure:
-    """One histogram per kept metric over the successful runs that have a value."""
-    metrics = [m for m in table.metrics if np.isfinite(table.numeric(m)).any()]
-    figure = Figure(figsize=(4.2 * max(len(metrics), 1), 3.6), layout="constrained")
-    for ax, metric in zip(np.atleast_1d(figure.subplots(1, max(len(metrics), 1))), metrics):
+    """One histogram per kept metric that varies, over the successful runs that have a
+    value, in a near-square grid; the constant metrics are named in the title."""
+    metrics, constant = varying_metrics(table)
+    figure = Figure(layout="constrained")
+    for ax, metric in zip(_grid(figure, max(len(metrics), 1)), metrics):
         values = table.numeric(metric)
         finite = values[np.isfinite(values)]
         ax.hist(finite, bins=30)
         ax.set_title(f"{finite.size} of {table.ok.size} runs have a value", fontsize=9)
-        ax.set_xlabel(metric)
+        ax.set_xlabel(axis_label(table, metric))
         ax.set_ylabel("runs")
         ax.grid(True, alpha=0.3)
+    _constant_note(figure, constant)
     return figure
 
 
 def plot_sweep_scatter(table) -> Figure:
-    """Each kept metric against each numeric swept parameter."""
+    """Each varying kept metric against each numeric swept parameter, with units."""
     parameters = [p for p in table.parameters if table.is_numeric(p)]
-    metrics = table.metrics
-    figure = Figure(figsize=(3.8 * max(len(parameters), 1), 3.2 * max(len(metrics), 1)),
+    metrics, constant = varying_metrics(table)
+    figure = Figure(figsize=(3.8 * max(len(parameters), 1), 3.2 * max(len(metrics), 1) + 0.6),
                     layout="constrained")
     axes = np.atleast_2d(figure.subplots(max(len(metrics), 1), max(len(parameters), 1), squeeze=False))
     for i, metric in enumerate(metrics):
         for j, parameter in enumerate(parameters):
             ax = axes[i, j]
             ax.plot(table.numeric(parameter), table.numeric(metric), ".", ms=3)
-            ax.set_xlabel(parameter)
-            ax.set_ylabel(metric)
+            ax.set_xlabel(axis_label(table, parameter))
+            ax.set_ylabel(axis_label(table, metric))
             ax.grid(True, alpha=0.3)
+    _constant_note(figure, constant)
     return figure
 
 
@@ -385,9 +429,9 @@ def plot_sweep_map(table, metric: str, x: str, y: str) -> Figure:
                        label=f"no {metric}")
             ax.legend(loc="best")
         ax.grid(True, alpha=0.3)
-    figure.colorbar(colours, ax=ax, label=metric)
-    ax.set_xlabel(x)
-    ax.set_ylabel(y)
+    figure.colorbar(colours, ax=ax, label=axis_label(table, metric))
+    ax.set_xlabel(axis_label(table, x))
+    ax.set_ylabel(axis_label(table, y))
     return figure
 
 

@@ -32,8 +32,8 @@ class StepSignal(_Signal):
     """
 
     kind: Literal["step"] = Field(description="signal shape")
-    initial: float = Field(description="value before the step [SI unit of the signal]")
-    amplitude: float = Field(description="final value [SI unit of the signal]")
+    initial: float = Field(description="value before the step [signal]")
+    amplitude: float = Field(description="final value [signal]")
     time: float = Field(ge=0, description="switching time [s]")
 
     def sample(self, steps: int, dt: float) -> np.ndarray:
@@ -68,8 +68,8 @@ class RampSignal(_ContinuousSignal):
     over ``duration`` [s], then constant."""
 
     kind: Literal["ramp"] = Field(description="signal shape")
-    initial: float = Field(description="value before the ramp")
-    amplitude: float = Field(description="final value")
+    initial: float = Field(description="value before the ramp [signal]")
+    amplitude: float = Field(description="final value [signal]")
     time: float = Field(ge=0, description="start of the ramp [s]")
     duration: float = Field(gt=0, description="length of the ramp [s]")
 
@@ -86,8 +86,8 @@ class SineSignal(_ContinuousSignal):
     ``offset + amplitude·sin(2π·frequency·(t − time) + phase)``."""
 
     kind: Literal["sine"] = Field(description="signal shape")
-    offset: float = Field(description="mean value")
-    amplitude: float = Field(description="amplitude")
+    offset: float = Field(description="mean value [signal]")
+    amplitude: float = Field(description="amplitude [signal]")
     frequency: float = Field(gt=0, description="frequency [Hz]")
     phase: float = Field(description="phase at the start [rad]")
     time: float = Field(ge=0, description="start [s]")
@@ -107,8 +107,8 @@ class ChirpSignal(_ContinuousSignal):
     f0)·τ²/(2·duration)))``, ``τ = t − time``; ``offset`` outside the sweep."""
 
     kind: Literal["chirp"] = Field(description="signal shape")
-    offset: float = Field(description="mean value")
-    amplitude: float = Field(description="amplitude")
+    offset: float = Field(description="mean value [signal]")
+    amplitude: float = Field(description="amplitude [signal]")
     start_frequency: float = Field(gt=0, description="f0 [Hz]")
     end_frequency: float = Field(gt=0, description="f1 [Hz]")
     duration: float = Field(gt=0, description="sweep length [s]")
@@ -130,10 +130,10 @@ class SquareSignal(_ContinuousSignal):
     period ``1/frequency``, ``offset − amplitude`` for the rest; ``offset`` before."""
 
     kind: Literal["square"] = Field(description="signal shape")
-    offset: float = Field(description="mean level")
-    amplitude: float = Field(description="half the peak-to-peak")
+    offset: float = Field(description="mean level [signal]")
+    amplitude: float = Field(description="half the peak-to-peak [signal]")
     frequency: float = Field(gt=0, description="[Hz]")
-    duty: float = Field(gt=0, lt=1, description="fraction of the period at the high level")
+    duty: float = Field(gt=0, lt=1, description="fraction of the period at the high level [-]")
     time: float = Field(ge=0, description="start [s]")
 
     def _at(self, t):
@@ -156,7 +156,7 @@ class TableSignal(_ContinuousSignal):
 
     kind: Literal["table"] = Field(description="signal shape")
     times: list[float] | None = Field(default=None, description="sample times [s], increasing")
-    values: list[float] | None = Field(default=None, description="sample values")
+    values: list[float] | None = Field(default=None, description="sample values [signal]")
     file: str | None = Field(default=None, description="CSV file (time, value)")
 
     _table: tuple = PrivateAttr(default=())

@@ -898,6 +898,14 @@ def read_traces(out: str | Path, runs: Iterable[int] | None = None) -> dict[int,
             for i, run in enumerate(table.column("run").to_pylist())}
 
 
+def _kind_of(folder: Path) -> str:
+    """The scenario kind a sweep folder's manifest records (``"ehsa"`` without one)."""
+    try:
+        return json.loads((folder / MANIFEST).read_text(encoding="utf-8"))["sweep"]["base"]["kind"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return "ehsa"
+
+
 @dataclass(frozen=True)
 class SweepTable:
     """A finished sweep's rows as columns: the swept parameters, the metrics, the status."""
@@ -905,6 +913,7 @@ class SweepTable:
     columns: dict[str, np.ndarray]
     parameters: list[str]
     metrics: list[str]
+    kind: str = "ehsa"  # the scenario kind, for the parameters' units
 
     @classmethod
     def read(cls, folder: str | Path) -> "SweepTable":
@@ -933,7 +942,7 @@ class SweepTable:
         metrics = [n for n in names if n in METRICS]
         parameters = [n for n in names if n not in fixed and n not in METRICS]
         columns = {n: np.array(table.column(n).to_pylist(), dtype=object) for n in names}
-        return cls(columns, parameters, metrics)
+        return cls(columns, parameters, metrics, _kind_of(Path(folder)))
 
     @property
     def ok(self) -> np.ndarray:

@@ -14,6 +14,7 @@ from ..blocks import FRICTION_LAWS
 from ..signals import Signal
 from .stability import compressible_step_limit, explicit_step_limit
 from .tables import (
+    MAX_STEPS,
     Actuator,
     Controller,
     Degradation,
@@ -351,8 +352,11 @@ class Scenario(_Scenario):
         for key in ("controller.sample_time", "controller.delay", "sensor.delay"):
             table, name = key.split(".")
             value = getattr(getattr(self, table), name)
-            k = round(value / self.solver.dt)
-            if value and not math.isclose(k * self.solver.dt, value, rel_tol=1e-9):
+            if key.endswith("delay") and value > self.solver.duration:
+                raise ValueError(f"{key} = {value!r}: must not exceed solver.duration = "
+                                 f"{self.solver.duration!r} (a longer delay never reaches the run)")
+            ratio = value / self.solver.dt
+            if value and not (ratio < MAX_STEPS and math.isclose(round(ratio) * self.solver.dt, value, rel_tol=1e-9)):
                 raise ValueError(f"{key} = {value!r}: must be a whole multiple of solver.dt = "
                                  f"{self.solver.dt!r}")
 

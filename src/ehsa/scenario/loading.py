@@ -210,6 +210,27 @@ def check_key(scenario: _Scenario, key: str, where: str, shapes: Sequence[str] =
         raise ScenarioError(f"{where}: unknown key {name!r} of [{table}] (allowed: {', '.join(listed)}){hint}")
 
 
+def key_unit(kind: str, key: str) -> str:
+    """The SI unit of the dotted scenario ``key`` of a scenario ``kind`` (``"N"``,
+    ``"m²/s"``; ``"-"`` for a ratio; ``""`` where none is stated), from its field's
+    description (a signal's values in the unit of what it drives, :data:`SIGNAL_UNITS`)."""
+    table, _, name = key.partition(".")
+    field = SCENARIO_KINDS[kind].model_fields.get(table)
+    if field is None:
+        return ""
+    members = typing.get_args(field.annotation) or (field.annotation,)
+    for member in members:
+        described = getattr(member, "model_fields", {}).get(name)
+        if described is not None and described.description and "[" in described.description:
+            unit = described.description.split("[", 1)[1].split("]", 1)[0]
+            return SIGNAL_UNITS.get(table, unit) if unit == "signal" else unit
+    return ""
+
+
+#: The unit of each signal table's values.
+SIGNAL_UNITS = {"command": "m", "load": "N", "force": "N"}
+
+
 #: Unknown keys that users reach for, and where the concept lives instead.
 _KEY_HINTS = {
     "friction.sigma2": "LuGre's viscous term σ2 is actuator.viscous_coefficient "
@@ -260,5 +281,6 @@ def _describe(error: Mapping[str, Any], model: type[_Scenario]) -> str:
     if error["type"] == "missing":
         return f"{key}: missing (a required key here)"
     if error["type"] == "union_tag_invalid":
-        return f"{key}.kind = {error['ctx']['tag']!r}: Input should be {error['ctx']['expected_tags']}"
+        given = error["input"].get("kind") if isinstance(error["input"], Mapping) else error["ctx"]["tag"]
+        return f"{key}.kind = {given!r}: Input should be {error['ctx']['expected_tags']}"
     return f"{key} = {error['input']!r}: {error['msg']}"
