@@ -27,12 +27,17 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ._memory import require_memory
+from .errors import ScenarioError
 from .result import KIND_METRICS, Result, step_response, trace_steps
 from .scenario import MechanismScenario, Scenario
 from .trim import initial_state
 
 RTOL = 1e-10
 MAX_TRANSITIONS = 100_000
+#: Memory an output row of the event solution takes while its traces are made [B]:
+#: the state, the mode and a row of ten Python floats.
+EVENT_ROW_BYTES = 600
 
 
 def _sign(x: float) -> int:
@@ -393,6 +398,9 @@ def solve_events(scenario) -> Result:
     law = Coulomb.of(scenario.friction)
     plant = (_MechanismPlant if isinstance(scenario, MechanismScenario) else _ServoPlant)(scenario, law)
     solver = scenario.solver
+    rows = solver.steps // solver.output_every + 2
+    require_memory(rows * EVENT_ROW_BYTES, f"the event solution's {rows} output rows",
+                   "raise solver.output_dt")
     end = solver.steps * solver.dt
     signals = [scenario.force] if isinstance(scenario, MechanismScenario) else [scenario.command, scenario.load]
     breaks = sorted({b for s in signals for b in s.breakpoints(end) if 0 < b < end} | {end})
@@ -416,7 +424,8 @@ def solve_events(scenario) -> Result:
             max_step=10 * solver.output_dt,
         )
         if solution.status < 0:
-            raise RuntimeError(f"event reference: integration failed at t = {t:.6g} s ({solution.message})")
+            raise ScenarioError(f"solver.method = 'event': the integration failed at t = {t:.6g} s "
+                                f"({solution.message}); the exact solution cannot follow this scenario")
         steps += solution.t.size - 1
         if isinstance(plant, _ServoPlant):
             error_zeros += list(solution.t_events[-1])
@@ -434,7 +443,9 @@ def solve_events(scenario) -> Result:
                 y = plant.hold(y, mode)
             mode = plant.settle(t, y, mode)  # a signal jumped: a breakaway, perhaps
     else:
-        raise RuntimeError(f"event reference: more than {MAX_TRANSITIONS} mode changes (Zeno?)")
+        raise ScenarioError(f"solver.method = 'event': more than {MAX_TRANSITIONS} mode changes before "
+                            f"t = {t:.6g} s (stick-slip faster than the integrator can locate: a "
+                            "Zeno-like chatter); use the fixed-step method")
 
     return _result(scenario, plant, segments, y, mode, reversals, error_zeros, steps)
 
