@@ -24,7 +24,7 @@ from pathlib import Path
 
 import ehsa
 from ehsa.core import stepping as kernel
-from ehsa.simulation import kernel_arguments
+from ehsa.simulation import kernel_call
 
 HERE = Path(__file__).resolve().parent
 SCENARIO = ehsa.load_scenario("pcomg2", {"solver.duration": 1.0})
@@ -33,7 +33,7 @@ EHSA = Path(sys.executable).with_name("ehsa")
 
 def time_compiled(args) -> float:
     start = time.perf_counter()
-    kernel.run_steps(*args)
+    kernel.run_steps(**args)
     return time.perf_counter() - start
 
 
@@ -67,10 +67,10 @@ def time_c(command: list[str]) -> tuple[float, list[str]]:
 PURE_PYTHON = """
 import json, time, ehsa
 from ehsa.core import stepping as kernel
-from ehsa.simulation import kernel_arguments
-args = kernel_arguments(ehsa.load_scenario("pcomg2", {"solver.duration": 1.0}))
+from ehsa.simulation import kernel_call
+run, args = kernel_call(ehsa.load_scenario("pcomg2", {"solver.duration": 1.0}))
 start = time.perf_counter()
-kernel.run_steps(*args)
+run(**args)
 print(json.dumps(time.perf_counter() - start))
 """
 
@@ -106,7 +106,7 @@ def main() -> None:
     rounds = parser.parse_args().rounds
     steps = SCENARIO.solver.steps
 
-    args = kernel_arguments(SCENARIO)
+    _, args = kernel_call(SCENARIO)
     time_compiled(args)  # compile (or load from cache) before timing
     command = c_command(build_c())
     compiled, in_c = float("inf"), float("inf")
@@ -114,7 +114,7 @@ def main() -> None:
         compiled = min(compiled, time_compiled(args))
         seconds, c_metrics = time_c(command)
         in_c = min(in_c, seconds)
-    _, summary = kernel.run_steps(*args)
+    _, summary = kernel.run_steps(**args)
     final_error, sign_change, rest, reversals = (summary[kernel.SERVO_SUMMARY.index(name)] for name in (
         "final_error", "sign_change_step", "rest_step", "reversals"))
     same = [repr(float(final_error)), str(int(sign_change)), str(int(rest)), str(int(reversals))] == c_metrics[:4]

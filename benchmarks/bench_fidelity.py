@@ -13,7 +13,7 @@ import time
 
 import ehsa
 from ehsa.core import stepping as kernel
-from ehsa.simulation import kernel_arguments
+from ehsa.simulation import kernel_call
 
 LEVELS = {
     "linear, incompressible": {},
@@ -30,15 +30,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5, help="repetitions (best is kept)")
     rounds = parser.parse_args().rounds
-    args = {name: kernel_arguments(ehsa.load_scenario("pcomg2", {**overrides, "solver.duration": 1.0}))
+    args = {name: kernel_call(ehsa.load_scenario("pcomg2", {**overrides, "solver.duration": 1.0}))[1]
             for name, overrides in LEVELS.items()}
     best = dict.fromkeys(LEVELS, float("inf"))
     for name in LEVELS:
-        kernel.run_steps(*args[name])  # compile or load
+        kernel.run_steps(**args[name])  # compile or load
     for _ in range(rounds):
         for name in LEVELS:
             start = time.perf_counter()
-            kernel.run_steps(*args[name])
+            kernel.run_steps(**args[name])
             best[name] = min(best[name], time.perf_counter() - start)
     base = best["linear, incompressible"]
     print(f"ehsa {ehsa.__version__}: pcomg2, 10^6 steps at dt = 1e-6 s, best of {rounds}")

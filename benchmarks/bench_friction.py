@@ -16,8 +16,7 @@ import time
 
 import ehsa
 from ehsa.blocks import FRICTION_LAWS
-from ehsa.core import stepping as kernel
-from ehsa.simulation import kernel_arguments
+from ehsa.simulation import kernel_call
 from ehsa.studies import Deviation, References
 
 CASES = {"pcomg2": 1e-6, "belt-stick-slip": 1e-5}  # preset → its default step [s]
@@ -25,13 +24,12 @@ LABELS = {"pcomg2": "servo", "belt-stick-slip": "bench"}
 
 
 def steps_per_second(scenario, rounds: int) -> float:
-    run = kernel.run_mechanism if scenario.kind == "mechanism" else kernel.run_steps
-    args = kernel_arguments(scenario)
-    run(*args)  # compile or load
+    run, args = kernel_call(scenario)
+    run(**args)  # compile or load
     best = float("inf")
     for _ in range(rounds):
         start = time.perf_counter()
-        run(*args)
+        run(**args)
         best = min(best, time.perf_counter() - start)
     return scenario.solver.steps / best
 

@@ -15,7 +15,7 @@ DT = 1e-6
 
 
 def current(kind, err, err_prev=0.0, dxj=0.0, integral=0.0, derivative=0.0):
-    return kernel.controller_current(CONTROLLERS[kind], err, err_prev, dxj, integral,
+    return kernel.controller_current(CONTROLLERS[kind].kernel_id, err, err_prev, dxj, integral,
                                      derivative, DT, COEFFS)
 
 

@@ -241,7 +241,7 @@ def test_the_table_holds_only_the_kinds_metrics_and_needs_no_seed_without_draws(
     bench = sweep_file(tmp_path, "bench.toml", 'scenario = "coulomb-oscillator"\n[overrides]\n"solver.duration" = 0.01\n')
     servo_columns = pq.read_table(run_sweep(servo, tmp_path / "servo")).column_names
     bench_columns = pq.read_table(run_sweep(bench, tmp_path / "bench")).column_names
-    from ehsa.result import KIND_METRICS
+    from ehsa.metrics import KIND_METRICS
 
     assert servo_columns == ["run", "seed", "status", "message", *KIND_METRICS["ehsa"]]
     assert bench_columns == ["run", "seed", "status", "message", *KIND_METRICS["mechanism"]]

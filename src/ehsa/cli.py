@@ -74,7 +74,8 @@ def run(
     """Simulate a scenario: print its metrics, write traces (CSV, with its metadata in
     a .json beside it) and a figure (PNG)."""
     from ._io import check_writable_folder
-    from .result import METRICS, sidecar
+    from .metrics import METRICS
+    from .result import sidecar
     from .scenario import load_scenario
     from .simulation import simulate
 
@@ -85,7 +86,7 @@ def run(
     typer.echo(f"{'metric':24s} {'value':>14s}  unit")
     for name, value in result.metrics.items():
         shown = "none" if value is None else f"{value:.6g}"
-        typer.echo(f"{name:24s} {shown:>14s}  {METRICS[name][0]}")
+        typer.echo(f"{name:24s} {shown:>14s}  {METRICS[name].unit}")
     csv, png = out / f"{stem}.csv", out / f"{stem}.png"
     result.to_csv(csv)
     result.plot(png)

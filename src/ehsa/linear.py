@@ -17,73 +17,28 @@ with ``K = GM/KFS``. Digital sampling, sensor effects and the torque motor's
 imperfections are left out (they are not linear time-invariant).
 """
 
-from collections import defaultdict
-
 import numpy as np
 from scipy import signal
 
-Expression = dict  # name → coefficient; names are states or the inputs "com", "fr"
-
-
-def _scaled(expression: Expression, factor: float) -> Expression:
-    return {name: factor * value for name, value in expression.items()}
-
-
-def _sum(*expressions: Expression) -> Expression:
-    total = defaultdict(float)
-    for expression in expressions:
-        for name, value in expression.items():
-            total[name] += value
-    return dict(total)
+from .blocks.base import scaled, summed
 
 
 def linear_system(scenario) -> signal.StateSpace:
-    """The LTI system of a servomechanism scenario, from ``(Com, FR)`` to ``XJ``."""
+    """The LTI system of a servomechanism scenario, from ``(Com, FR)`` to ``XJ``: each
+    block's record gives its part (the controller's current, the spool's position, the
+    fluid's pressure, each with its states), and the jack closes the loop."""
     scenario = scenario.effective()
-    c, v, a = scenario.controller, scenario.servovalve, scenario.actuator
-    gp, gq = v.null_gains
-    derivatives: dict[str, Expression] = {}
+    blocks, v, a = scenario.blocks, scenario.servovalve, scenario.actuator
+    derivatives: dict[str, dict] = {}
     error = {"com": 1.0, "xj": -1.0}
-
-    current = _scaled(error, c.proportional_gain)
-    if c.kind == "p-speed":
-        current = _sum(current, {"v": -c.speed_gain})
-    if c.kind in ("pi", "pid"):
-        derivatives["integral"] = _scaled(error, c.integral_gain)
-        current = _sum(current, {"integral": 1.0})
-    if c.kind in ("pd", "pid"):
-        if c.derivative_filter_time > 0:
-            lag = _sum(error, {"filter": -1.0})
-            derivatives["filter"] = _scaled(lag, 1 / c.derivative_filter_time)
-            current = _sum(current, _scaled(lag, c.derivative_gain / c.derivative_filter_time))
-        else:
-            current = _sum(current, {"v": -c.derivative_gain})
-
-    target = _scaled(current, v.torque_motor_gain / v.feedback_spring)
-    if v.dynamics == "instantaneous":
-        spool = target
-    elif v.dynamics == "first-order":
-        derivatives["xs"] = _scaled(_sum(target, {"xs": -1.0}), 1 / v.time_constant)
-        spool = {"xs": 1.0}
-    else:
-        w, z = v.natural_frequency, v.damping_ratio
-        derivatives["xs"] = {"dxs": 1.0}
-        derivatives["dxs"] = _sum(_scaled(_sum(target, {"xs": -1.0}), w**2), {"dxs": -2 * z * w})
-        spool = {"xs": 1.0}
-
-    if a.fluid == "compressible":
-        k = 2 * a.bulk_modulus / a.chamber_volume
-        derivatives["p12"] = _sum(_scaled(spool, k * gq),
-                                  {"p12": -k * (gq / gp + a.leakage_coefficient),
-                                   "v": -k * a.piston_area})
-        pressure = {"p12": 1.0}
-    else:
-        gain = gp / (1 + gp * a.leakage_coefficient / gq)
-        pressure = _sum(_scaled(spool, gain), {"v": -gain * a.piston_area / gq})
+    current = blocks.controller.current(scenario, error, derivatives)
+    target = scaled(current, v.torque_motor_gain / v.feedback_spring)
+    spool = blocks.spool.spool(v, target, derivatives)
+    pressure = blocks.fluid.pressure(scenario, spool, derivatives)
     derivatives["xj"] = {"v": 1.0}
-    derivatives["v"] = _scaled(_sum(_scaled(pressure, a.piston_area),
-                                    {"v": -a.viscous_coefficient, "fr": -1.0,
-                                     "xj": -a.aerodynamic_stiffness}), 1 / a.mass)
+    derivatives["v"] = scaled(summed(scaled(pressure, a.piston_area),
+                                     {"v": -a.viscous_coefficient, "fr": -1.0,
+                                      "xj": -a.aerodynamic_stiffness}), 1 / a.mass)
 
     states = list(derivatives)
     A = np.zeros((len(states), len(states)))

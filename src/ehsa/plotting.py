@@ -326,10 +326,10 @@ def plot_bode(bode, title: str) -> Figure:
 
 def axis_label(table, name: str) -> str:
     """A swept parameter's or metric's name with its unit: ``final_error [m]``."""
-    from .result import METRICS
+    from .metrics import METRICS
     from .scenario import key_unit
 
-    unit = METRICS[name][0] if name in METRICS else key_unit(table.kind, name)
+    unit = METRICS[name].unit if name in METRICS else key_unit(table.kind, name)
     return f"{name} [{unit}]" if unit else name
 
 

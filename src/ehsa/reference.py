@@ -29,7 +29,8 @@ from scipy.integrate import solve_ivp
 
 from ._memory import require_memory
 from .errors import ScenarioError
-from .result import KIND_METRICS, Result, step_response, trace_steps
+from .metrics import ordered, step_response
+from .result import Result, trace_steps
 from .scenario import MechanismScenario, Scenario
 from .trim import initial_state
 
@@ -55,15 +56,15 @@ class Coulomb:
     eta_aid: float | None = None
 
     @classmethod
-    def of(cls, friction) -> "Coulomb":
-        f = friction
-        if f.model == "stick-slip":
-            return cls(f.static_force, f.dynamic_force)
-        if f.model == "load-sensitive":
-            return cls(f.static_force, f.dynamic_force, f.opposing_efficiency, f.aiding_efficiency)
-        if f.model == "discontinuous":
-            return cls(f.dynamic_force, f.dynamic_force)
-        return cls(0.0, 0.0)
+    def of(cls, scenario) -> "Coulomb":
+        """The event form its friction law's record gives (its thresholds' keys)."""
+        law, f = scenario.blocks.friction, scenario.friction
+        if law.event_thresholds is None:
+            return cls(0.0, 0.0)
+        static, dynamic = (getattr(f, key) for key in law.event_thresholds)
+        if law.load_sensitive:
+            return cls(static, dynamic, f.opposing_efficiency, f.aiding_efficiency)
+        return cls(static, dynamic)
 
     @property
     def frictionless(self) -> bool:
@@ -197,7 +198,7 @@ class _ServoPlant(_Plant):
     """The servomechanism of SPEC §2: state ``[XS,] XJ, V, W`` (W: friction work)."""
 
     def __init__(self, scenario: Scenario, law: Coulomb):
-        self.first_order = scenario.servovalve.dynamics == "first-order"
+        self.first_order = scenario.blocks.spool.order == 1
         offset = 1 if self.first_order else 0
         self.xj_index, self.velocity_index, self.work_index = offset, offset + 1, offset + 2
         v, a = scenario.servovalve, scenario.actuator
@@ -233,7 +234,7 @@ class _ServoPlant(_Plant):
     def demand(self, t, y):
         """The controller's output before saturation [A]: ``GAP·Err`` (``− GDJ·DXJ``)."""
         c = self.scenario.controller
-        speed = c.speed_gain * y[self.velocity_index] if c.kind == "p-speed" else 0.0
+        speed = c.speed_gain * y[self.velocity_index] if self.scenario.blocks.controller.speed_loop else 0.0
         return c.proportional_gain * self.error(t, y) - speed
 
     def current(self, t, y):
@@ -395,7 +396,7 @@ class _Segment:
 
 def solve_events(scenario) -> Result:
     """The event-located solution of ``scenario`` on its output grid (see the module)."""
-    law = Coulomb.of(scenario.friction)
+    law = Coulomb.of(scenario)
     plant = (_MechanismPlant if isinstance(scenario, MechanismScenario) else _ServoPlant)(scenario, law)
     solver = scenario.solver
     rows = solver.steps // solver.output_every + 2
@@ -538,9 +539,9 @@ def _result(scenario, plant, segments, y_end, mode_end, reversals, error_zeros, 
         steps=steps,
     )
     if not isinstance(scenario, MechanismScenario):
-        metrics.update(step_response(scenario, channels["t"], channels["xj"], channels["dxj"]))
-    order = KIND_METRICS[scenario.kind]
-    return Result(scenario=scenario, channels=channels, metrics={k: metrics[k] for k in order})
+        final_command = scenario.command.value(channels["t"][-1])
+        metrics.update(step_response(final_command, channels["t"], channels["xj"], channels["dxj"]))
+    return Result(scenario=scenario, channels=channels, metrics=ordered(scenario.kind, metrics))
 
 
 def _first_sign_change(plant: _ServoPlant, segments, zeros) -> float | None:

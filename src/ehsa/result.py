@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from ._io import write_all_atomically
+from .metrics import METRICS
 
 #: Rows formatted at once when a CSV is written (bounds the text held in memory).
 CSV_ROWS_AT_ONCE = 100_000
@@ -31,59 +32,6 @@ TRACES = {
     "fatt": ("N", "active force Fatt"),
     "ff": ("N", "friction force FF"),
 }
-
-#: The settling band of ``settling_time``: a fraction of the way to the final command
-#: (the stepping core's ``SETTLING_BAND``).
-SETTLING_BAND = 0.02
-
-#: Every metric with its unit and definition (SPEC §5; the bench's velocity is the one
-#: relative to its belt).
-METRICS = {
-    "final_error": ("m", "Com − XJ at the last step"),
-    "final_position": ("m", "bench mass position at the last step"),
-    "error_sign_change_time": ("s", "first time the position error changes sign"),
-    "rest_time": ("s", "start of the final run of zero velocity, exactly"),
-    "velocity_reversals": ("-", "sign changes of the velocity"),
-    "friction_work": ("J", "Σ FF·v·dt, the energy friction dissipates"),
-    "rise_time": ("s", "from 10 % to 90 % of the way from XJ(0) to the final command"),
-    "overshoot": ("-", "the largest excursion beyond the final command, a fraction of the way"),
-    "settling_time": ("s", f"from when XJ stays within {SETTLING_BAND:.0%} of the way around the "
-                      "final command"),
-    "peak_velocity": ("m/s", "the largest |DXJ|: the no-load velocity of a saturated step"),
-    "steps": ("-", "integration steps"),
-}
-
-#: The metrics that count (whole numbers); the others are floats, or None where the
-#: event they time never happens.
-INTEGER_METRICS = {"velocity_reversals", "steps"}
-
-#: The metrics of each scenario kind, in the order results list them.
-KIND_METRICS = {
-    "ehsa": ("final_error", "error_sign_change_time", "rest_time", "velocity_reversals",
-             "friction_work", "rise_time", "overshoot", "settling_time", "peak_velocity", "steps"),
-    "mechanism": ("final_position", "rest_time", "velocity_reversals", "friction_work", "steps"),
-}
-
-
-def step_response(scenario, t: np.ndarray, xj: np.ndarray, dxj: np.ndarray) -> dict:
-    """``rise_time``, ``overshoot``, ``settling_time`` and ``peak_velocity`` of sampled
-    traces (as the stepping core computes them on every step): the way runs from
-    ``XJ(0)`` to the final command; the first three need a way to go."""
-    peak = float(np.max(np.abs(dxj)))
-    way = float(scenario.command.value(t[-1]) - xj[0])
-    if way == 0.0:
-        return {"rise_time": None, "overshoot": None, "settling_time": None, "peak_velocity": peak}
-    covered = (xj - xj[0]) / way
-    low, high = np.flatnonzero(covered >= 0.1), np.flatnonzero(covered >= 0.9)
-    outside = np.flatnonzero(np.abs(xj - xj[0] - way) > SETTLING_BAND * abs(way))
-    settles = outside.size == 0 or outside[-1] < t.size - 1
-    return {
-        "rise_time": float(t[high[0]] - t[low[0]]) if high.size else None,
-        "overshoot": max(float(np.max(covered)) - 1.0, 0.0),
-        "settling_time": (float(t[outside[-1] + 1]) if outside.size else 0.0) if settles else None,
-        "peak_velocity": peak,
-    }
-
 
 def provenance(scenario) -> str:
     """What every output records: the ehsa version and the resolved scenario."""
@@ -196,7 +144,7 @@ class Result:
             **scenario_metadata(self.scenario),
             "traces": {name: {"unit": TRACES[name][0], "description": TRACES[name][1]}
                        for name in self.channels},
-            "metrics": {name: {"value": value, "unit": METRICS[name][0]}
+            "metrics": {name: {"value": value, "unit": METRICS[name].unit}
                         for name, value in self.metrics.items()},
         }
 

@@ -2,16 +2,22 @@
 ``simulate_many()``: many runs through the batch core."""
 
 import math
-import operator
 import warnings
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
+from . import metrics
 from ._memory import require_memory
-from .blocks import CONTROLLERS, END_STOPS, FLUIDS, FRICTION_LAWS, SPOOL_DYNAMICS, VALVE_CHARACTERISTICS
+from .coefficients import (
+    actuator_coefficients,
+    controller_coefficients,
+    friction_arguments,
+    servovalve_coefficients,
+)
 from .core import stepping as kernel
 from .errors import ScenarioError, StabilityWarning, argument_error
 from .result import Result, trace_steps
@@ -38,11 +44,11 @@ def simulate(scenario: Scenario | MechanismScenario | str | Path) -> Result:
     _warn_if_chattering(acting)
     require_memory(*run_memory(acting))
     if isinstance(scenario, MechanismScenario):
-        traces, summary = kernel.run_mechanism(*kernel_arguments(scenario))
+        traces, summary = kernel.run_mechanism(**bench_arguments(scenario))
         check_finite(scenario, summary[kernel.MECHANISM_SUMMARY.index("diverged_step")])
         return Result.from_traces(scenario, kernel.MECHANISM_CHANNELS, traces,
                                   mechanism_metrics(scenario, summary, traces))
-    traces, summary = kernel.run_steps(*kernel_arguments(acting))
+    traces, summary = kernel.run_steps(**servo_arguments(acting))
     check_finite(scenario, summary[kernel.SERVO_SUMMARY.index("diverged_step")])
     return Result.from_traces(scenario, servo_channels(scenario), traces,
                               servo_metrics(scenario, summary))
@@ -68,41 +74,18 @@ def servo_channels(scenario: Scenario) -> tuple[str, ...]:
 
 
 def servo_metrics(scenario: Scenario, summary) -> dict:
-    """The metrics of a servomechanism run (:data:`ehsa.result.METRICS`) from the
-    kernel's summary (:data:`ehsa.core.stepping.SERVO_SUMMARY`): step indices to times."""
-    dt = scenario.solver.dt
-    s = dict(zip(kernel.SERVO_SUMMARY, (float(x) for x in summary)))
-
-    def time_of(step: float) -> float | None:
-        return int(step) * dt if step >= 0 else None
-
-    response = s["rise_start_step"] >= 0  # the jack had a way to go
-    rise = (s["rise_end_step"] - s["rise_start_step"]) * dt if response and s["rise_end_step"] >= 0 else None
-    settled = s["settling_step"] <= scenario.solver.steps
-    return {
-        "final_error": s["final_error"],
-        "error_sign_change_time": time_of(s["sign_change_step"]),
-        "rest_time": time_of(s["rest_step"]),
-        "velocity_reversals": int(s["reversals"]),
-        "friction_work": s["friction_work"],
-        "rise_time": rise,
-        "overshoot": s["overshoot"] if response else None,
-        "settling_time": time_of(s["settling_step"]) if response and settled else None,
-        "peak_velocity": s["peak_velocity"],
-        "steps": scenario.solver.steps,
-    }
+    """The metrics of a servomechanism run (:data:`ehsa.metrics.METRICS`) from the
+    kernel's summary (:data:`ehsa.core.stepping.SERVO_SUMMARY`)."""
+    solver = scenario.solver
+    return metrics.from_summary("ehsa", kernel.SERVO_SUMMARY, summary, solver.dt, solver.steps)
 
 
 def mechanism_metrics(scenario: MechanismScenario, summary, traces) -> dict:
     """The metrics of a friction-bench run from the kernel's summary and traces."""
-    s = dict(zip(kernel.MECHANISM_SUMMARY, (float(x) for x in summary)))
-    return {
-        "final_position": float(traces[-1, kernel.MECHANISM_CHANNELS.index("x")]),
-        "rest_time": int(s["rest_step"]) * scenario.solver.dt if s["rest_step"] >= 0 else None,
-        "velocity_reversals": int(s["reversals"]),
-        "friction_work": s["friction_work"],
-        "steps": scenario.solver.steps,
-    }
+    solver = scenario.solver
+    final = {"final_position": float(traces[-1, kernel.MECHANISM_CHANNELS.index("x")])}
+    return metrics.from_summary("mechanism", kernel.MECHANISM_SUMMARY, summary, solver.dt,
+                                solver.steps, final)
 
 
 # -------------------------------------------------------- non-finite states
@@ -236,12 +219,13 @@ def simulate_many(scenarios: Sequence, traces: Sequence[str] = (), every: int = 
             continue
         _warn_if_chattering(acting)
         try:
-            blocks = servo_blocks(acting)
+            blocks = block_arguments(acting)
         except ScenarioError as error:  # no trim, say
             fail(index, error)
             continue
         shared = (acting.solver.dt, acting.solver.steps, acting.solver.output_every,
-                  acting.command.content_key, acting.load.content_key, _shared_blocks(blocks))
+                  acting.command.content_key, acting.load.content_key,
+                  tuple(getattr(blocks, name) for name in SHARED_BLOCKS))
         groups.setdefault(shared, []).append((index, acting, blocks))
     for members in groups.values():
         _run_group(scenarios, members, traces, every, results, fail)
@@ -257,21 +241,22 @@ def _run_group(scenarios, members, traces, every, results, fail) -> None:
     rows = trace_steps_count(solver.steps, stride) if traces else 0
     require_memory(*run_memory(acting, len(members), rows, len(kept)))
     channels = np.array([kernel.TRACE_CHANNELS.index(name) for name in kept], dtype=np.int64)
-    per_run = {j: np.array([blocks[j] for *_, blocks in members], dtype=float)
-               for j in _PER_RUN_BLOCKS}
-    arguments = [per_run[j] if j in per_run else first[j] for j in range(len(first))]
+    per_run = {BATCH_NAMES[name]: np.array([getattr(blocks, name) for *_, blocks in members], dtype=float)
+               for name in PER_RUN_BLOCKS}
     summaries, kept_traces = kernel.run_batch(
-        acting.command.sample(solver.steps, solver.dt), acting.load.sample(solver.steps, solver.dt),
-        solver.dt, stride, channels, *arguments)
+        com=acting.command.sample(solver.steps, solver.dt), fr=acting.load.sample(solver.steps, solver.dt),
+        dt=solver.dt, every=stride, settling_band=metrics.SETTLING_BAND, channels=channels,
+        **{name: value for name, value in first._asdict().items() if name not in PER_RUN_BLOCKS},
+        **per_run)
     diverged = kernel.SERVO_SUMMARY.index("diverged_step")
     for k, (index, *_) in enumerate(members):
         scenario = scenarios[index]
         if summaries[k, diverged] >= 0:
             fail(index, divergence_error(scenario, int(summaries[k, diverged])))
             continue
-        metrics = servo_metrics(scenario, summaries[k])
-        results[index] = (Result.from_traces(scenario, kept, kept_traces[k], metrics, stride)
-                          if traces else Result(scenario, {}, metrics))
+        run_metrics = servo_metrics(scenario, summaries[k])
+        results[index] = (Result.from_traces(scenario, kept, kept_traces[k], run_metrics, stride)
+                          if traces else Result(scenario, {}, run_metrics))
 
 
 def _decimated(result: Result, traces: Sequence[str], every: int) -> Result:
@@ -285,109 +270,88 @@ def _decimated(result: Result, traces: Sequence[str], every: int) -> Result:
     return replace(result, channels=channels)
 
 
-#: Positions in :func:`servo_blocks` of what a batch's runs share (the kernel ids and
-#: the digital loop; the sensor noise, 3, is empty for all of them) and of the
-#: coefficient tuples each run has its own row of.
-_shared_blocks = operator.itemgetter(0, 2, 4, 5, 7, 8, 10, 11)
-_PER_RUN_BLOCKS = (1, 6, 9, 12, 13)
-
-
 # ------------------------------------------------------- kernel arguments
-def friction_arguments(scenario: _Scenario) -> tuple[int, bool, kernel.FrictionCoeffs]:
-    """The friction law's kernel id, its stop-on-reversal flag and its coefficients."""
-    f = scenario.friction
-    law = FRICTION_LAWS[f.model]
-    coeffs = kernel.FrictionCoeffs(
-        FSJ=f.static_force,
-        FDJ=f.dynamic_force,
-        CHV=f.viscous_gain,
-        eta_opp=f.opposing_efficiency,
-        eta_aid=f.aiding_efficiency,
-        DV=f.velocity_band(scenario.solver.dt, scenario.moving_mass),
-        VS=f.stribeck_velocity,
-        sigma0=f.sigma0,
-        sigma1=f.sigma1,
-        alpha=f.dahl_exponent,
-    )
-    return law.kernel_id, law.stops_on_reversal, coeffs
+class BlockArguments(NamedTuple):
+    """The arguments of :func:`ehsa.core.stepping.run_steps` after the signals, the step,
+    the sampling and the settling band, by name: each block's kernel id and
+    coefficients, the digital loop, the sensor noise and the initial state."""
+
+    controller: int
+    ctrl: kernel.ControllerCoeffs
+    digital: kernel.DigitalCoeffs | None
+    noise: np.ndarray
+    spool: int
+    characteristic: int
+    valve: kernel.ServovalveCoeffs
+    friction: int
+    stop_rule: bool
+    fric: kernel.FrictionCoeffs
+    fluid: int
+    stops: int
+    jack: kernel.ActuatorCoeffs
+    initial: kernel.InitialState
 
 
-def kernel_arguments(scenario: _Scenario) -> tuple:
-    """The arguments of :func:`ehsa.core.stepping.run_steps` (servomechanism) or
-    :func:`~ehsa.core.stepping.run_mechanism` (bench) for ``scenario``: signals sampled
-    on the grid, kernel ids and coefficient tuples."""
-    solver = scenario.solver
-    steps, dt = solver.steps, solver.dt
+#: What the runs of one batch-core call share (the kernel ids and the digital loop; the
+#: sensor noise is empty for all of them), and what each run has its own row of, with
+#: the names :func:`ehsa.core.stepping.run_batch` takes those rows by.
+SHARED_BLOCKS = ("controller", "digital", "spool", "characteristic", "friction", "stop_rule",
+                 "fluid", "stops")
+PER_RUN_BLOCKS = ("ctrl", "valve", "fric", "jack", "initial")
+BATCH_NAMES = {"ctrl": "ctrls", "valve": "valves", "fric": "frics", "jack": "jacks", "initial": "initials"}
+
+
+def kernel_call(scenario: _Scenario) -> tuple:
+    """The compiled loop of ``scenario``'s kind and its keyword arguments:
+    ``run(**arguments)`` steps it as :func:`simulate` does (degradations folded in)."""
     if isinstance(scenario, MechanismScenario):
-        friction, stop_rule, fric = friction_arguments(scenario)
-        m = scenario.mechanism
-        mech = kernel.MechanismCoeffs(
-            m=m.mass, k=m.stiffness, c=m.damping, va=m.anchor_velocity,
-            vb=m.belt_velocity, x0=m.initial_position, v0=m.initial_velocity,
-        )
-        return scenario.force.sample(steps, dt), dt, solver.output_every, mech, friction, stop_rule, fric
-    signals = scenario.command.sample(steps, dt), scenario.load.sample(steps, dt)
-    return (*signals, dt, solver.output_every, *servo_blocks(scenario))
+        return kernel.run_mechanism, bench_arguments(scenario)
+    return kernel.run_steps, servo_arguments(scenario.effective())
 
 
-def servo_blocks(scenario: Scenario) -> tuple:
-    """The servomechanism's kernel ids, coefficients and start: the arguments of
-    :func:`ehsa.core.stepping.run_steps` after the signals, the step and the sampling."""
-    control, valve, jack = scenario.controller, scenario.servovalve, scenario.actuator
-    friction, stop_rule, fric = friction_arguments(scenario)
-    return (
-        CONTROLLERS[control.kind],
-        kernel.ControllerCoeffs(
-            GAP=control.proportional_gain,
-            GI=control.integral_gain,
-            GD=control.derivative_gain,
-            TF=control.derivative_filter_time,
-            GDJ=control.speed_gain,
-            CorMax=control.current_limit,
-        ),
-        digital_loop(scenario),
-        sensor_noise(scenario),
-        SPOOL_DYNAMICS[valve.dynamics],
-        VALVE_CHARACTERISTICS[valve.characteristic],
-        servovalve_coefficients(valve),
-        friction,
-        stop_rule,
-        fric,
-        FLUIDS[jack.fluid],
-        END_STOPS[jack.end_stops],
-        kernel.ActuatorCoeffs(
-            AJ=jack.piston_area,
-            MJ=jack.mass,
-            CJ=jack.viscous_coefficient,
-            CL=jack.leakage_coefficient,
-            KA=jack.aerodynamic_stiffness,
-            XJM=jack.stroke_limit,
-            BETA=jack.bulk_modulus,
-            V0=jack.chamber_volume,
-            KS=jack.stop_stiffness,
-            CS=jack.stop_damping,
-        ),
-        initial_state(scenario),
-    )
+def servo_arguments(scenario: Scenario) -> dict:
+    """The keyword arguments of :func:`ehsa.core.stepping.run_steps` for ``scenario``:
+    the signals sampled on the grid, the step, the sampling and the blocks."""
+    solver = scenario.solver
+    return {"com": scenario.command.sample(solver.steps, solver.dt),
+            "fr": scenario.load.sample(solver.steps, solver.dt), "dt": solver.dt,
+            "every": solver.output_every, "settling_band": metrics.SETTLING_BAND,
+            **block_arguments(scenario)._asdict()}
 
 
-def servovalve_coefficients(valve) -> kernel.ServovalveCoeffs:
-    """The kernel's servovalve coefficients of a ``[servovalve]`` table."""
-    return kernel.ServovalveCoeffs(
-        GM=valve.torque_motor_gain,
-        KFS=valve.feedback_spring,
-        TS=valve.time_constant,
-        WS=valve.natural_frequency,
-        ZS=valve.damping_ratio,
-        XSM=valve.spool_limit,
-        GP=valve.pressure_gain,
-        GQ=valve.flow_gain,
-        PS=valve.supply_pressure,
-        PR=valve.return_pressure,
-        KV=valve.orifice_coefficient,
-        CN=valve.null_leakage,
-        ITH=valve.threshold,
-        IHY=valve.hysteresis,
+def bench_arguments(scenario: MechanismScenario) -> dict:
+    """The keyword arguments of :func:`ehsa.core.stepping.run_mechanism` for ``scenario``."""
+    solver, m = scenario.solver, scenario.mechanism
+    law, stop_rule, coefficients = friction_arguments(scenario)
+    return {
+        "force": scenario.force.sample(solver.steps, solver.dt), "dt": solver.dt,
+        "every": solver.output_every,
+        "mech": kernel.MechanismCoeffs(m=m.mass, k=m.stiffness, c=m.damping, va=m.anchor_velocity,
+                                       vb=m.belt_velocity, x0=m.initial_position, v0=m.initial_velocity),
+        "friction": law, "stop_rule": stop_rule, "fric": coefficients,
+    }
+
+
+def block_arguments(scenario: Scenario) -> BlockArguments:
+    """Each block's kernel id (its record's) and coefficients (its family's), the
+    digital loop, the sensor noise and the initial state of ``scenario``."""
+    blocks = scenario.blocks
+    law, stop_rule, coefficients = friction_arguments(scenario)
+    return BlockArguments(
+        controller=blocks.controller.kernel_id,
+        ctrl=controller_coefficients(scenario.controller),
+        digital=digital_loop(scenario),
+        noise=sensor_noise(scenario),
+        spool=blocks.spool.kernel_id,
+        characteristic=blocks.characteristic.kernel_id,
+        valve=servovalve_coefficients(scenario.servovalve),
+        friction=law,
+        stop_rule=stop_rule,
+        fric=coefficients,
+        fluid=blocks.fluid.kernel_id,
+        stops=blocks.stops.kernel_id,
+        jack=actuator_coefficients(scenario.actuator),
+        initial=initial_state(scenario),
     )
 
 

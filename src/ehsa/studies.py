@@ -8,12 +8,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .blocks import FRICTION_LAWS
+from .blocks import FRICTION_LAWS, VALVE_CHARACTERISTICS
 from .core import stepping as kernel
 from ._memory import require_memory
 from .errors import ScenarioError, argument_error, finite_positive
+from .coefficients import friction_arguments, servovalve_coefficients
 from .result import Result
-from .simulation import friction_arguments, simulate
+from .simulation import simulate
 
 #: The fixed-step models that have an exact reference, in the order they are reported.
 REFERENCED_MODELS = [name for name, law in FRICTION_LAWS.items() if law.reference]
@@ -213,8 +214,6 @@ class ValveCurves:
 
 def valve_curves(scenario, points: int = 801) -> ValveCurves:
     """The orifice characteristic of ``scenario``'s valve beside its linear gains."""
-    from .simulation import servovalve_coefficients
-
     if scenario.kind != "ehsa":
         raise ScenarioError(f"scenario {scenario.source!r}: the valve curves need a servomechanism "
                             f"(kind = 'ehsa'), not kind = {scenario.kind!r}")
@@ -223,7 +222,7 @@ def valve_curves(scenario, points: int = 801) -> ValveCurves:
     xs = np.linspace(-v.spool_limit, v.spool_limit, points)
     pressure = np.array([kernel.orifice_pressure(x, 0.0, 0.0, coeffs) for x in xs])
     flow = np.array([kernel.orifice_load_flow(x, 0.0, coeffs) for x in xs])
-    gp, gq = v.model_copy(update={"characteristic": "orifice"}).null_gains
+    gp, gq = VALVE_CHARACTERISTICS["orifice"].null_gains(v)
     span = v.supply_pressure - v.return_pressure
     return ValveCurves(xs, pressure, flow, np.clip(v.pressure_gain * xs, -span, span),
                        v.flow_gain * xs, gp, gq)

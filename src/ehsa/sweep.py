@@ -58,7 +58,7 @@ from ._io import write_atomically, write_text_atomically
 from ._memory import require_memory, size_text
 from ._table import Table
 from .errors import ScenarioError, argument_error
-from .result import INTEGER_METRICS, KIND_METRICS, METRICS
+from .metrics import INTEGER_METRICS, KIND_METRICS, METRICS
 
 
 class _Law(Table):

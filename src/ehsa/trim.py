@@ -10,18 +10,17 @@ current makes that balance. Both are one-dimensional roots (scipy's brentq). A
 compressible fluid starts with the chambers at ``(PS + PR)/2 ± P12/2``.
 """
 
-from .blocks import VALVE_CHARACTERISTICS
+from .coefficients import servovalve_coefficients
 from .core import stepping as kernel
 from .errors import ScenarioError
 
 
 def _static_force(scenario, cor: float) -> float:
-    """``AJ·P12`` [N] at rest with the spool settled at ``GM/KFS·cor``."""
-    from .simulation import servovalve_coefficients
-
+    """``AJ·P12`` [N] at rest with the spool settled at ``GM/KFS·cor``: the valve's
+    characteristic at zero piston flow, its leakage included."""
     v, a = scenario.servovalve, scenario.actuator
     xs = v.torque_motor_gain / v.feedback_spring * cor
-    p12 = kernel.differential_pressure(VALVE_CHARACTERISTICS[v.characteristic], xs, 0.0,
+    p12 = kernel.differential_pressure(scenario.blocks.characteristic.kernel_id, xs, 0.0,
                                        a.piston_area, a.leakage_coefficient,
                                        servovalve_coefficients(v))
     return a.piston_area * p12
@@ -48,7 +47,7 @@ def initial_state(scenario) -> kernel.InitialState:
     if abs(com) > a.stroke_limit:
         raise _no_trim(f"the command at t = 0, {com:.4g} m, lies beyond ±actuator.stroke_limit = "
                        f"{a.stroke_limit:.4g} m")
-    integral = c.kind in ("pi", "pid")
+    integral = scenario.blocks.controller.integral
     if integral:
         xj = com
         residual = lambda cor: _static_force(scenario, cor) - fr - ka * xj  # noqa: E731
@@ -72,9 +71,8 @@ def initial_state(scenario) -> kernel.InitialState:
         raise _no_trim(f"the current {cor:.4g} A it needs reaches controller.current_limit = "
                        f"{limit:.4g} A")
     xs = v.torque_motor_gain / v.feedback_spring * cor
-    p12 = _static_force(scenario, cor) / a.piston_area
-    return kernel.InitialState(xs=xs, dxs=0.0, xj=xj, v=0.0, integral=integral_state,
-                               p1=middle + p12 / 2, p2=middle - p12 / 2)
+    p1, p2 = scenario.blocks.fluid.chamber_pressures(middle, _static_force(scenario, cor) / a.piston_area)
+    return kernel.InitialState(xs=xs, dxs=0.0, xj=xj, v=0.0, integral=integral_state, p1=p1, p2=p2)
 
 
 def _no_trim(why: str):
@@ -85,11 +83,10 @@ def _why_no_equilibrium(scenario, com: float, load: float, integral: bool) -> st
     """The limit that leaves no equilibrium: the jack's force, the current, or (without
     an integral term) the stroke the proportional error would need."""
     v, a, c = scenario.servovalve, scenario.actuator, scenario.controller
-    span = v.supply_pressure - (v.return_pressure if v.characteristic == "orifice" else 0.0)
+    span, formula = scenario.blocks.characteristic.pressure_span(v)
     most = a.piston_area * span
     if abs(load) >= most:
-        formula = "AJ·(PS − PR)" if v.characteristic == "orifice" else "AJ·PS"
-        return f"the load {load:.4g} N exceeds the jack's largest force {formula} = {most:.4g} N"
+        return f"the load {load:.4g} N exceeds the jack's largest force AJ·{formula} = {most:.4g} N"
     at_limit = abs(_static_force(scenario, c.current_limit))
     if abs(load) >= at_limit:
         return (f"the load {load:.4g} N needs more than the {at_limit:.4g} N the valve gives at "

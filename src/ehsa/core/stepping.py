@@ -73,15 +73,13 @@ MECHANISM_CHANNELS = ("x", "v", "force", "fatt", "ff")
 #: where the state first became non-finite (-1: never), and the step response towards
 #: the final command ``Com[N]`` from ``XJ[0]``: the steps where the jack first covers
 #: 10 % and 90 % of the way, the largest overshoot beyond ``Com[N]`` as a fraction of
-#: the way, the step after which it stays within :data:`SETTLING_BAND` of the way
-#: around ``Com[N]``, and the largest speed ``|DXJ|`` [m/s].
+#: the way, the step after which it stays within ``settling_band`` of the way around
+#: ``Com[N]``, and the largest speed ``|DXJ|`` [m/s].
 SERVO_SUMMARY = ("final_error", "sign_change_step", "rest_step", "reversals", "friction_work",
                  "diverged_step", "rise_start_step", "rise_end_step", "overshoot",
                  "settling_step", "peak_velocity")
 #: What :func:`run_mechanism` reports besides its traces, as :data:`SERVO_SUMMARY`.
 MECHANISM_SUMMARY = ("rest_step", "reversals", "friction_work", "diverged_step")
-#: The settling band of the step response: a fraction of the way from ``XJ[0]`` to ``Com[N]``.
-SETTLING_BAND = 0.02
 
 
 class ControllerCoeffs(NamedTuple):
@@ -228,6 +226,9 @@ def controller_current(kind, err, err_prev, dxj, integral, derivative, dt, c):
     integral ``I' = I + dt·GI·Err`` is integrated only while the output is unsaturated
     or the error drives it back (conditional integration, the anti-windup).
     """
+    if not (kind == CONTROLLER_P or kind == CONTROLLER_PI or kind == CONTROLLER_PD
+            or kind == CONTROLLER_PID or kind == CONTROLLER_P_SPEED):
+        raise ValueError("controller_current: unknown controller kernel id")
     u = c.GAP * err
     if kind == CONTROLLER_P_SPEED:
         u -= c.GDJ * dxj
@@ -288,8 +289,10 @@ def spool_position(kind, xs, dxs, cor, dt, c):
     elif kind == SPOOL_SECOND_ORDER:
         dxs = dxs + dt * (c.WS**2 * (xs_target - xs) - 2.0 * c.ZS * c.WS * dxs)
         xs = xs + dt * dxs
-    else:
+    elif kind == SPOOL_INSTANTANEOUS:
         xs, dxs = xs_target, 0.0
+    else:
+        raise ValueError("spool_position: unknown spool kernel id")
     if xs > c.XSM:
         return c.XSM, min(dxs, 0.0)
     if xs < -c.XSM:
@@ -344,6 +347,8 @@ def differential_pressure(characteristic, xs, dxj, AJ, CL, c):
     root of :func:`orifice_load_flow`."""
     if characteristic == VALVE_ORIFICE:
         return orifice_pressure(xs, AJ * dxj, CL, c)
+    if characteristic != VALVE_LINEAR:
+        raise ValueError("differential_pressure: unknown valve characteristic kernel id")
     p12 = c.GP * (xs - AJ * dxj / c.GQ)
     if CL != 0.0:
         p12 /= 1.0 + c.GP * CL / c.GQ
@@ -359,6 +364,8 @@ def chamber_flows(characteristic, xs, p1, p2, c):
     if characteristic == VALVE_LINEAR:
         flow = c.GQ * xs - c.GQ / c.GP * (p1 - p2)
         return flow, flow
+    if characteristic != VALVE_ORIFICE:
+        raise ValueError("chamber_flows: unknown valve characteristic kernel id")
     leak = c.CN * (p1 - p2)
     opening = c.KV * abs(xs)
     if xs >= 0.0:
@@ -477,7 +484,9 @@ def friction_force(kind, v, fatt, fr, z, c):
         return lugre_force(v, z, c)
     if kind == FRICTION_DAHL:
         return z
-    return 0.0
+    if kind == FRICTION_NONE:
+        return 0.0
+    raise ValueError("friction_force: unknown friction kernel id")
 
 
 @njit(cache=True)
@@ -488,7 +497,11 @@ def friction_state(kind, z, v, dt, c):
         return lugre_bristles(z, v, dt, c)
     if kind == FRICTION_DAHL:
         return dahl_force(z, v * dt, c)
-    return z
+    if (kind == FRICTION_NONE or kind == FRICTION_STICK_SLIP or kind == FRICTION_LOAD_SENSITIVE
+            or kind == FRICTION_DISCONTINUOUS or kind == FRICTION_HYPERVISCOUS
+            or kind == FRICTION_KARNOPP or kind == FRICTION_STRIBECK):
+        return z
+    raise ValueError("friction_state: unknown friction kernel id")
 
 
 # --------------------------------------------------------------- actuator (§2.3)
@@ -520,6 +533,64 @@ def inelastic_end_stops(xj, v, XJM):
     return xj, v
 
 
+# ------------------------------------------------ the fluid between valve and piston
+@njit(cache=True)
+def load_pressure(fluid, characteristic, xs, v, p1, p2, AJ, CL, c):
+    """The load pressure ``P12`` [Pa] acting on the piston this step, and the flows
+    into chamber 1 and out of chamber 2 [m³/s]. Incompressible: the valve's flow meets
+    the piston's and the leakage's (:func:`differential_pressure`), both flows
+    ``AJ·V + CL·P12``; compressible: ``P1 − P2`` of the chamber states, the flows
+    :func:`chamber_flows`."""
+    if fluid == FLUID_COMPRESSIBLE:
+        q1, q2 = chamber_flows(characteristic, xs, p1, p2, c)
+        return p1 - p2, q1, q2
+    if fluid == FLUID_INCOMPRESSIBLE:
+        p12 = differential_pressure(characteristic, xs, v, AJ, CL, c)
+        flow = AJ * v + CL * p12
+        return p12, flow, flow
+    raise ValueError("load_pressure: unknown fluid kernel id")
+
+
+@njit(cache=True)
+def chamber_pressures(fluid, p1, p2, q1, q2, p12, v_next, xj, dt, jack, valve):
+    """The chamber pressures [Pa] after a step. Compressible:
+    ``dP1/dt = β/V1·(Q1 − AJ·V − CL·P12)``, ``dP2/dt = β/V2·(AJ·V + CL·P12 − Q2)`` with
+    the step's new velocity, ``V1,2 = V0 ± AJ·XJ``, held within [PR, PS];
+    incompressible: unchanged (they are not states)."""
+    if fluid == FLUID_COMPRESSIBLE:
+        piston = jack.AJ * v_next + jack.CL * p12
+        p1 = _clamp(p1 + dt * jack.BETA / (jack.V0 + jack.AJ * xj) * (q1 - piston), valve.PR, valve.PS)
+        p2 = _clamp(p2 + dt * jack.BETA / (jack.V0 - jack.AJ * xj) * (piston - q2), valve.PR, valve.PS)
+        return p1, p2
+    if fluid == FLUID_INCOMPRESSIBLE:
+        return p1, p2
+    raise ValueError("chamber_pressures: unknown fluid kernel id")
+
+
+# ------------------------------------------------------------ the end stops (§4)
+@njit(cache=True)
+def stop_contact(stops, xj, v, fatt, jack):
+    """The active force with the stops' contact [N], and whether the stop holds the
+    jack (friction then zero, the stop carries ``Fatt``). Elastic: the contact force
+    :func:`elastic_stop_force` joins ``Fatt``; inelastic: :func:`pressed_on_stop`."""
+    if stops == STOPS_ELASTIC:
+        return fatt + elastic_stop_force(xj, v, jack), False
+    if stops == STOPS_INELASTIC:
+        return fatt, pressed_on_stop(xj, v, fatt, jack.XJM)
+    raise ValueError("stop_contact: unknown end-stops kernel id")
+
+
+@njit(cache=True)
+def stop_motion(stops, xj, v, XJM):
+    """Position [m] and velocity [m/s] after the stops: inelastic ones clamp
+    (:func:`inelastic_end_stops`), elastic ones act through their force only."""
+    if stops == STOPS_INELASTIC:
+        return inelastic_end_stops(xj, v, XJM)
+    if stops == STOPS_ELASTIC:
+        return xj, v
+    raise ValueError("stop_motion: unknown end-stops kernel id")
+
+
 # ------------------------------------------------------------------- the loop (§4)
 @njit(cache=True)
 def trace_rows(n_steps, every):
@@ -528,8 +599,8 @@ def trace_rows(n_steps, every):
 
 
 @njit(cache=True)
-def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, characteristic,
-              valve, friction, stop_rule, fric, fluid, stops, jack, initial):
+def run_steps(com, fr, dt, every, settling_band, controller, ctrl, digital, noise, spool,
+              characteristic, valve, friction, stop_rule, fric, fluid, stops, jack, initial):
     """Step the servomechanism from ``initial`` over the grid ``t[i] = i·dt``, ``i = 0…N``.
 
     ``com`` and ``fr`` hold the command [m] and the external load signal [N] at every
@@ -560,7 +631,6 @@ def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, chara
     n_steps = com.size - 1
     traces = np.empty((trace_rows(n_steps, every), len(TRACE_CHANNELS)))
     AJ, MJ, CJ, CL, KA, XJM = jack.AJ, jack.MJ, jack.CJ, jack.CL, jack.KA, jack.XJM
-    BETA, V0 = jack.BETA, jack.V0
 
     xs, dxs, xj, v, integral, p1, p2 = initial
     z, derivative, err_prev = 0.0, 0.0, com[0] - xj
@@ -573,7 +643,7 @@ def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, chara
     reversals, power_sum, diverged = 0, 0.0, -1
     x0, target = xj, com[n_steps]
     way = 1.0 / (target - x0) if target != x0 else 0.0  # the step response's scale [1/m]
-    band = SETTLING_BAND * abs(target - x0)
+    band = settling_band * abs(target - x0)
     rise_start, rise_end, overshoot, settled, peak_speed = -1, -1, 0.0, 0, 0.0
     for i in range(n_steps + 1):
         err = com[i] - xj
@@ -619,20 +689,9 @@ def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, chara
         acting, magnet = torque_motor_current(cor, magnet, valve)
         load = fr[i] + KA * xj if KA != 0.0 else fr[i]
         xs_next, dxs_next = spool_position(spool, xs, dxs, acting, dt, valve)
-        if fluid == FLUID_COMPRESSIBLE:
-            p12 = p1 - p2
-            q1, q2 = chamber_flows(characteristic, xs_next, p1, p2, valve)
-        else:
-            p12 = differential_pressure(characteristic, xs_next, v, AJ, CL, valve)
-            q1 = AJ * v + CL * p12
-        fatt = AJ * p12 - load - CJ * v
-        if stops == STOPS_ELASTIC:
-            fatt += elastic_stop_force(xj, v, jack)
-            ff = friction_force(friction, v, fatt, load, z, fric)
-        elif pressed_on_stop(xj, v, fatt, XJM):
-            ff = 0.0
-        else:
-            ff = friction_force(friction, v, fatt, load, z, fric)
+        p12, q1, q2 = load_pressure(fluid, characteristic, xs_next, v, p1, p2, AJ, CL, valve)
+        fatt, on_stop = stop_contact(stops, xj, v, AJ * p12 - load - CJ * v, jack)
+        ff = 0.0 if on_stop else friction_force(friction, v, fatt, load, z, fric)
 
         if i == next_row or i == n_steps:
             traces[row, 0] = com[i]
@@ -658,19 +717,13 @@ def run_steps(com, fr, dt, every, controller, ctrl, digital, noise, spool, chara
             break
         if stop_rule and v != 0.0 and v_next * v <= 0.0:
             v_next = 0.0
-        if stops == STOPS_ELASTIC:
-            xj_next = xj + dt * v_next
-        else:
-            xj_next, v_next = inelastic_end_stops(xj + dt * v_next, v_next, XJM)
+        xj_next, v_next = stop_motion(stops, xj + dt * v_next, v_next, XJM)
 
         if v * v_next < 0.0:
             reversals += 1
         power_sum += ff * v
         z = friction_state(friction, z, v_next, dt, fric)
-        if fluid == FLUID_COMPRESSIBLE:
-            piston = AJ * v_next + CL * p12
-            p1 = _clamp(p1 + dt * BETA / (V0 + AJ * xj) * (q1 - piston), valve.PR, valve.PS)
-            p2 = _clamp(p2 + dt * BETA / (V0 - AJ * xj) * (piston - q2), valve.PR, valve.PS)
+        p1, p2 = chamber_pressures(fluid, p1, p2, q1, q2, p12, v_next, xj, dt, jack, valve)
         xs, dxs, xj, v = xs_next, dxs_next, xj_next, v_next
 
     summary = np.empty(len(SERVO_SUMMARY))
@@ -772,8 +825,9 @@ N_INITIAL = len(InitialState._fields)
 
 
 @njit(cache=True, parallel=True)
-def run_batch(com, fr, dt, every, channels, controller, ctrls, digital, noise, spool,
-              characteristic, valves, friction, stop_rule, frics, fluid, stops, jacks, initials):
+def run_batch(com, fr, dt, every, settling_band, channels, controller, ctrls, digital, noise,
+              spool, characteristic, valves, friction, stop_rule, frics, fluid, stops, jacks,
+              initials):
     """Many servomechanism runs in one call, in parallel over the runs: they share the
     signals and the choice of blocks; row ``r`` of the 2-D float arrays ``ctrls``,
     ``valves``, ``frics``, ``jacks`` and ``initials`` holds run ``r``'s
@@ -792,7 +846,7 @@ def run_batch(com, fr, dt, every, channels, controller, ctrls, digital, noise, s
     summaries = np.empty((runs, len(SERVO_SUMMARY)))
     for r in prange(runs):
         run_traces, summary = run_steps(
-            com, fr, dt, stride, controller,
+            com, fr, dt, stride, settling_band, controller,
             ControllerCoeffs(*to_fixed_tuple(ctrls[r], N_CONTROLLER)), digital, noise, spool,
             characteristic, ServovalveCoeffs(*to_fixed_tuple(valves[r], N_SERVOVALVE)),
             friction, stop_rule, FrictionCoeffs(*to_fixed_tuple(frics[r], N_FRICTION)),

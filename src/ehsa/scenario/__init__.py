@@ -9,14 +9,13 @@ the stability limit of the explicit stepping (SPEC §4) are
 :class:`~ehsa.errors.ScenarioError`.
 
 ``tables`` holds the keys, ``kinds`` the two scenario classes and their cross-key
-checks, ``stability`` the step limits, ``loading`` the sources and error messages.
+checks, ``keys`` the dotted keys and their error messages, ``loading`` the sources.
 """
 
+from ..stability import compressible_step_limit, explicit_step_limit
+from .keys import SHAPED_TABLES, check_key, check_overrides
 from .kinds import SCENARIO_KINDS, MechanismScenario, Scenario, _Scenario
 from .loading import (
-    SHAPED_TABLES,
-    check_key,
-    check_overrides,
     key_unit,
     load_scenario,
     parse_override,
@@ -24,7 +23,6 @@ from .loading import (
     presets,
     reference_scenario,
 )
-from .stability import compressible_step_limit, explicit_step_limit
 
 __all__ = [
     "SCENARIO_KINDS",
@@ -34,9 +32,9 @@ __all__ = [
     "_Scenario",
     "check_key",
     "check_overrides",
-    "key_unit",
     "compressible_step_limit",
     "explicit_step_limit",
+    "key_unit",
     "load_scenario",
     "parse_override",
     "preset_description",

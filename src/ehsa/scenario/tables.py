@@ -6,13 +6,14 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from .._table import Table
-from ..blocks import CONTROLLERS, FLUIDS, FRICTION_LAWS, SPOOL_DYNAMICS, VALVE_CHARACTERISTICS
+from ..blocks import CONTROLLERS, END_STOPS, FLUIDS, FRICTION_LAWS, SPOOL_DYNAMICS, VALVE_CHARACTERISTICS
 
 FrictionModel = Literal[tuple(FRICTION_LAWS)]
 SpoolDynamics = Literal[tuple(SPOOL_DYNAMICS)]
 ControllerKind = Literal[tuple(CONTROLLERS)]
 ValveCharacteristic = Literal[tuple(VALVE_CHARACTERISTICS)]
 Fluid = Literal[tuple(FLUIDS)]
+EndStopsKind = Literal[tuple(END_STOPS)]
 
 #: The most steps a run may have: step indices stay exact in a float64 (2⁵³).
 MAX_STEPS = 2.0**53
@@ -144,12 +145,9 @@ class Servovalve(Table):
 
     @property
     def null_gains(self) -> tuple[float, float]:
-        """``(GP, GQ)`` at null [Pa/m, m²/s]: the linear gains, or those the orifice
-        characteristic implies: ``GQ = KV·√((PS − PR)/2)``, ``GP = GQ/CN``."""
-        if self.characteristic == "linear":
-            return self.pressure_gain, self.flow_gain
-        flow = self.orifice_coefficient * math.sqrt(self.supply_pressure - self.return_pressure) / math.sqrt(2)
-        return flow / self.null_leakage, flow
+        """``(GP, GQ)`` at null [Pa/m, m²/s] of its characteristic
+        (:meth:`ehsa.blocks.Characteristic.null_gains`)."""
+        return VALVE_CHARACTERISTICS[self.characteristic].null_gains(self)
 
 
 class Actuator(Table):
@@ -161,7 +159,7 @@ class Actuator(Table):
     leakage_coefficient: float = Field(ge=0, description="CL [m³/(s·Pa)], across the piston")
     aerodynamic_stiffness: float = Field(description="KA [N/m]: the load grows by KA·XJ")
     stroke_limit: float = Field(gt=0, description="XJM [m]")
-    end_stops: Literal["inelastic", "elastic"] = Field(description="end-stop model")
+    end_stops: EndStopsKind = Field(description="end-stop model")
     stop_stiffness: float = Field(gt=0, description="KS [N/m], elastic stops")
     stop_damping: float = Field(ge=0, description="CS [N·s/m], elastic stops")
     fluid: Fluid = Field(description="incompressible, or compressible chambers")
@@ -227,7 +225,7 @@ class Friction(Table):
     @model_validator(mode="after")
     def _static_at_least_dynamic(self):
         reads = FRICTION_LAWS[self.model].keys
-        if "static_force" in reads and "dynamic_force" in reads and self.static_force < self.dynamic_force:
+        if {"friction.static_force", "friction.dynamic_force"} <= set(reads) and self.static_force < self.dynamic_force:
             raise ValueError(
                 f"friction.static_force = {self.static_force!r}: must be ≥ "
                 f"friction.dynamic_force = {self.dynamic_force!r}"
@@ -242,12 +240,3 @@ class Friction(Table):
             return dt * (self.static_force + self.dynamic_force) / (2 * mass)
         return self.velocity_threshold
 
-    def added_stiffness(self) -> float:
-        """Stiffness the law adds at rest [N/m] (bristles), for the stability bound."""
-        key = FRICTION_LAWS[self.model].stiffness_key
-        return getattr(self, key) if key else 0.0
-
-    def added_damping(self) -> float:
-        """Damping the law adds [N·s/m] (bristles), for the stability bound."""
-        key = FRICTION_LAWS[self.model].damping_key
-        return getattr(self, key) if key else 0.0
