@@ -1,6 +1,9 @@
-"""The base of every configuration table: strict, closed, immutable."""
+"""The base of every configuration table (strict, closed, immutable) and the one place
+a key is described: :func:`key`."""
 
-from pydantic import BaseModel, ConfigDict
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field
 
 
 class Table(BaseModel):
@@ -8,3 +11,14 @@ class Table(BaseModel):
     errors (an integer is accepted where a float is expected)."""
 
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+
+def key(description: str, symbol: str | None = None, unit: str = "", allowed: str | None = None,
+        **constraints: Any) -> Any:
+    """A scenario key, described once: what it is, its ``symbol`` (the paper's, where it
+    has one), its SI ``unit`` (``"-"`` for a ratio, ``"signal"`` for a signal's values,
+    in the unit of what the signal drives) and pydantic's ``constraints`` (``gt``,
+    ``ge``…), with ``allowed`` where a cross-key check says more than they do. The
+    README's key tables, ``ehsa keys`` and ``ehsa show``'s comments are made from it."""
+    extra = {"symbol": symbol, "unit": unit, "allowed": allowed}
+    return Field(description=description, json_schema_extra=extra, **constraints)

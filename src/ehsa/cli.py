@@ -59,10 +59,32 @@ def presets_command() -> None:
 
 @app.command()
 def show(scenario: ScenarioArg, set_: SetOption = None) -> None:
-    """Print the resolved scenario as TOML."""
+    """Print the resolved scenario as TOML, each key with its symbol, unit, allowed
+    range and meaning in a comment."""
     from .scenario import load_scenario
+    from .scenario.describe import commented_toml
 
-    typer.echo(load_scenario(scenario, _overrides(set_)).to_toml(), nl=False)
+    typer.echo(commented_toml(load_scenario(scenario, _overrides(set_))), nl=False)
+
+
+@app.command()
+def keys(
+    table: Annotated[str | None, typer.Argument(help="one table, e.g. friction")] = None,
+    kind: Annotated[str, typer.Option(help="scenario kind: ehsa or mechanism")] = "ehsa",
+) -> None:
+    """List every scenario key: symbol, unit, default, allowed values and meaning."""
+    from .scenario import SCENARIO_KINDS
+    from .scenario.describe import key_infos
+
+    if kind not in SCENARIO_KINDS:
+        raise ScenarioError(f"--kind = {kind!r}: must be one of {', '.join(map(repr, SCENARIO_KINDS))}")
+    infos = key_infos(kind, table)
+    if not infos:
+        tables = sorted({info.key.partition(".")[0] for info in key_infos(kind)})
+        raise ScenarioError(f"table {table!r}: not a table of a {kind!r} scenario (tables: {', '.join(tables)})")
+    _print_table(["key", "symbol", "default", "unit", "allowed", "meaning"],
+                 [[i.key, i.symbol, "–" if i.default is None else str(i.default), i.unit,
+                   i.allowed.replace("`", "'"), i.description] for i in infos], numbers=False)
 
 
 @app.command()
@@ -118,11 +140,13 @@ ModelsOption = Annotated[
 OutOption = Annotated[Path, typer.Option(help="output folder")]
 
 
-def _print_table(header: list[str], rows: list[list[str]]) -> None:
+def _print_table(header: list[str], rows: list[list[str]], numbers: bool = True) -> None:
+    """Columns padded to their widest cell: the first left-aligned, the others right-
+    aligned (numbers) or left-aligned (text)."""
     widths = [max(len(h), *(len(r[j]) for r in rows)) for j, h in enumerate(header)]
     for line in [header, *rows]:
-        typer.echo("  ".join(cell.rjust(w) if j else cell.ljust(w)
-                             for j, (cell, w) in enumerate(zip(line, widths))))
+        typer.echo("  ".join(cell.rjust(w) if j and numbers else cell.ljust(w)
+                             for j, (cell, w) in enumerate(zip(line, widths))).rstrip())
 
 
 def _g(value, digits=4) -> str:

@@ -13,7 +13,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field, PrivateAttr, model_validator
 
-from ._table import Table
+from ._table import Table, key
 
 
 class _Signal(Table):
@@ -31,10 +31,10 @@ class StepSignal(_Signal):
     On the grid ``t[i] = i·dt`` the new value holds from index ``round(time/dt)``.
     """
 
-    kind: Literal["step"] = Field(description="signal shape")
-    initial: float = Field(description="value before the step [signal]")
-    amplitude: float = Field(description="final value [signal]")
-    time: float = Field(ge=0, description="switching time [s]")
+    kind: Literal["step"] = key("signal shape")
+    initial: float = key("value before the step", unit="signal", allowed="any")
+    amplitude: float = key("final value", unit="signal", allowed="any")
+    time: float = key("switching time", unit="s", ge=0)
 
     def sample(self, steps: int, dt: float) -> np.ndarray:
         """Values at ``t[i] = i·dt`` for ``i = 0 … steps``."""
@@ -67,11 +67,11 @@ class RampSignal(_ContinuousSignal):
     """``initial`` until ``time`` [s], then linear to ``amplitude`` (the final value)
     over ``duration`` [s], then constant."""
 
-    kind: Literal["ramp"] = Field(description="signal shape")
-    initial: float = Field(description="value before the ramp [signal]")
-    amplitude: float = Field(description="final value [signal]")
-    time: float = Field(ge=0, description="start of the ramp [s]")
-    duration: float = Field(gt=0, description="length of the ramp [s]")
+    kind: Literal["ramp"] = key("signal shape")
+    initial: float = key("value before the ramp", unit="signal", allowed="any")
+    amplitude: float = key("final value", unit="signal", allowed="any")
+    time: float = key("start of the ramp", unit="s", ge=0)
+    duration: float = key("length of the ramp", unit="s", gt=0)
 
     def _at(self, t: np.ndarray) -> np.ndarray:
         fraction = np.clip((t - self.time) / self.duration, 0.0, 1.0)
@@ -85,12 +85,12 @@ class SineSignal(_ContinuousSignal):
     """``offset`` until ``time`` [s], then
     ``offset + amplitude·sin(2π·frequency·(t − time) + phase)``."""
 
-    kind: Literal["sine"] = Field(description="signal shape")
-    offset: float = Field(description="mean value [signal]")
-    amplitude: float = Field(description="amplitude [signal]")
-    frequency: float = Field(gt=0, description="frequency [Hz]")
-    phase: float = Field(description="phase at the start [rad]")
-    time: float = Field(ge=0, description="start [s]")
+    kind: Literal["sine"] = key("signal shape")
+    offset: float = key("mean value", unit="signal", allowed="any")
+    amplitude: float = key("amplitude", unit="signal", allowed="any")
+    frequency: float = key("frequency", unit="Hz", gt=0)
+    phase: float = key("phase at the start", unit="rad", allowed="any")
+    time: float = key("start", unit="s", ge=0)
 
     def _at(self, t: np.ndarray) -> np.ndarray:
         started = t >= self.time
@@ -106,13 +106,13 @@ class ChirpSignal(_ContinuousSignal):
     ``duration`` [s] from ``time`` [s]: ``offset + amplitude·sin(2π·(f0·τ + (f1 −
     f0)·τ²/(2·duration)))``, ``τ = t − time``; ``offset`` outside the sweep."""
 
-    kind: Literal["chirp"] = Field(description="signal shape")
-    offset: float = Field(description="mean value [signal]")
-    amplitude: float = Field(description="amplitude [signal]")
-    start_frequency: float = Field(gt=0, description="f0 [Hz]")
-    end_frequency: float = Field(gt=0, description="f1 [Hz]")
-    duration: float = Field(gt=0, description="sweep length [s]")
-    time: float = Field(ge=0, description="start [s]")
+    kind: Literal["chirp"] = key("signal shape")
+    offset: float = key("mean value", unit="signal", allowed="any")
+    amplitude: float = key("amplitude", unit="signal", allowed="any")
+    start_frequency: float = key("frequency at the start", "f0", "Hz", gt=0)
+    end_frequency: float = key("frequency at the end", "f1", "Hz", gt=0)
+    duration: float = key("sweep length", unit="s", gt=0)
+    time: float = key("start", unit="s", ge=0)
 
     def _at(self, t):
         tau = t - self.time
@@ -129,12 +129,12 @@ class SquareSignal(_ContinuousSignal):
     """From ``time`` [s], ``offset + amplitude`` for the first ``duty`` fraction of each
     period ``1/frequency``, ``offset − amplitude`` for the rest; ``offset`` before."""
 
-    kind: Literal["square"] = Field(description="signal shape")
-    offset: float = Field(description="mean level [signal]")
-    amplitude: float = Field(description="half the peak-to-peak [signal]")
-    frequency: float = Field(gt=0, description="[Hz]")
-    duty: float = Field(gt=0, lt=1, description="fraction of the period at the high level [-]")
-    time: float = Field(ge=0, description="start [s]")
+    kind: Literal["square"] = key("signal shape")
+    offset: float = key("mean level", unit="signal", allowed="any")
+    amplitude: float = key("half the peak-to-peak", unit="signal", allowed="any")
+    frequency: float = key("frequency", unit="Hz", gt=0)
+    duty: float = key("fraction of the period at the high level", unit="-", gt=0, lt=1)
+    time: float = key("start", unit="s", ge=0)
 
     def _at(self, t):
         phase = np.mod((t - self.time) * self.frequency, 1.0)
@@ -154,10 +154,11 @@ class TableSignal(_ContinuousSignal):
     taken from the scenario's folder). The file is read when the scenario is loaded:
     the run uses the data of that moment."""
 
-    kind: Literal["table"] = Field(description="signal shape")
-    times: list[float] | None = Field(default=None, description="sample times [s], increasing")
-    values: list[float] | None = Field(default=None, description="sample values [signal]")
-    file: str | None = Field(default=None, description="CSV file (time, value)")
+    kind: Literal["table"] = key("signal shape")
+    times: list[float] | None = key("sample times", unit="s", default=None, allowed="increasing strictly")
+    values: list[float] | None = key("sample values", unit="signal", default=None, allowed="finite")
+    file: str | None = key("CSV file of two columns, time and value (instead of times and values)",
+                           default=None, allowed="a file")
 
     _table: tuple = PrivateAttr(default=())
     _digest: str = PrivateAttr(default="")

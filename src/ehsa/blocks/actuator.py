@@ -155,18 +155,13 @@ END_STOPS = {
 }
 
 
+#: Each field of the kernel's ``ActuatorCoeffs`` and the ``[actuator]`` key it takes.
+COEFFICIENT_KEYS = {"AJ": "piston_area", "MJ": "mass", "CJ": "viscous_coefficient",
+                    "CL": "leakage_coefficient", "KA": "aerodynamic_stiffness", "XJM": "stroke_limit",
+                    "BETA": "bulk_modulus", "V0": "chamber_volume", "KS": "stop_stiffness",
+                    "CS": "stop_damping"}
+
+
 def coefficients(actuator: Any) -> dict[str, float]:
     """The kernel's ``ActuatorCoeffs`` of an ``[actuator]`` table, field by field."""
-    a = actuator
-    return {
-        "AJ": a.piston_area,
-        "MJ": a.mass,
-        "CJ": a.viscous_coefficient,
-        "CL": a.leakage_coefficient,
-        "KA": a.aerodynamic_stiffness,
-        "XJM": a.stroke_limit,
-        "BETA": a.bulk_modulus,
-        "V0": a.chamber_volume,
-        "KS": a.stop_stiffness,
-        "CS": a.stop_damping,
-    }
+    return {field: getattr(actuator, key) for field, key in COEFFICIENT_KEYS.items()}

@@ -56,17 +56,14 @@ class ControlLaw(Block):
         return current
 
 
+#: Each field of the kernel's ``ControllerCoeffs`` and the ``[controller]`` key it takes.
+COEFFICIENT_KEYS = {"GAP": "proportional_gain", "GI": "integral_gain", "GD": "derivative_gain",
+                    "TF": "derivative_filter_time", "GDJ": "speed_gain", "CorMax": "current_limit"}
+
+
 def coefficients(controller: Any) -> dict[str, float]:
     """The kernel's ``ControllerCoeffs`` of a ``[controller]`` table, field by field."""
-    c = controller
-    return {
-        "GAP": c.proportional_gain,
-        "GI": c.integral_gain,
-        "GD": c.derivative_gain,
-        "TF": c.derivative_filter_time,
-        "GDJ": c.speed_gain,
-        "CorMax": c.current_limit,
-    }
+    return {field: getattr(controller, key) for field, key in COEFFICIENT_KEYS.items()}
 
 
 CONTROLLERS = {

@@ -41,22 +41,20 @@ class FrictionLaw(Block):
         return {f"friction.{key}": getattr(scenario.friction, key)} if key else {}
 
 
+#: Each field of the kernel's ``FrictionCoeffs`` and the ``[friction]`` key it takes
+#: (``velocity_threshold``: Karnopp's band ``DV``, "auto" resolved for the step and mass).
+COEFFICIENT_KEYS = {"FSJ": "static_force", "FDJ": "dynamic_force", "CHV": "viscous_gain",
+                    "eta_opp": "opposing_efficiency", "eta_aid": "aiding_efficiency",
+                    "DV": "velocity_threshold", "VS": "stribeck_velocity", "sigma0": "sigma0",
+                    "sigma1": "sigma1", "alpha": "dahl_exponent"}
+
+
 def coefficients(scenario: Any) -> dict[str, float]:
-    """The kernel's ``FrictionCoeffs`` of a scenario, field by field: the
-    ``[friction]`` keys, and Karnopp's band ``DV`` resolved for the step and the mass."""
+    """The kernel's ``FrictionCoeffs`` of a scenario, field by field."""
     f = scenario.friction
-    return {
-        "FSJ": f.static_force,
-        "FDJ": f.dynamic_force,
-        "CHV": f.viscous_gain,
-        "eta_opp": f.opposing_efficiency,
-        "eta_aid": f.aiding_efficiency,
-        "DV": f.velocity_band(scenario.solver.dt, scenario.moving_mass),
-        "VS": f.stribeck_velocity,
-        "sigma0": f.sigma0,
-        "sigma1": f.sigma1,
-        "alpha": f.dahl_exponent,
-    }
+    values = {field: getattr(f, key) for field, key in COEFFICIENT_KEYS.items()}
+    values["DV"] = f.velocity_band(scenario.solver.dt, scenario.moving_mass)
+    return values
 
 
 FRICTION_LAWS = {

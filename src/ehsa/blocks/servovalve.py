@@ -158,22 +158,15 @@ VALVE_CHARACTERISTICS = {
 }
 
 
+#: Each field of the kernel's ``ServovalveCoeffs`` and the ``[servovalve]`` key it takes
+#: (``orifice_coefficient``: ``KV``, derived from the rated flow and drop).
+COEFFICIENT_KEYS = {"GM": "torque_motor_gain", "KFS": "feedback_spring", "TS": "time_constant",
+                    "WS": "natural_frequency", "ZS": "damping_ratio", "XSM": "spool_limit",
+                    "GP": "pressure_gain", "GQ": "flow_gain", "PS": "supply_pressure",
+                    "PR": "return_pressure", "KV": "orifice_coefficient", "CN": "null_leakage",
+                    "ITH": "threshold", "IHY": "hysteresis"}
+
+
 def coefficients(servovalve: Any) -> dict[str, float]:
     """The kernel's ``ServovalveCoeffs`` of a ``[servovalve]`` table, field by field."""
-    v = servovalve
-    return {
-        "GM": v.torque_motor_gain,
-        "KFS": v.feedback_spring,
-        "TS": v.time_constant,
-        "WS": v.natural_frequency,
-        "ZS": v.damping_ratio,
-        "XSM": v.spool_limit,
-        "GP": v.pressure_gain,
-        "GQ": v.flow_gain,
-        "PS": v.supply_pressure,
-        "PR": v.return_pressure,
-        "KV": v.orifice_coefficient,
-        "CN": v.null_leakage,
-        "ITH": v.threshold,
-        "IHY": v.hysteresis,
-    }
+    return {field: getattr(servovalve, key) for field, key in COEFFICIENT_KEYS.items()}

@@ -127,8 +127,8 @@ def _anchor_files(layer: dict[str, Any], folder: Path) -> None:
 
 def key_unit(kind: str, key: str) -> str:
     """The SI unit of the dotted scenario ``key`` of a scenario ``kind`` (``"N"``,
-    ``"m²/s"``; ``"-"`` for a ratio; ``""`` where none is stated), from its field's
-    description (a signal's values in the unit of what it drives, :data:`SIGNAL_UNITS`)."""
+    ``"m²/s"``; ``"-"`` for a ratio; ``""`` where it has none), from its field (a
+    signal's values in the unit of what it drives, :data:`SIGNAL_UNITS`)."""
     table, _, name = key.partition(".")
     field = SCENARIO_KINDS[kind].model_fields.get(table)
     if field is None:
@@ -136,13 +136,11 @@ def key_unit(kind: str, key: str) -> str:
     members = typing.get_args(field.annotation) or (field.annotation,)
     for member in members:
         described = getattr(member, "model_fields", {}).get(name)
-        if described is not None and described.description and "[" in described.description:
-            unit = described.description.split("[", 1)[1].split("]", 1)[0]
+        if described is not None:
+            unit = (described.json_schema_extra or {}).get("unit", "")
             return SIGNAL_UNITS.get(table, unit) if unit == "signal" else unit
     return ""
 
 
 #: The unit of each signal table's values.
 SIGNAL_UNITS = {"command": "m", "load": "N", "force": "N"}
-
-

@@ -3,9 +3,9 @@
 import math
 from typing import Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import field_validator, model_validator
 
-from .._table import Table
+from .._table import Table, key
 from ..blocks import CONTROLLERS, END_STOPS, FLUIDS, FRICTION_LAWS, SPOOL_DYNAMICS, VALVE_CHARACTERISTICS
 
 FrictionModel = Literal[tuple(FRICTION_LAWS)]
@@ -22,12 +22,11 @@ MAX_STEPS = 2.0**53
 class Solver(Table):
     """The grid ``t[i] = i·dt``, ``i = 0 … round(duration/dt)``, and the method."""
 
-    dt: float = Field(gt=0, description="integration step [s]")
-    duration: float = Field(gt=0, description="simulated time [s]")
-    output_dt: float = Field(gt=0, description="trace sampling interval [s], k·dt")
-    method: Literal["fixed-step", "event"] = Field(
-        description="the reference stepping, or the event-located exact solution"
-    )
+    dt: float = key("integration step", "dt", "s", gt=0, allowed="> 0 and below the stability limit")
+    duration: float = key("simulated time", unit="s", gt=0)
+    output_dt: float = key("trace sampling interval", unit="s", gt=0, allowed="a whole multiple of dt")
+    method: Literal["fixed-step", "event"] = key(
+        "the reference stepping (SPEC §4), or the event-located exact solution")
 
     @property
     def steps(self) -> int:
@@ -67,67 +66,73 @@ class Solver(Table):
 class ServoSolver(Solver):
     """The servomechanism's solver table: the grid, the method and the initial state."""
 
-    initial_state: Literal["given", "trim"] = Field(
-        description="start from the initial_* keys, or in equilibrium under the initial "
-        "command and load"
-    )
+    initial_state: Literal["given", "trim"] = key(
+        "start from the initial_* keys, or in equilibrium under the command and load at t = 0")
 
 
 class Controller(Table):
     """Position control (:data:`ehsa.blocks.CONTROLLERS`), saturated to ``±CorMax``."""
 
-    kind: ControllerKind = Field(description="control law")
-    proportional_gain: float = Field(ge=0, description="GAP [A/m]")
-    integral_gain: float = Field(ge=0, description="GI [A/(m·s)], pi and pid")
-    derivative_gain: float = Field(ge=0, description="GD [A·s/m], pd and pid")
-    derivative_filter_time: float = Field(ge=0, description="TF [s], pd and pid")
-    speed_gain: float = Field(ge=0, description="GDJ [A·s/m], p-speed")
-    current_limit: float = Field(gt=0, description="CorMax [A]")
-    sample_time: float = Field(ge=0, description="[s], k·dt; 0: the controller runs every step")
-    delay: float = Field(ge=0, description="computation delay [s], k·dt")
+    kind: ControllerKind = key("control law")
+    proportional_gain: float = key("proportional gain", "GAP", "A/m", ge=0)
+    integral_gain: float = key("integral gain (pi, pid)", "GI", "A/(m·s)", ge=0)
+    derivative_gain: float = key("derivative gain (pd, pid)", "GD", "A·s/m", ge=0)
+    derivative_filter_time: float = key("derivative filter time constant (pd, pid)", "TF", "s", ge=0)
+    speed_gain: float = key("speed-loop gain (p-speed)", "GDJ", "A·s/m", ge=0)
+    current_limit: float = key("current saturation", "CorMax", "A", gt=0)
+    sample_time: float = key("sample period of a digital controller; 0: every step", unit="s", ge=0,
+                             allowed="≥ 0, a whole multiple of dt")
+    delay: float = key("computation delay", unit="s", ge=0, allowed="≥ 0, a whole multiple of dt")
 
 
 class Sensor(Table):
     """The position sensor the controller reads: delay, noise (seeded), quantisation."""
 
-    noise: float = Field(ge=0, description="standard deviation of white noise [m]")
-    seed: int = Field(ge=0, description="seed of the noise generator")
-    quantum: float = Field(ge=0, description="resolution [m]; 0: none")
-    delay: float = Field(ge=0, description="[s], k·dt")
+    noise: float = key("standard deviation of white noise", unit="m", ge=0)
+    seed: int = key("seed of the noise generator", unit="-", ge=0)
+    quantum: float = key("resolution; 0: none", unit="m", ge=0)
+    delay: float = key("delay of the reading", unit="s", ge=0, allowed="≥ 0, a whole multiple of dt")
 
 
 class Degradation(Table):
     """Wear and faults for health monitoring, each acting on the parameters it degrades
     (all 0 for a healthy servo; see ``Scenario.effective``)."""
 
-    friction_growth: float = Field(gt=-1, description="FSJ and FDJ grow by this fraction [-] (seal wear)")
-    torque_motor_loss: float = Field(ge=0, lt=1, description="GM falls by this fraction [-] (magnet or coil)")
-    spool_leakage: float = Field(ge=0, description="spool–sleeve leakage [m³/(s·Pa)] added at null (wear): the pressure gain falls")
-    flow_gain_loss: float = Field(ge=0, lt=1, description="GQ (orifice: rated flow) falls by this fraction [-] (contamination)")
-    supply_pressure_drop: float = Field(ge=0, lt=1, description="PS falls by this fraction [-]; the valve gains follow √PS")
+    friction_growth: float = key("FSJ and FDJ grow by this fraction (seal wear)", unit="-", gt=-1)
+    torque_motor_loss: float = key("GM falls by this fraction (magnet or coil)", unit="-", ge=0, lt=1)
+    spool_leakage: float = key("spool–sleeve leakage added at null (wear): the pressure gain falls",
+                               unit="m³/(s·Pa)", ge=0)
+    flow_gain_loss: float = key("GQ (orifice: the rated flow) falls by this fraction (contamination)",
+                                unit="-", ge=0, lt=1)
+    supply_pressure_drop: float = key("PS falls by this fraction; the valve's gains follow √PS",
+                                      unit="-", ge=0, lt=1)
 
 
 class Servovalve(Table):
     """Two-stage flapper-nozzle servovalve: torque motor, spool and linearised flow."""
 
-    dynamics: SpoolDynamics = Field(description="spool dynamics")
-    torque_motor_gain: float = Field(gt=0, description="GM [N/A]")
-    feedback_spring: float = Field(gt=0, description="KFS [N/m]")
-    time_constant: float = Field(gt=0, description="TS [s], first-order dynamics")
-    natural_frequency: float = Field(gt=0, description="ωS [rad/s], second-order dynamics")
-    damping_ratio: float = Field(ge=0, description="ζS [-], second-order dynamics")
-    spool_limit: float = Field(gt=0, description="XSM [m]")
-    pressure_gain: float = Field(gt=0, description="GP [Pa/m]")
-    flow_gain: float = Field(gt=0, description="GQ [m²/s]")
-    supply_pressure: float = Field(gt=0, description="PS [Pa]")
-    characteristic: ValveCharacteristic = Field(description="pressure–flow characteristic")
-    return_pressure: float = Field(ge=0, description="PR [Pa], orifice")
-    rated_flow: float = Field(gt=0, description="Qr [m³/s] at full opening and the rated drop, orifice")
-    rated_pressure_drop: float = Field(gt=0, description="Δpr [Pa] across the valve, orifice")
-    null_leakage: float = Field(gt=0, description="CN [m³/(s·Pa)], laminar, orifice")
-    threshold: float = Field(ge=0, description="torque-motor dead band [A]")
-    hysteresis: float = Field(ge=0, description="torque-motor hysteresis width [A]")
-    initial_position: float = Field(description="XS at t = 0 [m]")
+    dynamics: SpoolDynamics = key("spool dynamics")
+    torque_motor_gain: float = key("torque-motor gain", "GM", "N/A", gt=0)
+    feedback_spring: float = key("feedback spring stiffness", "KFS", "N/m", gt=0)
+    time_constant: float = key("spool time constant (first-order)", "TS", "s", gt=0,
+                               allowed="> 0; dt < 2·TS for a first-order spool")
+    natural_frequency: float = key("spool natural frequency (second-order)", "ωS", "rad/s", gt=0)
+    damping_ratio: float = key("spool damping ratio (second-order)", "ζS", "-", ge=0)
+    spool_limit: float = key("spool end stop", "XSM", "m", gt=0)
+    pressure_gain: float = key("pressure gain (linear characteristic)", "GP", "Pa/m", gt=0)
+    flow_gain: float = key("flow gain (linear characteristic)", "GQ", "m²/s", gt=0)
+    supply_pressure: float = key("supply pressure", "PS", "Pa", gt=0)
+    characteristic: ValveCharacteristic = key("pressure–flow characteristic")
+    return_pressure: float = key("return pressure (orifice, compressible)", "PR", "Pa", ge=0,
+                                 allowed="≥ 0, below supply_pressure")
+    rated_flow: float = key("flow at full opening and the rated drop (orifice)", "Qr", "m³/s", gt=0)
+    rated_pressure_drop: float = key("pressure drop across the valve at the rated flow (orifice)", "Δpr",
+                                     "Pa", gt=0)
+    null_leakage: float = key("laminar leakage at null (orifice)", "CN", "m³/(s·Pa)", gt=0)
+    threshold: float = key("torque-motor dead band", unit="A", ge=0)
+    hysteresis: float = key("torque-motor hysteresis width", unit="A", ge=0)
+    initial_position: float = key("spool position at t = 0", "XS", "m",
+                                  allowed="within ±spool_limit")
 
     @model_validator(mode="after")
     def _spool_inside(self):
@@ -153,20 +158,22 @@ class Servovalve(Table):
 class Actuator(Table):
     """Symmetric double-acting jack with inelastic end stops."""
 
-    piston_area: float = Field(gt=0, description="AJ [m²]")
-    mass: float = Field(gt=0, description="MJ [kg]")
-    viscous_coefficient: float = Field(ge=0, description="CJ [N·s/m]")
-    leakage_coefficient: float = Field(ge=0, description="CL [m³/(s·Pa)], across the piston")
-    aerodynamic_stiffness: float = Field(description="KA [N/m]: the load grows by KA·XJ")
-    stroke_limit: float = Field(gt=0, description="XJM [m]")
-    end_stops: EndStopsKind = Field(description="end-stop model")
-    stop_stiffness: float = Field(gt=0, description="KS [N/m], elastic stops")
-    stop_damping: float = Field(ge=0, description="CS [N·s/m], elastic stops")
-    fluid: Fluid = Field(description="incompressible, or compressible chambers")
-    bulk_modulus: float = Field(gt=0, description="β [Pa], compressible")
-    chamber_volume: float = Field(gt=0, description="V0 [m³], each chamber with its lines, jack centred")
-    initial_position: float = Field(description="XJ at t = 0 [m]")
-    initial_velocity: float = Field(description="DXJ at t = 0 [m/s]")
+    piston_area: float = key("piston area", "AJ", "m²", gt=0)
+    mass: float = key("moving mass", "MJ", "kg", gt=0)
+    viscous_coefficient: float = key("viscous coefficient", "CJ", "N·s/m", ge=0)
+    leakage_coefficient: float = key("leakage across the piston", "CL", "m³/(s·Pa)", ge=0)
+    aerodynamic_stiffness: float = key("aerodynamic spring: the load grows by KA·XJ", "KA", "N/m",
+                                       allowed="any")
+    stroke_limit: float = key("end-stop position", "XJM", "m", gt=0)
+    end_stops: EndStopsKind = key("end-stop model")
+    stop_stiffness: float = key("end-stop stiffness (elastic)", "KS", "N/m", gt=0)
+    stop_damping: float = key("end-stop damping (elastic)", "CS", "N·s/m", ge=0)
+    fluid: Fluid = key("rigid fluid, or compressible chambers")
+    bulk_modulus: float = key("bulk modulus (compressible)", "β", "Pa", gt=0)
+    chamber_volume: float = key("each chamber with its lines, jack centred (compressible)", "V0", "m³",
+                                gt=0, allowed="> AJ·XJM")
+    initial_position: float = key("jack position at t = 0", "XJ", "m", allowed="within ±stroke_limit")
+    initial_velocity: float = key("jack velocity at t = 0", "DXJ", "m/s", allowed="any")
 
     @model_validator(mode="after")
     def _jack_inside(self):
@@ -187,29 +194,32 @@ class Actuator(Table):
 class Mechanism(Table):
     """The friction test bench: a mass on a belt, a spring to an anchor, a damper."""
 
-    mass: float = Field(gt=0, description="m [kg]")
-    stiffness: float = Field(ge=0, description="k [N/m]")
-    damping: float = Field(ge=0, description="c [N·s/m], to ground")
-    anchor_velocity: float = Field(description="speed of the spring's far end [m/s]")
-    belt_velocity: float = Field(description="speed of the belt under the mass [m/s]")
-    initial_position: float = Field(description="x at t = 0 [m]")
-    initial_velocity: float = Field(description="v at t = 0 [m/s]")
+    mass: float = key("mass", "m", "kg", gt=0)
+    stiffness: float = key("spring stiffness", "k", "N/m", ge=0)
+    damping: float = key("damper to ground", "c", "N·s/m", ge=0)
+    anchor_velocity: float = key("speed of the spring's far end", unit="m/s", allowed="any")
+    belt_velocity: float = key("speed of the belt under the mass", unit="m/s", allowed="any")
+    initial_position: float = key("position at t = 0", "x", "m", allowed="any")
+    initial_velocity: float = key("velocity at t = 0", "v", "m/s", allowed="any")
 
 
 class Friction(Table):
     """Dry friction; the laws are in :data:`ehsa.blocks.FRICTION_LAWS`."""
 
-    model: FrictionModel = Field(description="friction law")
-    static_force: float = Field(ge=0, description="FSJ [N]")
-    dynamic_force: float = Field(ge=0, description="FDJ [N]")
-    viscous_gain: float = Field(gt=0, description="CHV [N·s/m], hyperviscous")
-    opposing_efficiency: float = Field(gt=0, le=1, description="ηopp [-], load-sensitive")
-    aiding_efficiency: float = Field(ge=-1, le=1, description="ηaid [-], load-sensitive")
-    velocity_threshold: float | Literal["auto"] = Field(description="DV [m/s] or 'auto', Karnopp")
-    stribeck_velocity: float = Field(gt=0, description="VS [m/s], Stribeck and LuGre")
-    sigma0: float = Field(gt=0, description="σ0 [N/m], LuGre and Dahl stiffness")
-    sigma1: float = Field(ge=0, description="σ1 [N·s/m], LuGre bristle damping")
-    dahl_exponent: float = Field(gt=0, description="α [-], Dahl")
+    model: FrictionModel = key("friction law")
+    static_force: float = key("static friction force", "FSJ", "N", ge=0, allowed="≥ dynamic_force")
+    dynamic_force: float = key("dynamic (sliding) friction force", "FDJ", "N", ge=0)
+    viscous_gain: float = key("viscous gain (hyperviscous)", "CHV", "N·s/m", gt=0)
+    opposing_efficiency: float = key("efficiency where the load opposes the motion (load-sensitive)",
+                                     "ηopp", "-", gt=0, le=1)
+    aiding_efficiency: float = key("efficiency where the load aids it (load-sensitive); ≤ 0: irreversible",
+                                   "ηaid", "-", ge=-1, le=1)
+    velocity_threshold: float | Literal["auto"] = key(
+        "stick band (Karnopp); 'auto': dt·(FSJ + FDJ)/(2·MJ)", "DV", "m/s", allowed="> 0 or 'auto'")
+    stribeck_velocity: float = key("Stribeck velocity (Stribeck, LuGre)", "VS", "m/s", gt=0)
+    sigma0: float = key("bristle stiffness (LuGre, Dahl)", "σ0", "N/m", gt=0)
+    sigma1: float = key("bristle damping (LuGre)", "σ1", "N·s/m", ge=0)
+    dahl_exponent: float = key("Dahl's exponent", "α", "-", gt=0)
 
     @field_validator("velocity_threshold", mode="before")
     @classmethod
