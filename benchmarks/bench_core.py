@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 import ehsa
+from ehsa.coefficients import kernel_id
 from ehsa.core import stepping as kernel
 from ehsa.simulation import kernel_call
 
@@ -49,12 +50,32 @@ def c_command(binary: Path) -> list[str]:
     law = ehsa.blocks.FRICTION_LAWS[s.friction.model]
     c, v, a, f = s.controller, s.servovalve, s.actuator, s.friction
     values = [
-        s.solver.steps, s.solver.output_every, 1, law.kernel_id, int(law.stops_on_reversal),
-        s.command.amplitude, s.load.amplitude, s.solver.dt,
-        c.proportional_gain, c.current_limit, v.torque_motor_gain, v.feedback_spring,
-        v.time_constant, v.spool_limit, v.pressure_gain, v.flow_gain, v.supply_pressure,
-        f.static_force, f.dynamic_force, f.viscous_gain, f.opposing_efficiency,
-        f.aiding_efficiency, a.piston_area, a.mass, a.viscous_coefficient, a.stroke_limit,
+        s.solver.steps,
+        s.solver.output_every,
+        1,
+        kernel_id(law),
+        int(law.stops_on_reversal),
+        s.command.amplitude,
+        s.load.amplitude,
+        s.solver.dt,
+        c.proportional_gain,
+        c.current_limit,
+        v.torque_motor_gain,
+        v.feedback_spring,
+        v.time_constant,
+        v.spool_limit,
+        v.pressure_gain,
+        v.flow_gain,
+        v.supply_pressure,
+        f.static_force,
+        f.dynamic_force,
+        f.viscous_gain,
+        f.opposing_efficiency,
+        f.aiding_efficiency,
+        a.piston_area,
+        a.mass,
+        a.viscous_coefficient,
+        a.stroke_limit,
     ]
     return [str(binary), *(repr(x) for x in values)]
 
@@ -67,6 +88,7 @@ def time_c(command: list[str]) -> tuple[float, list[str]]:
 PURE_PYTHON = """
 import json, time, ehsa
 from ehsa.core import stepping as kernel
+from ehsa.coefficients import kernel_id
 from ehsa.simulation import kernel_call
 run, args = kernel_call(ehsa.load_scenario("pcomg2", {"solver.duration": 1.0}))
 start = time.perf_counter()
@@ -86,8 +108,9 @@ print(json.dumps([imported - start, time.perf_counter() - imported]))
 
 
 def python_snippet(code: str, **env) -> object:
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, env={**os.environ, **env})
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env={**os.environ, **env}
+    )
     return json.loads(out.stdout)
 
 
@@ -115,9 +138,16 @@ def main() -> None:
         seconds, c_metrics = time_c(command)
         in_c = min(in_c, seconds)
     _, summary = kernel.run_steps(**args)
-    final_error, sign_change, rest, reversals = (summary[kernel.SERVO_SUMMARY.index(name)] for name in (
-        "final_error", "sign_change_step", "rest_step", "reversals"))
-    same = [repr(float(final_error)), str(int(sign_change)), str(int(rest)), str(int(reversals))] == c_metrics[:4]
+    final_error, sign_change, rest, reversals = (
+        summary[kernel.SERVO_SUMMARY.index(name)]
+        for name in ("final_error", "sign_change_step", "rest_step", "reversals")
+    )
+    same = [
+        repr(float(final_error)),
+        str(int(sign_change)),
+        str(int(rest)),
+        str(int(reversals)),
+    ] == c_metrics[:4]
     pure = python_snippet(PURE_PYTHON, NUMBA_DISABLE_JIT="1")
 
     cache = tempfile.mkdtemp(prefix="ehsa-bench-cache-")
@@ -137,20 +167,25 @@ def main() -> None:
     help_time = wall_time([str(EHSA), "--help"], rounds)
 
     ratio = compiled / in_c
-    print(f"ehsa {ehsa.__version__}: 1 s stick-slip run (pcomg2), dt = {SCENARIO.solver.dt:g} s, "
-          f"{steps} steps, best of {rounds}")
+    print(
+        f"ehsa {ehsa.__version__}: 1 s stick-slip run (pcomg2), dt = {SCENARIO.solver.dt:g} s, "
+        f"{steps} steps, best of {rounds}"
+    )
     print(f"{'compiled core (numba)':34s} {steps / compiled:14.4g} steps/s  {compiled * 1e3:9.2f} ms")
     print(f"{'pure Python (NUMBA_DISABLE_JIT=1)':34s} {steps / pure:14.4g} steps/s  {pure * 1e3:9.2f} ms")
     print(f"{'C loop (cc -O3)':34s} {steps / in_c:14.4g} steps/s  {in_c * 1e3:9.2f} ms")
     print(f"{'ratio ehsa/C (target ≤ 1.5)':34s} {ratio:14.3f}   {'met' if ratio <= 1.5 else 'MISSED'}")
-    print(f"{'C metrics equal the core':34s} {str(same):>14s}")
+    print(f"{'C metrics equal the core':34s} {same!s:>14s}")
     print(f"{'speed-up over pure Python':34s} {pure / compiled:14.1f}x")
     print(f"{'first call, compiling':34s} {first_call:14.3f} s  (import {import_cold:.3f} s)")
     print(f"{'first call, cached':34s} {cached_call:14.3f} s  (import {import_warm:.3f} s)")
-    print(f"{'ehsa run pcomg2 (target < 3 s)':34s} {end_to_end:14.3f} s  "
-          f"{'met' if end_to_end < 3 else 'MISSED'}")
-    print(f"{'ehsa --help (target < 0.5 s)':34s} {help_time:14.3f} s  "
-          f"{'met' if help_time < 0.5 else 'MISSED'}")
+    print(
+        f"{'ehsa run pcomg2 (target < 3 s)':34s} {end_to_end:14.3f} s  "
+        f"{'met' if end_to_end < 3 else 'MISSED'}"
+    )
+    print(
+        f"{'ehsa --help (target < 0.5 s)':34s} {help_time:14.3f} s  {'met' if help_time < 0.5 else 'MISSED'}"
+    )
 
 
 if __name__ == "__main__":

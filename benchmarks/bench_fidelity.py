@@ -20,9 +20,14 @@ LEVELS = {
     "orifice, incompressible": {"servovalve.characteristic": "orifice"},
     "linear, compressible": {"actuator.fluid": "compressible"},
     "orifice, compressible": {"servovalve.characteristic": "orifice", "actuator.fluid": "compressible"},
-    "full loop": {"servovalve.characteristic": "orifice", "actuator.fluid": "compressible",
-                  "controller.kind": "pid", "servovalve.dynamics": "second-order",
-                  "sensor.noise": 1e-8, "controller.sample_time": 1e-4},
+    "full loop": {
+        "servovalve.characteristic": "orifice",
+        "actuator.fluid": "compressible",
+        "controller.kind": "pid",
+        "servovalve.dynamics": "second-order",
+        "sensor.noise": 1e-8,
+        "controller.sample_time": 1e-4,
+    },
 }
 
 
@@ -30,8 +35,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5, help="repetitions (best is kept)")
     rounds = parser.parse_args().rounds
-    args = {name: kernel_call(ehsa.load_scenario("pcomg2", {**overrides, "solver.duration": 1.0}))[1]
-            for name, overrides in LEVELS.items()}
+    args = {
+        name: kernel_call(ehsa.load_scenario("pcomg2", {**overrides, "solver.duration": 1.0}))[1]
+        for name, overrides in LEVELS.items()
+    }
     best = dict.fromkeys(LEVELS, float("inf"))
     for name in LEVELS:
         kernel.run_steps(**args[name])  # compile or load

@@ -38,16 +38,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=3, help="repetitions (best is kept)")
     rounds = parser.parse_args().rounds
-    print(f"ehsa {ehsa.__version__}: servo = pcomg2 at dt = 1e-6 s, bench = belt-stick-slip at "
-          "dt = 1e-5 s; speed over 10^6 steps, max position error against the exact reference")
-    print(f"{'model':15s}" + "".join(f"{LABELS[c] + ' Msteps/s':>17s}{LABELS[c] + ' error [m]':>17s}"
-                                     for c in CASES))
+    print(
+        f"ehsa {ehsa.__version__}: servo = pcomg2 at dt = 1e-6 s, bench = belt-stick-slip at "
+        "dt = 1e-5 s; speed over 10^6 steps, max position error against the exact reference"
+    )
+    print(
+        f"{'model':15s}"
+        + "".join(f"{LABELS[c] + ' Msteps/s':>17s}{LABELS[c] + ' error [m]':>17s}" for c in CASES)
+    )
     references = {case: References(ehsa.load_scenario(case)) for case in CASES}
-    for model, law in FRICTION_LAWS.items():
+    for model in FRICTION_LAWS:
         line = f"{model:15s}"
         for case, dt in CASES.items():
-            long_run = ehsa.load_scenario(case, {"friction.model": model,
-                                                 "solver.duration": 1e6 * dt})
+            long_run = ehsa.load_scenario(case, {"friction.model": model, "solver.duration": 1e6 * dt})
             speed = steps_per_second(long_run, rounds)
             reference = references[case].of(model)
             if reference is None:

@@ -2,9 +2,9 @@
 
 Prints runs per second on one core; on all cores, as the batch core's numba threads in
 one process (the default of ``ehsa sweep``), also keeping two decimated traces per run,
-and as one single-threaded process per core (``--workers``); and on a Dask cluster of local workers (one per core), both as started
-(each worker imports ehsa and loads the compiled core) and once warm, as an existing
-cluster is. Parallel efficiency = one-core time / (cores × time).
+and as one single-threaded process per core (``--workers``); and on a Dask cluster of
+local workers (one per core), both as started (each worker imports ehsa and loads the
+compiled core) and once warm, as an existing cluster is. Parallel efficiency = one-core time / (cores × time).
 
 The per-run overhead is what a one-core sweep spends beyond the compiled stepping, timed
 inside that same sweep (every call of the batch core is timed), relative to the
@@ -93,18 +93,22 @@ def main() -> None:
         processes, _ = timed_sweep(cores, workers=cores)
         from distributed import LocalCluster
 
-        with LocalCluster(n_workers=cores, threads_per_worker=1, host="127.0.0.1",
-                          dashboard_address=None) as cluster:
+        with LocalCluster(
+            n_workers=cores, threads_per_worker=1, host="127.0.0.1", dashboard_address=None
+        ) as cluster:
             address = cluster.scheduler_address
             dask_cold, _ = timed_sweep(cores, scheduler=address)
             dask_warm = min(timed_sweep(cores, scheduler=address)[0] for _ in range(2))
 
     def line(label: str, seconds: float, note: str = "") -> None:
-        print(f"{label:34s}{runs / seconds:8.1f} runs/s   efficiency "
-              f"{one / seconds / cores * 100:5.1f} %{note}")
+        print(
+            f"{label:34s}{runs / seconds:8.1f} runs/s   efficiency {one / seconds / cores * 100:5.1f} %{note}"
+        )
 
-    print(f"ehsa {ehsa.__version__}: {runs} runs of pcomg2, {cores} cores, "
-          f"best of {args.repeats} for the first two")
+    print(
+        f"ehsa {ehsa.__version__}: {runs} runs of pcomg2, {cores} cores, "
+        f"best of {args.repeats} for the first two"
+    )
     print(f"{'one core':34s}{runs / one:8.1f} runs/s")
     line("all cores (numba threads)", threads, " (target ≥ 85 %)")
     line("all cores, keeping 2 traces", with_traces, " (xj, p12: 601 rows a run)")
@@ -112,8 +116,10 @@ def main() -> None:
     line("Dask local workers, started", dask_cold)
     line("Dask local workers, warm", dask_warm)
     print(f"{'stepping alone (in the one-core)':34s}{runs / stepping:8.1f} runs/s")
-    print(f"{'per-run overhead':34s}{(one - stepping) / stepping * 100:7.1f} %  of the "
-          f"stepping, {(one - stepping) / runs * 1e6:.0f} µs a run (target ≤ 5 %)")
+    print(
+        f"{'per-run overhead':34s}{(one - stepping) / stepping * 100:7.1f} %  of the "
+        f"stepping, {(one - stepping) / runs * 1e6:.0f} µs a run (target ≤ 5 %)"
+    )
 
 
 def sweep_of(folder: Path, name: str, runs: int, traces: str = ""):

@@ -16,8 +16,9 @@ SOURCE = Path(ehsa.__file__).parent
 
 
 def ehsa_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "ehsa", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "ehsa", *args], capture_output=True, text=True, cwd=cwd, timeout=600
+    )
 
 
 def one_line(out, code=2):
@@ -31,21 +32,44 @@ FILES = [
     ("kind = [1]\n", "kind = [1]: must be one of 'ehsa', 'mechanism'"),
     ("kind = 1\n", "kind = 1: must be one of 'ehsa', 'mechanism'"),
     ("[command]\nkind = 1\n", "command.kind = 1: Input should be 'step', 'ramp'"),
-    ("[friction]\nvelocity_threshold = true\n", "friction.velocity_threshold = True: must be a finite number > 0 [m/s] or 'auto'"),
-    ("[friction]\nvelocity_threshold = nan\n", "friction.velocity_threshold = nan: must be a finite number > 0"),
-    ("[friction]\nvelocity_threshold = inf\n", "friction.velocity_threshold = inf: must be a finite number > 0"),
-    ('[command]\nkind = "table"\ntimes = [0, 1]\nvalues = ["a", 1]\n', "command.values.0 = 'a': Input should be a valid number"),
+    (
+        "[friction]\nvelocity_threshold = true\n",
+        "friction.velocity_threshold = True: must be a finite number > 0 [m/s] or 'auto'",
+    ),
+    (
+        "[friction]\nvelocity_threshold = nan\n",
+        "friction.velocity_threshold = nan: must be a finite number > 0",
+    ),
+    (
+        "[friction]\nvelocity_threshold = inf\n",
+        "friction.velocity_threshold = inf: must be a finite number > 0",
+    ),
+    (
+        '[command]\nkind = "table"\ntimes = [0, 1]\nvalues = ["a", 1]\n',
+        "command.values.0 = 'a': Input should be a valid number",
+    ),
     ("[solver]\ndt = 5e-324\n", "solver.duration = 0.06: with solver.dt = 5e-324 it makes inf steps"),
     ("[solver]\ndt = 1e300\n", "solver.duration = 0.06: must hold at least one step"),
-    ("[solver]\nduration = 1e308\n", "solver.duration = 1e+308: with solver.dt = 1e-06 it makes inf steps, more than"),
-    ("[solver]\nduration = 1e10\n", "solver.duration = 10000000000.0: with solver.dt = 1e-06 it makes 1e+16 steps, more than"),
+    (
+        "[solver]\nduration = 1e308\n",
+        "solver.duration = 1e+308: with solver.dt = 1e-06 it makes inf steps, more than",
+    ),
+    (
+        "[solver]\nduration = 1e10\n",
+        "solver.duration = 10000000000.0: with solver.dt = 1e-06 it makes 1e+16 steps, more than",
+    ),
     ("[solver]\nduration = 5e-324\n", "solver.duration = 5e-324: must hold at least one step"),
     ("[solver]\noutput_dt = 5e-324\n", "solver.output_dt = 5e-324: must be a whole multiple of solver.dt"),
     ("[solver]\noutput_dt = 1e308\n", "solver.output_dt = 1e+308: must be a whole multiple of solver.dt"),
-    ("[controller]\nsample_time = 1e308\n", "controller.sample_time = 1e+308: must be a whole multiple of solver.dt"),
-    ('[command]\namplitude = 0.06\n[solver]\ninitial_state = "trim"\n',
-     "solver.initial_state = 'trim': no equilibrium at t = 0: the command at t = 0, 0.06 m, lies beyond "
-     "±actuator.stroke_limit = 0.05 m"),
+    (
+        "[controller]\nsample_time = 1e308\n",
+        "controller.sample_time = 1e+308: must be a whole multiple of solver.dt",
+    ),
+    (
+        '[command]\namplitude = 0.06\n[solver]\ninitial_state = "trim"\n',
+        "solver.initial_state = 'trim': no equilibrium at t = 0: the command at t = 0, 0.06 m, lies beyond "
+        "±actuator.stroke_limit = 0.05 m",
+    ),
 ]
 
 
@@ -55,35 +79,66 @@ def test_a_bad_scenario_file_is_one_line(tmp_path, text, message):
     assert message in one_line(ehsa_cli("run", str(tmp_path / "case.toml"), "--out", str(tmp_path)))
 
 
-@pytest.mark.parametrize("overrides", [
-    {"servovalve.characteristic": "orifice", "servovalve.rated_pressure_drop": 5e-324},
-    {"servovalve.characteristic": "orifice", "servovalve.rated_pressure_drop": 1e308},
-    {"servovalve.characteristic": "orifice", "controller.kind": "pi", "solver.initial_state": "trim"},
-    {"servovalve.characteristic": "orifice", "controller.kind": "pid", "solver.initial_state": "trim",
-     "load.amplitude": 5000.0},
-])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"servovalve.characteristic": "orifice", "servovalve.rated_pressure_drop": 5e-324},
+        {"servovalve.characteristic": "orifice", "servovalve.rated_pressure_drop": 1e308},
+        {"servovalve.characteristic": "orifice", "controller.kind": "pi", "solver.initial_state": "trim"},
+        {
+            "servovalve.characteristic": "orifice",
+            "controller.kind": "pid",
+            "solver.initial_state": "trim",
+            "load.amplitude": 5000.0,
+        },
+    ],
+)
 def test_extreme_but_valid_scenarios_run_to_a_finite_answer(overrides):
     result = ehsa.simulate(ehsa.load_scenario("pcomg2", {"solver.duration": 0.01, **overrides}))
     assert all(np.all(np.isfinite(trace)) for trace in result.channels.values())
 
 
 def test_trim_with_the_orifice_valve_and_an_integral_term_is_an_equilibrium():
-    result = ehsa.simulate(ehsa.load_scenario("pcarg2", {
-        "servovalve.characteristic": "orifice", "controller.kind": "pi", "friction.model": "none",
-        "solver.initial_state": "trim", "solver.duration": 0.01}))
+    result = ehsa.simulate(
+        ehsa.load_scenario(
+            "pcarg2",
+            {
+                "servovalve.characteristic": "orifice",
+                "controller.kind": "pi",
+                "friction.model": "none",
+                "solver.initial_state": "trim",
+                "solver.duration": 0.01,
+            },
+        )
+    )
     assert np.max(np.abs(result.xj - result.xj[0])) < 1e-15 and np.max(np.abs(result.dxj)) < 1e-12
 
 
-@pytest.mark.parametrize("args, message", [
-    (("valve-curves", "coulomb-oscillator"), "the valve curves need a servomechanism (kind = 'ehsa')"),
-    (("bode", "coulomb-oscillator"), "a Bode diagram needs a servomechanism"),
-    (("friction-map", "lugre", "--frequency", "nan"), "--frequency = nan: must be a finite number > 0 [Hz]"),
-    (("friction-map", "lugre", "--frequency", "inf"), "--frequency = inf: must be a finite number > 0 [Hz]"),
-    (("friction-map", "lugre", "--amplitude", "inf"), "--amplitude = inf: must be a finite number > 0 [m]"),
-    (("sweep", "x.toml", "--workers", "0"), "--workers = 0: must be a whole number ≥ 1"),
-    (("sweep", "x.toml", "--timeout", "nan"), "--timeout = nan: must be a finite number > 0 [s]"),
-    (("run", "pcomg2", "--set", "controller.delay=1000"), "controller.delay = 1000.0: must not exceed solver.duration"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("valve-curves", "coulomb-oscillator"), "the valve curves need a servomechanism (kind = 'ehsa')"),
+        (("bode", "coulomb-oscillator"), "a Bode diagram needs a servomechanism"),
+        (
+            ("friction-map", "lugre", "--frequency", "nan"),
+            "--frequency = nan: must be a finite number > 0 [Hz]",
+        ),
+        (
+            ("friction-map", "lugre", "--frequency", "inf"),
+            "--frequency = inf: must be a finite number > 0 [Hz]",
+        ),
+        (
+            ("friction-map", "lugre", "--amplitude", "inf"),
+            "--amplitude = inf: must be a finite number > 0 [m]",
+        ),
+        (("sweep", "x.toml", "--workers", "0"), "--workers = 0: must be a whole number ≥ 1"),
+        (("sweep", "x.toml", "--timeout", "nan"), "--timeout = nan: must be a finite number > 0 [s]"),
+        (
+            ("run", "pcomg2", "--set", "controller.delay=1000"),
+            "controller.delay = 1000.0: must not exceed solver.duration",
+        ),
+    ],
+)
 def test_a_bad_option_is_one_line(args, message):
     assert message in one_line(ehsa_cli(*args))
 
@@ -105,8 +160,10 @@ def test_sweep_report_on_a_foreign_or_garbage_table_is_one_line(tmp_path, conten
 
 def test_a_damaged_part_on_resume_is_one_line_naming_it(tmp_path):
     path = tmp_path / "sweep.toml"
-    path.write_text('scenario = "pcomg2"\n[overrides]\n"solver.duration" = 0.002\n[parameters]\n'
-                    '"friction.static_force" = [1800.0, 2000.0, 2200.0]\n')
+    path.write_text(
+        'scenario = "pcomg2"\n[overrides]\n"solver.duration" = 0.002\n[parameters]\n'
+        '"friction.static_force" = [1800.0, 2000.0, 2200.0]\n'
+    )
     assert ehsa_cli("sweep", str(path), "--out", str(tmp_path / "out"), "--chunk", "1").returncode == 0
     part = tmp_path / "out" / "parts" / "part-000000000001.arrow"
     part.write_bytes(b"")
@@ -144,21 +201,41 @@ def test_version():
 
 
 # -------------------------------------------------------------------- Python
-@pytest.mark.parametrize("call, error, message", [
-    (lambda: ehsa.load_scenario({"friction": {"model": "none"}}), TypeError,
-     r"load_scenario\(source\): expected a preset name or a TOML path, got dict"),
-    (lambda: ehsa.load_scenario("pcomg2", [("solver.dt", 5e-7)]), TypeError,
-     r"overrides: expected a mapping of dotted keys to values"),
-    (lambda: ehsa.load_scenario("pcomg2", {("solver", "dt"): 5e-7}), TypeError, r"overrides: expected a mapping"),
-    (lambda: ehsa.load_scenario("pcomg2").updated(["solver.dt"]), TypeError, r"overrides: expected a mapping"),
-    (lambda: ehsa.simulate_many("pcomg2"), TypeError, r"simulate_many\(scenarios\): expected a list"),
-    (lambda: ehsa.simulate_many([3]), TypeError, r"simulate_many\(scenarios\): expected a Scenario"),
-    (lambda: ehsa.simulate(None), TypeError, r"simulate\(scenario\): expected a Scenario"),
-    (lambda: ehsa.load_sweep(3), TypeError, r"load_sweep\(path\): expected a sweep file path"),
-    (lambda: ehsa.run_sweep("sweep.toml", "out"), TypeError, r"run_sweep\(sweep\): expected a Sweep"),
-    (lambda: ehsa.load_scenario("pcomg2").to_dict() and ehsa.simulate("pcomg2").plot("x.jpg"),
-     ehsa.ScenarioError, r"path = 'x\.jpg': a figure is saved as \.png, \.pdf, \.svg"),
-])
+@pytest.mark.parametrize(
+    "call, error, message",
+    [
+        (
+            lambda: ehsa.load_scenario({"friction": {"model": "none"}}),
+            TypeError,
+            r"load_scenario\(source\): expected a preset name or a TOML path, got dict",
+        ),
+        (
+            lambda: ehsa.load_scenario("pcomg2", [("solver.dt", 5e-7)]),
+            TypeError,
+            r"overrides: expected a mapping of dotted keys to values",
+        ),
+        (
+            lambda: ehsa.load_scenario("pcomg2", {("solver", "dt"): 5e-7}),
+            TypeError,
+            r"overrides: expected a mapping",
+        ),
+        (
+            lambda: ehsa.load_scenario("pcomg2").updated(["solver.dt"]),
+            TypeError,
+            r"overrides: expected a mapping",
+        ),
+        (lambda: ehsa.simulate_many("pcomg2"), TypeError, r"simulate_many\(scenarios\): expected a list"),
+        (lambda: ehsa.simulate_many([3]), TypeError, r"simulate_many\(scenarios\): expected a Scenario"),
+        (lambda: ehsa.simulate(None), TypeError, r"simulate\(scenario\): expected a Scenario"),
+        (lambda: ehsa.load_sweep(3), TypeError, r"load_sweep\(path\): expected a sweep file path"),
+        (lambda: ehsa.run_sweep("sweep.toml", "out"), TypeError, r"run_sweep\(sweep\): expected a Sweep"),
+        (
+            lambda: ehsa.load_scenario("pcomg2").to_dict() and ehsa.simulate("pcomg2").plot("x.jpg"),
+            ehsa.ScenarioError,
+            r"path = 'x\.jpg': a figure is saved as \.png, \.pdf, \.svg",
+        ),
+    ],
+)
 def test_python_misuse_says_what_was_expected(call, error, message):
     with pytest.raises(error, match=message):
         call()

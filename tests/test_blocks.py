@@ -14,6 +14,7 @@ from ehsa.coefficients import (
     actuator_coefficients,
     controller_coefficients,
     friction_arguments,
+    kernel_id,
     servovalve_coefficients,
 )
 from ehsa.core import stepping as kernel
@@ -28,7 +29,9 @@ LINEAR, INCOMPRESSIBLE = kernel.VALVE_LINEAR, kernel.FLUID_INCOMPRESSIBLE
 
 #: Each family's dispatching kernel functions, called with a family id.
 DISPATCHERS = {
-    "controller": {"controller_current": lambda k: kernel.controller_current(k, 1e-5, 0.0, 0.0, 0.0, 0.0, 1e-6, CTRL)},
+    "controller": {
+        "controller_current": lambda k: kernel.controller_current(k, 1e-5, 0.0, 0.0, 0.0, 0.0, 1e-6, CTRL)
+    },
     "spool": {"spool_position": lambda k: kernel.spool_position(k, 0.0, 0.0, 1e-3, 1e-6, VALVE)},
     "characteristic": {
         "differential_pressure": lambda k: kernel.differential_pressure(k, 1e-5, 0.0, 1e-3, 0.0, VALVE),
@@ -36,8 +39,9 @@ DISPATCHERS = {
     },
     "fluid": {
         "load_pressure": lambda k: kernel.load_pressure(k, LINEAR, 1e-5, 0.0, 1.1e7, 1e7, 1e-3, 0.0, VALVE),
-        "chamber_pressures": lambda k: kernel.chamber_pressures(k, 1.1e7, 1e7, 1e-6, 1e-6, 1e6, 0.0, 0.0,
-                                                                1e-6, JACK, VALVE),
+        "chamber_pressures": lambda k: kernel.chamber_pressures(
+            k, 1.1e7, 1e7, 1e-6, 1e-6, 1e6, 0.0, 0.0, 1e-6, JACK, VALVE
+        ),
     },
     "stops": {
         "stop_contact": lambda k: kernel.stop_contact(k, 0.0, 0.0, 10.0, JACK),
@@ -49,8 +53,14 @@ DISPATCHERS = {
     },
 }
 #: The prefix of each family's ids in the kernel.
-PREFIXES = {"controller": "CONTROLLER_", "spool": "SPOOL_", "characteristic": "VALVE_",
-            "fluid": "FLUID_", "stops": "STOPS_", "friction": "FRICTION_"}
+PREFIXES = {
+    "controller": "CONTROLLER_",
+    "spool": "SPOOL_",
+    "characteristic": "VALVE_",
+    "fluid": "FLUID_",
+    "stops": "STOPS_",
+    "friction": "FRICTION_",
+}
 
 
 def test_the_dispatchers_listed_are_every_kernel_function_that_dispatches():
@@ -71,13 +81,13 @@ def test_the_dispatchers_listed_are_every_kernel_function_that_dispatches():
 @pytest.mark.parametrize("family", list(FAMILIES))
 def test_every_record_has_its_branch_in_every_dispatcher(family):
     _, registry = FAMILIES[family]
-    ids = {name: block.kernel_id for name, block in registry.items()}
+    ids = {name: kernel_id(block) for name, block in registry.items()}
     assert len(set(ids.values())) == len(ids)  # one id per choice
     constants = {name for name in dir(kernel) if name.startswith(PREFIXES[family])}
     assert {block.kernel for block in registry.values()} == constants  # no id without a record
     for name, call in DISPATCHERS[family].items():
-        for choice, kernel_id in ids.items():
-            call(kernel_id)  # a branch exists: no error
+        for block_id in ids.values():
+            call(block_id)  # a branch exists: no error
         unknown = max(ids.values()) + 1
         with pytest.raises(ValueError, match=f"{name}: unknown"):
             call(unknown)
@@ -93,12 +103,15 @@ def test_every_record_names_itself_and_reads_keys_that_exist(family):
         check_key(REFERENCE, key, family)
 
 
-@pytest.mark.parametrize("coefficients, kind, table", [
-    (control.coefficients, kernel.ControllerCoeffs, REFERENCE.controller),
-    (servovalve.coefficients, kernel.ServovalveCoeffs, REFERENCE.servovalve),
-    (actuator.coefficients, kernel.ActuatorCoeffs, REFERENCE.actuator),
-    (friction.coefficients, kernel.FrictionCoeffs, REFERENCE),
-])
+@pytest.mark.parametrize(
+    "coefficients, kind, table",
+    [
+        (control.coefficients, kernel.ControllerCoeffs, REFERENCE.controller),
+        (servovalve.coefficients, kernel.ServovalveCoeffs, REFERENCE.servovalve),
+        (actuator.coefficients, kernel.ActuatorCoeffs, REFERENCE.actuator),
+        (friction.coefficients, kernel.FrictionCoeffs, REFERENCE),
+    ],
+)
 def test_each_family_fills_its_coefficient_tuple_field_by_field(coefficients, kind, table):
     assert tuple(coefficients(table)) == kind._fields
 
@@ -108,18 +121,21 @@ def test_the_named_kernel_arguments_are_the_kernels_parameters():
 
     steps = list(inspect.signature(kernel.run_steps.py_func).parameters)
     assert list(servo_arguments(REFERENCE)) == steps
-    assert steps[-len(BlockArguments._fields):] == list(BlockArguments._fields)
+    assert steps[-len(BlockArguments._fields) :] == list(BlockArguments._fields)
     assert set(SHARED_BLOCKS) | set(PER_RUN_BLOCKS) | {"noise"} == set(BlockArguments._fields)
     batch = list(inspect.signature(kernel.run_batch.py_func).parameters)
     assert batch == [*steps[:5], "channels", *(BATCH_NAMES.get(n, n) for n in BlockArguments._fields)]
 
 
-@pytest.mark.parametrize("family, kind, table", [
-    (control, kernel.ControllerCoeffs, "controller"),
-    (servovalve, kernel.ServovalveCoeffs, "servovalve"),
-    (actuator, kernel.ActuatorCoeffs, "actuator"),
-    (friction, kernel.FrictionCoeffs, "friction"),
-])
+@pytest.mark.parametrize(
+    "family, kind, table",
+    [
+        (control, kernel.ControllerCoeffs, "controller"),
+        (servovalve, kernel.ServovalveCoeffs, "servovalve"),
+        (actuator, kernel.ActuatorCoeffs, "actuator"),
+        (friction, kernel.FrictionCoeffs, "friction"),
+    ],
+)
 def test_the_kernels_coefficient_docstrings_agree_with_the_keys(family, kind, table):
     """Each coefficient is described once, by its key: the kernel's docstring gives the
     key's unit right after the coefficient's name."""

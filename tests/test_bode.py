@@ -15,8 +15,9 @@ FREQUENCIES = [1.0, 5.0, 20.0, 50.0]
 def test_linearised_bandwidth_of_the_velocity_servo():
     """Instantaneous spool, light jack: XJ/Com = 1/(1 + s/Kv), Kv = GAP·GM/KFS·GQ/AJ =
     150 rad/s, so the −3 dB bandwidth is Kv/2π = 23.87 Hz and the phase there −45°."""
-    s = ehsa.load_scenario("pcomg2", {"servovalve.dynamics": "instantaneous",
-                                      "friction.model": "none", "solver.duration": 0.01})
+    s = ehsa.load_scenario(
+        "pcomg2", {"servovalve.dynamics": "instantaneous", "friction.model": "none", "solver.duration": 0.01}
+    )
     b = bode(s, 1e-6, np.logspace(0, 2, 41))
     kv = 15 * 50 / 1000 * 0.2 / 1e-3
     assert b.bandwidth(linear=True) == pytest.approx(kv / (2 * np.pi), rel=0.005)
@@ -43,9 +44,26 @@ def test_bandwidth_none_when_the_gain_never_drops():
 
 
 def test_bode_command(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "ehsa", "bode", "pcomg2", "--amplitude", "1e-5",
-                          "--frequencies", "1,10,40,100", "--set", "friction.model=none",
-                          "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ehsa",
+            "bode",
+            "pcomg2",
+            "--amplitude",
+            "1e-5",
+            "--frequencies",
+            "1,10,40,100",
+            "--set",
+            "friction.model=none",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert out.returncode == 0, out.stderr
     band = float(out.stdout.split("linearised: −3 dB bandwidth ")[1].split()[0])
     from ehsa.linear import bandwidth, linear_system
@@ -59,18 +77,22 @@ def test_bode_command(tmp_path):
     assert {1.0, 10.0, 40.0, 100.0} <= set(frequencies) and frequencies == sorted(frequencies)
 
 
-@pytest.mark.parametrize("args, message", [
-    (("--amplitude", "0"), "--amplitude = 0.0: must be a finite number > 0 [m]"),
-    (("--amplitude", "nan"), "--amplitude = nan: must be a finite number > 0 [m]"),
-    (("--frequencies", "1,x"), "--frequencies = '1,x': expected numbers [Hz]"),
-    (("--frequencies", "-1"), "--frequencies = -1.0: must be a finite number > 0 [Hz]"),
-    (("--frequencies", "nan"), "--frequencies = nan: must be a finite number > 0 [Hz]"),
-    (("--frequencies", "1,inf"), "--frequencies = inf: must be a finite number > 0 [Hz]"),
-    (("--at", "inf"), "--at = inf: must be a finite number > 0 [Hz]"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("--amplitude", "0"), "--amplitude = 0.0: must be a finite number > 0 [m]"),
+        (("--amplitude", "nan"), "--amplitude = nan: must be a finite number > 0 [m]"),
+        (("--frequencies", "1,x"), "--frequencies = '1,x': expected numbers [Hz]"),
+        (("--frequencies", "-1"), "--frequencies = -1.0: must be a finite number > 0 [Hz]"),
+        (("--frequencies", "nan"), "--frequencies = nan: must be a finite number > 0 [Hz]"),
+        (("--frequencies", "1,inf"), "--frequencies = inf: must be a finite number > 0 [Hz]"),
+        (("--at", "inf"), "--at = inf: must be a finite number > 0 [Hz]"),
+    ],
+)
 def test_bode_rejects_bad_input(args, message):
-    out = subprocess.run([sys.executable, "-m", "ehsa", "bode", "pcomg2", *args],
-                         capture_output=True, text=True, timeout=600)
+    out = subprocess.run(
+        [sys.executable, "-m", "ehsa", "bode", "pcomg2", *args], capture_output=True, text=True, timeout=600
+    )
     assert out.returncode == 2 and out.stderr.count("\n") == 1 and message in out.stderr, out.stderr
 
 

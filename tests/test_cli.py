@@ -52,15 +52,23 @@ def test_run_prints_metrics_and_writes_traces_and_figure(tmp_path):
 
 def test_run_a_scenario_file(tmp_path):
     path = tmp_path / "light.toml"
-    path.write_text('[command]\namplitude = 1e-4\n[solver]\nduration = 0.01\n')
+    path.write_text("[command]\namplitude = 1e-4\n[solver]\nduration = 0.01\n")
     out = ehsa_cli("run", str(path), "--out", str(tmp_path))
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "light.csv").exists() and (tmp_path / "light.png").exists()
 
 
 def test_chattering_warning_is_one_line(tmp_path):
-    out = ehsa_cli("run", "pcomg2-mv", "--set", "friction.viscous_gain=2e7",
-                   "--set", "solver.duration=0.005", "--out", str(tmp_path))
+    out = ehsa_cli(
+        "run",
+        "pcomg2-mv",
+        "--set",
+        "friction.viscous_gain=2e7",
+        "--set",
+        "solver.duration=0.005",
+        "--out",
+        str(tmp_path),
+    )
     assert out.returncode == 0
     assert out.stderr.count("\n") == 1
     assert out.stderr.startswith("warning: solver.dt = 1e-06: at or above")
@@ -69,8 +77,16 @@ def test_chattering_warning_is_one_line(tmp_path):
 def test_reproduce_writes_every_figure_and_the_report(tmp_path):
     out = ehsa_cli("reproduce", "--out", str(tmp_path))
     assert out.returncode == 0, out.stderr
-    figures = ["fig10_pcomg2", "fig11_pcomg2-mv", "fig12_pcomg2-md", "fig13_pcarg2",
-               "fig14_pcarg2-mv", "fig15_pcarg2-md", "pcarg2-ls", "comparison"]
+    figures = [
+        "fig10_pcomg2",
+        "fig11_pcomg2-mv",
+        "fig12_pcomg2-md",
+        "fig13_pcarg2",
+        "fig14_pcarg2-mv",
+        "fig15_pcarg2-md",
+        "pcarg2-ls",
+        "comparison",
+    ]
     for name in figures:
         assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
     report = (tmp_path / "report.md").read_text()
@@ -78,19 +94,18 @@ def test_reproduce_writes_every_figure_and_the_report(tmp_path):
     assert "dt = 1e-06 s" in report
     for name in figures:
         assert f"({name}.png)" in report
-    rows = {line.split("|")[1].strip(): line for line in report.splitlines()
-            if line.startswith("| pc")}
+    rows = {line.split("|")[1].strip(): line for line in report.splitlines() if line.startswith("| pc")}
     assert sorted(rows) == PAPER_PRESETS
     assert "| 0.02224 |" in rows["pcomg2"] and "| -1 |" in rows["pcomg2"]
     assert "| none |" in rows["pcomg2-md"]
     for preset in PAPER_PRESETS:  # the resolved scenarios
-        assert f"### {preset}\n\n```toml\nkind = \"ehsa\"\n\n[solver]" in report
+        assert f'### {preset}\n\n```toml\nkind = "ehsa"\n\n[solver]' in report
     from PIL import Image
 
     described = Image.open(tmp_path / "comparison.png").info["Description"]
     assert described.startswith(f"ehsa {ehsa.__version__}")
     for preset in PAPER_PRESETS:
-        assert f"scenario: {preset}\nresolved scenario:\nkind = \"ehsa\"" in described
+        assert f'scenario: {preset}\nresolved scenario:\nkind = "ehsa"' in described
 
 
 BAD_INVOCATIONS = [
@@ -125,8 +140,16 @@ def test_unwritable_output_folder_is_one_line(tmp_path):
 
 
 def test_convergence_command(tmp_path):
-    out = ehsa_cli("convergence", "coulomb-oscillator", "--models", "stick-slip,karnopp",
-                   "--levels", "3", "--out", str(tmp_path))
+    out = ehsa_cli(
+        "convergence",
+        "coulomb-oscillator",
+        "--models",
+        "stick-slip,karnopp",
+        "--levels",
+        "3",
+        "--out",
+        str(tmp_path),
+    )
     assert out.returncode == 0, out.stderr
     rows = [line.split() for line in out.stdout.splitlines()[1:7]]
     assert [r[0] for r in rows] == ["stick-slip"] * 3 + ["karnopp"] * 3
@@ -160,15 +183,26 @@ def test_friction_map_command(tmp_path):
     assert (tmp_path / "friction-map-lugre.png").exists()
 
 
-@pytest.mark.parametrize("args, message", [
-    (("compare", "pcomg2", "--models", "stick-slip,coulomb"), "--models = 'stick-slip,coulomb': each must be one of"),
-    (("convergence", "pcomg2", "--models", "lugre"), "--models: lugre has no exact reference"),
-    (("convergence", "pcomg2", "--levels", "0"), "--levels = 0: must be a whole number from 1 to 12"),
-    (("friction-map", "lugre", "--amplitude", "-1"), "--amplitude = -1.0: must be a finite number > 0 [m]"),
-    (("friction-map", "lugre", "--kind", "robot"), "kind = 'robot': must be one of 'ehsa', 'mechanism'"),
-    (("run", "pcomg2", "--set", "solver.method=event", "--set", "friction.model=lugre"),
-     "solver.method = 'event': needs friction.model in"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (
+            ("compare", "pcomg2", "--models", "stick-slip,coulomb"),
+            "--models = 'stick-slip,coulomb': each must be one of",
+        ),
+        (("convergence", "pcomg2", "--models", "lugre"), "--models: lugre has no exact reference"),
+        (("convergence", "pcomg2", "--levels", "0"), "--levels = 0: must be a whole number from 1 to 12"),
+        (
+            ("friction-map", "lugre", "--amplitude", "-1"),
+            "--amplitude = -1.0: must be a finite number > 0 [m]",
+        ),
+        (("friction-map", "lugre", "--kind", "robot"), "kind = 'robot': must be one of 'ehsa', 'mechanism'"),
+        (
+            ("run", "pcomg2", "--set", "solver.method=event", "--set", "friction.model=lugre"),
+            "solver.method = 'event': needs friction.model in",
+        ),
+    ],
+)
 def test_study_commands_reject_bad_input(args, message):
     out = ehsa_cli(*args)
     assert out.returncode == 2

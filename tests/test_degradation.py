@@ -21,10 +21,16 @@ def test_healthy_servo_is_itself(run):
 
 
 def test_degradations_act_on_their_parameters():
-    s = ehsa.load_scenario("pcomg2", {
-        "degradation.friction_growth": 0.5, "degradation.torque_motor_loss": 0.2,
-        "degradation.flow_gain_loss": 0.1, "degradation.supply_pressure_drop": 0.19,
-        "degradation.spool_leakage": 1e-13})
+    s = ehsa.load_scenario(
+        "pcomg2",
+        {
+            "degradation.friction_growth": 0.5,
+            "degradation.torque_motor_loss": 0.2,
+            "degradation.flow_gain_loss": 0.1,
+            "degradation.supply_pressure_drop": 0.19,
+            "degradation.spool_leakage": 1e-13,
+        },
+    )
     e = s.effective()
     assert (e.friction.static_force, e.friction.dynamic_force) == pytest.approx((3000, 2100))
     assert e.servovalve.torque_motor_gain == pytest.approx(40.0)
@@ -62,8 +68,13 @@ def test_worn_seals_widen_the_static_band(run):
 def test_supply_drop_moves_the_saturation_and_slows_the_jack(run):
     """A full-opening step: P12 saturates at the lower PS, the no-load speed falls as
     GQ ∝ √PS."""
-    big = {"command.amplitude": 0.01, "controller.current_limit": 0.1, "friction.model": "none",
-           "servovalve.dynamics": "instantaneous", "solver.duration": 0.05}
+    big = {
+        "command.amplitude": 0.01,
+        "controller.current_limit": 0.1,
+        "friction.model": "none",
+        "servovalve.dynamics": "instantaneous",
+        "solver.duration": 0.05,
+    }
     healthy = run("pcomg2", big)
     low = run("pcomg2", {**big, "degradation.supply_pressure_drop": 0.36})
     assert np.max(low.p12) == pytest.approx(21e6 * 0.64)
@@ -72,32 +83,51 @@ def test_supply_drop_moves_the_saturation_and_slows_the_jack(run):
 
 
 def test_contamination_lowers_the_flow(run):
-    big = {"command.amplitude": 0.01, "controller.current_limit": 0.1, "friction.model": "none",
-           "solver.duration": 0.05}
+    big = {
+        "command.amplitude": 0.01,
+        "controller.current_limit": 0.1,
+        "friction.model": "none",
+        "solver.duration": 0.05,
+    }
     healthy = run("pcomg2", big)
     dirty = run("pcomg2", {**big, "degradation.flow_gain_loss": 0.25})
     assert np.max(dirty.dxj) / np.max(healthy.dxj) == pytest.approx(0.75, rel=0.01)
 
 
 def test_degradations_are_sweepable(tmp_path):
-    from ehsa.sweep import load_sweep, run_sweep
     import pyarrow.parquet as pq
 
+    from ehsa.sweep import load_sweep, run_sweep
+
     path = tmp_path / "wear.toml"
-    path.write_text('scenario = "pcarg2"\nseed = 3\nmetrics = ["final_error"]\n'
-                    '[overrides]\n"solver.duration" = 0.03\n'
-                    '[parameters]\n"degradation.friction_growth" = [0.0, 0.5, 1.0]\n')
+    path.write_text(
+        'scenario = "pcarg2"\nseed = 3\nmetrics = ["final_error"]\n'
+        '[overrides]\n"solver.duration" = 0.03\n'
+        '[parameters]\n"degradation.friction_growth" = [0.0, 0.5, 1.0]\n'
+    )
     table = pq.read_table(run_sweep(load_sweep(path), tmp_path / "out", workers=1)).to_pylist()
     assert [r["degradation.friction_growth"] for r in table] == [0.0, 0.5, 1.0]
     assert all(r["status"] == "ok" for r in table)
 
 
-@pytest.mark.parametrize("overrides, message", [
-    ({"degradation.torque_motor_loss": 1.0}, r"degradation\.torque_motor_loss = 1\.0: Input should be less than 1"),
-    ({"degradation.friction_growth": -1.0}, r"degradation\.friction_growth = -1\.0: Input should be greater than -1"),
-    ({"degradation.spool_leakage": -1e-13}, r"degradation\.spool_leakage = -1e-13: Input should be greater than or equal to 0"),
-    ({"degradation.rust": 0.1}, r"degradation\.rust: unknown key \(allowed: friction_growth"),
-])
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (
+            {"degradation.torque_motor_loss": 1.0},
+            r"degradation\.torque_motor_loss = 1\.0: Input should be less than 1",
+        ),
+        (
+            {"degradation.friction_growth": -1.0},
+            r"degradation\.friction_growth = -1\.0: Input should be greater than -1",
+        ),
+        (
+            {"degradation.spool_leakage": -1e-13},
+            r"degradation\.spool_leakage = -1e-13: Input should be greater than or equal to 0",
+        ),
+        ({"degradation.rust": 0.1}, r"degradation\.rust: unknown key \(allowed: friction_growth"),
+    ],
+)
 def test_degradation_errors(overrides, message):
     with pytest.raises(ehsa.ScenarioError, match=message):
         ehsa.load_scenario("pcomg2", overrides)

@@ -16,13 +16,16 @@ def test_step_response_metrics_follow_their_definitions(run, preset):
     r = run(preset, EVERY_STEP)
     m, way = r.metrics, r.com[-1] - r.xj[0]
     covered = (r.xj - r.xj[0]) / way
-    assert m["rise_time"] == pytest.approx(r.t[np.argmax(covered >= 0.9)] - r.t[np.argmax(covered >= 0.1)], abs=1e-12)
+    assert m["rise_time"] == pytest.approx(
+        r.t[np.argmax(covered >= 0.9)] - r.t[np.argmax(covered >= 0.1)], abs=1e-12
+    )
     assert m["overshoot"] == pytest.approx(max(np.max(covered) - 1.0, 0.0), rel=1e-12, abs=1e-15)
     outside = np.flatnonzero(np.abs(r.xj - r.com[-1]) > 0.02 * abs(way))
     assert m["settling_time"] == pytest.approx(r.t[outside[-1] + 1], abs=1e-12)
     assert m["peak_velocity"] == np.max(np.abs(r.dxj))
-    exact = ehsa.simulate(ehsa.load_scenario(preset.replace("-md", "").replace("-mv", ""),
-                                             {"solver.method": "event"}))
+    exact = ehsa.simulate(
+        ehsa.load_scenario(preset.replace("-md", "").replace("-mv", ""), {"solver.method": "event"})
+    )
     assert list(exact.metrics) == list(m)  # the event reference reports the same metrics
 
 
@@ -94,14 +97,19 @@ def test_sweep_report_axes_carry_units_and_leave_constant_metrics_out(tmp_path):
     from ehsa.sweep import SweepTable, load_sweep, run_sweep
 
     path = tmp_path / "sweep.toml"
-    path.write_text('scenario = "pcarg2"\nmetrics = ["final_error", "rest_time", "velocity_reversals", '
-                    '"friction_work", "steps"]\n[overrides]\n"solver.duration" = 0.04\n[parameters]\n'
-                    '"servovalve.flow_gain" = [0.18, 0.2, 0.22]\n"load.amplitude" = [6000.0, 8000.0]\n')
+    path.write_text(
+        'scenario = "pcarg2"\nmetrics = ["final_error", "rest_time", "velocity_reversals", '
+        '"friction_work", "steps"]\n[overrides]\n"solver.duration" = 0.04\n[parameters]\n'
+        '"servovalve.flow_gain" = [0.18, 0.2, 0.22]\n"load.amplitude" = [6000.0, 8000.0]\n'
+    )
     table = SweepTable.read(run_sweep(load_sweep(path), tmp_path / "out").parent)
     histograms = plot_sweep_histograms(table)
     shown = [ax.get_xlabel() for ax in histograms.axes if ax.get_visible()]
     assert shown == ["final_error [m]", "rest_time [s]", "friction_work [J]"]  # reversals, steps: constant
-    assert "velocity_reversals = 0" in histograms._suptitle.get_text() and "steps = 40000" in histograms._suptitle.get_text()
+    assert (
+        "velocity_reversals = 0" in histograms._suptitle.get_text()
+        and "steps = 40000" in histograms._suptitle.get_text()
+    )
     columns = {ax.get_position().x0 for ax in histograms.axes if ax.get_visible()}
     assert len(columns) == 2  # a grid, not one long row
     scatter = plot_sweep_scatter(table)

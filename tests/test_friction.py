@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from ehsa.blocks import FRICTION_LAWS
+from ehsa.coefficients import kernel_id
 from ehsa.core import stepping as kernel
 from tests.conftest import EVERY_STEP
 
@@ -18,7 +19,7 @@ COEFFS = kernel.FrictionCoeffs(
 
 
 def ff(model, v, fatt, fr=0.0, z=0.0, coeffs=COEFFS):
-    return kernel.friction_force(FRICTION_LAWS[model].kernel_id, v, fatt, fr, z, coeffs)
+    return kernel.friction_force(kernel_id(FRICTION_LAWS[model]), v, fatt, fr, z, coeffs)
 
 
 @pytest.mark.parametrize(

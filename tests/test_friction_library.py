@@ -52,8 +52,7 @@ def test_karnopp_band_catches_a_stopping_mass():
 
 def test_stribeck_curve():
     kind, _, c = coeffs("stribeck")
-    assert kernel.friction_force(kind, c.VS, 0.0, 0.0, 0.0, c) == pytest.approx(
-        1400 + 600 / math.e)
+    assert kernel.friction_force(kind, c.VS, 0.0, 0.0, 0.0, c) == pytest.approx(1400 + 600 / math.e)
     assert kernel.friction_force(kind, -50 * c.VS, 0.0, 0.0, 0.0, c) == pytest.approx(-1400)
     assert kernel.friction_force(kind, 0.0, 1999.0, 0.0, 0.0, c) == 1999.0
     assert kernel.friction_force(kind, 0.0, 2001.0, 0.0, 0.0, c) == 2000.0
@@ -92,9 +91,18 @@ def test_dahl_steady_friction_is_coulomb():
     assert np.allclose(fm.steady_force[moving], 8.0 * np.sign(fm.velocity[moving]), rtol=1e-12)
 
 
-@pytest.mark.parametrize("model, static", [("stick-slip", 10.0), ("karnopp", 10.0),
-                                           ("stribeck", 10.0), ("discontinuous", 0.0),
-                                           ("hyperviscous", 0.0), ("lugre", 0.0), ("dahl", 0.0)])
+@pytest.mark.parametrize(
+    "model, static",
+    [
+        ("stick-slip", 10.0),
+        ("karnopp", 10.0),
+        ("stribeck", 10.0),
+        ("discontinuous", 0.0),
+        ("hyperviscous", 0.0),
+        ("lugre", 0.0),
+        ("dahl", 0.0),
+    ],
+)
 def test_friction_map_static_band(model, static):
     fm = friction_map(reference_scenario("mechanism", {"friction.model": model}), [1e-3], 1.0)
     assert fm.static_force == static
@@ -106,8 +114,9 @@ def test_bristle_laws_enter_the_stability_bound():
     plain = reference_scenario("ehsa")
     lugre = reference_scenario("ehsa", {"friction.model": "lugre"})
     f = lugre.friction
-    assert lugre.dt_limit == pytest.approx(explicit_step_limit(
-        10.0, plain.hydraulic_damping + f.sigma1, f.sigma0))
+    assert lugre.dt_limit == pytest.approx(
+        explicit_step_limit(10.0, plain.hydraulic_damping + f.sigma1, f.sigma0)
+    )
     assert lugre.dt_limit < plain.dt_limit
     assert explicit_step_limit(2.0, 0.0, 8.0) == pytest.approx(2 * math.sqrt(2.0 / 8.0))
     assert explicit_step_limit(2.0, 4.0, 0.0) == pytest.approx(1.0)

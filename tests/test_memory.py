@@ -16,20 +16,29 @@ def test_available_memory_is_a_positive_size():
 
 
 def test_require_memory_names_the_size_and_the_remedy():
-    with pytest.raises(ehsa.ScenarioError, match=r"^a test would need 4\.19e\+06 TiB of memory, more than the .* available; lower x$"):
+    with pytest.raises(
+        ehsa.ScenarioError,
+        match=r"^a test would need 4\.19e\+06 TiB of memory, more than the .* available; lower x$",
+    ):
         require_memory(2**62, "a test", "lower x")
     require_memory(1024, "a small job", "nothing")  # fits: no error
     assert size_text(1.5 * 2**30) == "1.5 GiB"
 
 
-@pytest.mark.parametrize("overrides, remedy", [
-    ({"solver.duration": 1000.0, "solver.output_dt": 1e-6}, "lower solver.output_dt"),
-    ({"solver.duration": 1e5, "solver.output_dt": 1e5}, "lower solver.duration"),
-    ({"solver.duration": 1e5, "solver.output_dt": 1e5, "sensor.noise": 1e-7}, "lower solver.duration"),
-])
+@pytest.mark.parametrize(
+    "overrides, remedy",
+    [
+        ({"solver.duration": 1000.0, "solver.output_dt": 1e-6}, "lower solver.output_dt"),
+        ({"solver.duration": 1e5, "solver.output_dt": 1e5}, "lower solver.duration"),
+        ({"solver.duration": 1e5, "solver.output_dt": 1e5, "sensor.noise": 1e-7}, "lower solver.duration"),
+    ],
+)
 def test_a_run_that_would_not_fit_is_refused_up_front(overrides, remedy):
     scenario = ehsa.load_scenario("pcomg2", overrides)
-    with pytest.raises(ehsa.ScenarioError, match=rf"^a run of \d+ steps with \d+ trace rows would need .* of memory, more than the .* available; {remedy}"):
+    with pytest.raises(
+        ehsa.ScenarioError,
+        match=rf"^a run of \d+ steps with \d+ trace rows would need .* of memory, more than the .* available; {remedy}",
+    ):
         ehsa.simulate(scenario)
     with pytest.raises(ehsa.ScenarioError, match=rf"would need .* of memory.*; {remedy}"):
         ehsa.simulate_many([scenario, scenario], traces=["xj"])
@@ -41,15 +50,23 @@ def test_a_bench_run_that_would_not_fit_is_refused_up_front():
 
 
 def test_a_delay_longer_than_the_run_is_refused():
-    with pytest.raises(ehsa.ScenarioError, match=r"^controller\.delay = 1000\.0: must not exceed solver\.duration = 0\.06"):
+    with pytest.raises(
+        ehsa.ScenarioError, match=r"^controller\.delay = 1000\.0: must not exceed solver\.duration = 0\.06"
+    ):
         ehsa.load_scenario("pcomg2", {"controller.delay": 1000.0})
-    with pytest.raises(ehsa.ScenarioError, match=r"^sensor\.delay = 1000\.0: must not exceed solver\.duration"):
+    with pytest.raises(
+        ehsa.ScenarioError, match=r"^sensor\.delay = 1000\.0: must not exceed solver\.duration"
+    ):
         ehsa.load_scenario("pcomg2", {"sensor.delay": 1000.0})
 
 
 def test_a_friction_map_that_would_not_fit_is_refused():
-    out = subprocess.run([sys.executable, "-m", "ehsa", "friction-map", "lugre", "--frequency", "1e-9"],
-                         capture_output=True, text=True, timeout=600)
+    out = subprocess.run(
+        [sys.executable, "-m", "ehsa", "friction-map", "lugre", "--frequency", "1e-9"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert out.returncode == 2 and out.stderr.count("\n") == 1
     assert out.stderr.startswith("ehsa: error: a friction map of 4e+14 steps a loop would need ")
     assert "raise the frequency" in out.stderr

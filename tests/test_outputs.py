@@ -2,10 +2,10 @@
 
 import io
 import json
+import tomllib
 
 import numpy as np
 import pytest
-import tomllib
 
 import ehsa
 from ehsa._io import write_atomically
@@ -29,6 +29,7 @@ def test_csv_holds_the_traces_and_its_sidecar_the_version_and_the_resolved_scena
 
 def test_pandas_reads_the_trace_csv_without_options(tmp_path, run):
     import pandas
+
     r = run("pcomg2", {"actuator.fluid": "compressible"})
     frame = pandas.read_csv(r.to_csv(tmp_path / "traces.csv"))
     assert list(frame.columns) == list(r.channels)

@@ -23,24 +23,55 @@ for preset, overrides in json.loads(sys.argv[1]):
 json.dump(out, sys.stdout)
 """
 
-ARITHMETIC = [("pcomg2", {}), ("pcarg2-ls", {}), ("pcarg2-md", {}),
-              ("pcarg2", {"friction.model": "karnopp"}), ("coulomb-oscillator", {}),
-              ("pcomg2", {"controller.kind": "pid", "controller.sample_time": 1e-5,
-                          "controller.delay": 2e-6, "sensor.delay": 3e-6, "sensor.quantum": 1e-7,
-                          "servovalve.hysteresis": 1e-4, "servovalve.threshold": 1e-5}),
-              ("pcarg2", {"servovalve.characteristic": "orifice", "actuator.fluid": "compressible",
-                          "servovalve.dynamics": "second-order", "actuator.end_stops": "elastic",
-                          "actuator.stroke_limit": 5e-6, "solver.initial_state": "trim",
-                          "load.initial": 1000.0, "load.time": 0.001})]
-TRANSCENDENTAL = [("pcomg2", {"friction.model": "lugre"}),
-                  ("belt-stick-slip", {"friction.model": "dahl"}),
-                  ("belt-stick-slip", {"friction.model": "stribeck"})]
+ARITHMETIC = [
+    ("pcomg2", {}),
+    ("pcarg2-ls", {}),
+    ("pcarg2-md", {}),
+    ("pcarg2", {"friction.model": "karnopp"}),
+    ("coulomb-oscillator", {}),
+    (
+        "pcomg2",
+        {
+            "controller.kind": "pid",
+            "controller.sample_time": 1e-5,
+            "controller.delay": 2e-6,
+            "sensor.delay": 3e-6,
+            "sensor.quantum": 1e-7,
+            "servovalve.hysteresis": 1e-4,
+            "servovalve.threshold": 1e-5,
+        },
+    ),
+    (
+        "pcarg2",
+        {
+            "servovalve.characteristic": "orifice",
+            "actuator.fluid": "compressible",
+            "servovalve.dynamics": "second-order",
+            "actuator.end_stops": "elastic",
+            "actuator.stroke_limit": 5e-6,
+            "solver.initial_state": "trim",
+            "load.initial": 1000.0,
+            "load.time": 0.001,
+        },
+    ),
+]
+TRANSCENDENTAL = [
+    ("pcomg2", {"friction.model": "lugre"}),
+    ("belt-stick-slip", {"friction.model": "dahl"}),
+    ("belt-stick-slip", {"friction.model": "stribeck"}),
+]
 
 
 def run_in_subprocess(cases, disable_jit: bool) -> dict:
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1" if disable_jit else "0"}
-    out = subprocess.run([sys.executable, "-c", SCRIPT, json.dumps(cases)], capture_output=True,
-                         text=True, env=env, check=True, timeout=600)
+    out = subprocess.run(
+        [sys.executable, "-c", SCRIPT, json.dumps(cases)],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+        timeout=600,
+    )
     return json.loads(out.stdout)
 
 

@@ -35,8 +35,10 @@ def test_sine():
 
 def test_a_signal_kind_change_replaces_the_table(tmp_path):
     path = tmp_path / "sine.toml"
-    path.write_text('[command]\nkind = "sine"\noffset = 0.0\namplitude = 1e-4\n'
-                    'frequency = 10.0\nphase = 0.0\ntime = 0.0\n')
+    path.write_text(
+        '[command]\nkind = "sine"\noffset = 0.0\namplitude = 1e-4\n'
+        "frequency = 10.0\nphase = 0.0\ntime = 0.0\n"
+    )
     s = ehsa.load_scenario(path)
     assert s.command.kind == "sine" and s.command.frequency == 10.0
     r = ehsa.simulate(s.updated({"solver.duration": 0.01}))
@@ -44,22 +46,50 @@ def test_a_signal_kind_change_replaces_the_table(tmp_path):
 
 
 def test_signal_errors_name_the_key():
-    with pytest.raises(ehsa.ScenarioError, match=r"command\.frequency = -1\.0: Input should be greater than 0"):
-        ehsa.load_scenario("pcomg2", {"command.kind": "sine", "command.offset": 0.0,
-                                      "command.amplitude": 1e-4, "command.frequency": -1.0,
-                                      "command.phase": 0.0, "command.time": 0.0})
+    with pytest.raises(
+        ehsa.ScenarioError, match=r"command\.frequency = -1\.0: Input should be greater than 0"
+    ):
+        ehsa.load_scenario(
+            "pcomg2",
+            {
+                "command.kind": "sine",
+                "command.offset": 0.0,
+                "command.amplitude": 1e-4,
+                "command.frequency": -1.0,
+                "command.phase": 0.0,
+                "command.time": 0.0,
+            },
+        )
     with pytest.raises(ehsa.ScenarioError, match=r"load\.duration = 0\.0: Input should be greater than 0"):
-        ehsa.load_scenario("pcarg2", {"load.kind": "ramp", "load.initial": 0.0,
-                                      "load.amplitude": 1.0, "load.time": 0.0, "load.duration": 0.0})
-    with pytest.raises(ehsa.ScenarioError, match=r"load\.rate: unknown key \(allowed: kind, initial, amplitude, time, duration\)"):
+        ehsa.load_scenario(
+            "pcarg2",
+            {
+                "load.kind": "ramp",
+                "load.initial": 0.0,
+                "load.amplitude": 1.0,
+                "load.time": 0.0,
+                "load.duration": 0.0,
+            },
+        )
+    with pytest.raises(
+        ehsa.ScenarioError,
+        match=r"load\.rate: unknown key \(allowed: kind, initial, amplitude, time, duration\)",
+    ):
         ehsa.load_scenario("pcarg2", {"load.kind": "ramp", "load.rate": 3.0})
 
 
 def test_chirp_sweeps_its_frequency():
     from ehsa.signals import ChirpSignal
 
-    c = ChirpSignal(kind="chirp", offset=0.0, amplitude=1.0, start_frequency=1.0,
-                    end_frequency=21.0, duration=2.0, time=0.5)
+    c = ChirpSignal(
+        kind="chirp",
+        offset=0.0,
+        amplitude=1.0,
+        start_frequency=1.0,
+        end_frequency=21.0,
+        duration=2.0,
+        time=0.5,
+    )
     assert c.value(0.4) == 0.0 and c.value(2.6) == 0.0
     # instantaneous frequency f0 + (f1 − f0)·τ/T: the phase at τ is 2π(τ + 5τ²)
     assert c.value(0.5 + 0.3) == pytest.approx(math.sin(2 * math.pi * (0.3 + 5 * 0.09)))
@@ -76,8 +106,15 @@ def test_square_wave_levels_and_edges():
 
 def test_tabulated_step_reproduces_the_step_preset_exactly(run):
     step = run("pcomg2", {"solver.output_dt": 1e-6})
-    table = run("pcomg2", {"solver.output_dt": 1e-6, "command.kind": "table",
-                           "command.times": [0.0, 1.0], "command.values": [2e-4, 2e-4]})
+    table = run(
+        "pcomg2",
+        {
+            "solver.output_dt": 1e-6,
+            "command.kind": "table",
+            "command.times": [0.0, 1.0],
+            "command.values": [2e-4, 2e-4],
+        },
+    )
     assert np.array_equal(step.xj, table.xj) and np.array_equal(step.ff, table.ff)
     assert step.metrics == table.metrics
 
@@ -89,36 +126,67 @@ def test_tabulated_load_from_a_csv_file_interpolates(tmp_path):
     s = ehsa.load_scenario(scenario_file)
     assert s.load.file == str(tmp_path / "load.csv")  # taken from the scenario's folder
     assert s.load.value(0.005) == pytest.approx(4000.0)
-    ramp = ehsa.load_scenario("pcarg2", {"load.kind": "ramp", "load.initial": 0.0,
-                                         "load.amplitude": 8000.0, "load.time": 0.0,
-                                         "load.duration": 0.01})
+    ramp = ehsa.load_scenario(
+        "pcarg2",
+        {
+            "load.kind": "ramp",
+            "load.initial": 0.0,
+            "load.amplitude": 8000.0,
+            "load.time": 0.0,
+            "load.duration": 0.01,
+        },
+    )
     a, b = ehsa.simulate(s), ehsa.simulate(ramp)
     assert np.allclose(a.xj, b.xj, rtol=0, atol=1e-12 * np.max(np.abs(b.xj)))
 
 
-@pytest.mark.parametrize("overrides, message", [
-    ({"command.kind": "table"}, r"command: a table signal needs either times and values, or file"),
-    ({"command.kind": "table", "command.times": [0.0, 0.0], "command.values": [1.0, 2.0]},
-     r"command: table signal: times must increase strictly"),
-    ({"command.kind": "table", "command.times": [0.0], "command.values": [1.0]},
-     r"command: table signal: times and values must have the same length ≥ 2 \(got 1 and 1\)"),
-    ({"command.kind": "table", "command.file": "/nonexistent/load.csv"},
-     r"command: table signal file '/nonexistent/load\.csv'"),
-    ({"command.kind": "square", "command.offset": 0.0, "command.amplitude": 1.0,
-      "command.frequency": 1.0, "command.duty": 1.5, "command.time": 0.0},
-     r"command\.duty = 1\.5: Input should be less than 1"),
-])
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        ({"command.kind": "table"}, r"command: a table signal needs either times and values, or file"),
+        (
+            {"command.kind": "table", "command.times": [0.0, 0.0], "command.values": [1.0, 2.0]},
+            r"command: table signal: times must increase strictly",
+        ),
+        (
+            {"command.kind": "table", "command.times": [0.0], "command.values": [1.0]},
+            r"command: table signal: times and values must have the same length ≥ 2 \(got 1 and 1\)",
+        ),
+        (
+            {"command.kind": "table", "command.file": "/nonexistent/load.csv"},
+            r"command: table signal file '/nonexistent/load\.csv'",
+        ),
+        (
+            {
+                "command.kind": "square",
+                "command.offset": 0.0,
+                "command.amplitude": 1.0,
+                "command.frequency": 1.0,
+                "command.duty": 1.5,
+                "command.time": 0.0,
+            },
+            r"command\.duty = 1\.5: Input should be less than 1",
+        ),
+    ],
+)
 def test_tabulated_and_periodic_signal_errors(overrides, message):
     with pytest.raises(ehsa.ScenarioError, match=message):
         ehsa.load_scenario("pcomg2", overrides)
 
 
 def test_event_reference_follows_a_square_command(run):
-    square = {"command.kind": "square", "command.offset": 0.0, "command.amplitude": 1e-4,
-              "command.frequency": 50.0, "command.duty": 0.5, "command.time": 0.0}
+    square = {
+        "command.kind": "square",
+        "command.offset": 0.0,
+        "command.amplitude": 1e-4,
+        "command.frequency": 50.0,
+        "command.duty": 0.5,
+        "command.time": 0.0,
+    }
     exact = run("pcomg2", {**square, "solver.method": "event"})
-    errors = [np.max(np.abs(run("pcomg2", {**square, "solver.dt": dt}).xj - exact.xj))
-              for dt in (1e-6, 2.5e-7)]
+    errors = [
+        np.max(np.abs(run("pcomg2", {**square, "solver.dt": dt}).xj - exact.xj)) for dt in (1e-6, 2.5e-7)
+    ]
     assert errors[1] < errors[0] / 3
 
 
@@ -126,9 +194,23 @@ SHAPES = {
     "step": {"kind": "step", "initial": 0.0, "amplitude": 1e-4, "time": 0.001},
     "ramp": {"kind": "ramp", "initial": 0.0, "amplitude": 1e-4, "time": 0.0, "duration": 0.002},
     "sine": {"kind": "sine", "offset": 0.0, "amplitude": 1e-4, "frequency": 50.0, "phase": 0.0, "time": 0.0},
-    "chirp": {"kind": "chirp", "offset": 0.0, "amplitude": 1e-4, "start_frequency": 10.0,
-              "end_frequency": 100.0, "duration": 0.004, "time": 0.0},
-    "square": {"kind": "square", "offset": 0.0, "amplitude": 1e-4, "frequency": 200.0, "duty": 0.5, "time": 0.0},
+    "chirp": {
+        "kind": "chirp",
+        "offset": 0.0,
+        "amplitude": 1e-4,
+        "start_frequency": 10.0,
+        "end_frequency": 100.0,
+        "duration": 0.004,
+        "time": 0.0,
+    },
+    "square": {
+        "kind": "square",
+        "offset": 0.0,
+        "amplitude": 1e-4,
+        "frequency": 200.0,
+        "duty": 0.5,
+        "time": 0.0,
+    },
     "table": {"kind": "table", "times": [0.0, 0.002, 0.005], "values": [0.0, 1e-4, 5e-5]},
     "table file": {"kind": "table", "file": "com.csv"},
 }
@@ -149,8 +231,10 @@ def test_every_signal_kind_goes_through_every_output(tmp_path, shape, table):
     (tmp_path / "com.csv").write_text("time,value\n0.0,0.0\n0.003,1e-4\n")  # a header row
     signal = dict(SHAPES[shape])
     if table == "load":
-        signal = {k: (v * 8e7 if isinstance(v, float) and k in ("initial", "amplitude", "offset") else v)
-                  for k, v in signal.items()}
+        signal = {
+            k: (v * 8e7 if isinstance(v, float) and k in ("initial", "amplitude", "offset") else v)
+            for k, v in signal.items()
+        }
         if shape == "table":
             signal["values"] = [v * 8e7 for v in signal["values"]]
     path = tmp_path / "case.toml"
@@ -165,13 +249,17 @@ def test_every_signal_kind_goes_through_every_output(tmp_path, shape, table):
     assert json.loads((tmp_path / "r.csv.json").read_text())["scenario"] == scenario.to_dict()
     for suffix, magic in ((".png", b"\x89PNG"), (".pdf", b"%PDF"), (".svg", b"<?xml")):
         result.plot(tmp_path / f"r{suffix}")
-        assert (tmp_path / f"r{suffix}").read_bytes()[:len(magic)] == magic
+        assert (tmp_path / f"r{suffix}").read_bytes()[: len(magic)] == magic
     if table == "load":
         return  # the command line takes both tables alike
     shown = subprocess.run([sys.executable, "-m", "ehsa", "show", str(path)], capture_output=True, text=True)
     assert shown.returncode == 0 and tomllib.loads(shown.stdout) == scenario.to_dict()
-    ran = subprocess.run([sys.executable, "-m", "ehsa", "run", str(path), "--out", str(tmp_path / "out")],
-                         capture_output=True, text=True, timeout=600)
+    ran = subprocess.run(
+        [sys.executable, "-m", "ehsa", "run", str(path), "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert ran.returncode == 0, ran.stderr
     assert (tmp_path / "out" / "case.csv").exists() and (tmp_path / "out" / "case.png").exists()
 
@@ -182,11 +270,14 @@ def test_a_table_file_with_a_header_row_is_read(tmp_path):
     assert ehsa.load_scenario(tmp_path / "case.toml").load.value(0.005) == pytest.approx(4000.0)
 
 
-@pytest.mark.parametrize("text, message", [
-    ("0.0,0.0\n0.01,x\n", r"could not convert string 'x' to float64 at row 1, column 2"),
-    ("0.0,0.0,1.0\n0.01,1.0,2.0\n", r"needs 2 columns \(time, value\), has 3"),
-    ("0.0,0.0\n0.01,nan\n", r"row 1 is not finite"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("0.0,0.0\n0.01,x\n", r"could not convert string 'x' to float64 at row 1, column 2"),
+        ("0.0,0.0,1.0\n0.01,1.0,2.0\n", r"needs 2 columns \(time, value\), has 3"),
+        ("0.0,0.0\n0.01,nan\n", r"row 1 is not finite"),
+    ],
+)
 def test_a_table_file_that_is_not_numbers_is_one_line(tmp_path, text, message):
     (tmp_path / "load.csv").write_text(text)
     (tmp_path / "case.toml").write_text('[load]\nkind = "table"\nfile = "load.csv"\n')
@@ -198,7 +289,9 @@ def test_runs_group_by_the_tables_content_not_by_its_file(tmp_path):
     """Two scenarios loaded from one file before and after it changed run with their own
     data in one batch."""
     (tmp_path / "load.csv").write_text("0.0,0.0\n0.001,4000.0\n")
-    (tmp_path / "case.toml").write_text('[load]\nkind = "table"\nfile = "load.csv"\n[solver]\nduration = 0.005\n')
+    (tmp_path / "case.toml").write_text(
+        '[load]\nkind = "table"\nfile = "load.csv"\n[solver]\nduration = 0.005\n'
+    )
     before = ehsa.load_scenario(tmp_path / "case.toml")
     (tmp_path / "load.csv").write_text("0.0,0.0\n0.001,8000.0\n")
     after = ehsa.load_scenario(tmp_path / "case.toml")

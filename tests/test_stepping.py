@@ -30,8 +30,7 @@ def test_end_stop_holds_against_a_load(run):
 def test_spool_end_stops(run):
     """A large command and current drive the spool onto XSM and no further; the jack
     speed is then bounded by the flow at full opening, GQ·XSM/AJ."""
-    r = run("pcomg2", {"command.amplitude": 0.01, "controller.current_limit": 0.1,
-                       "solver.duration": 0.03})
+    r = run("pcomg2", {"command.amplitude": 0.01, "controller.current_limit": 0.1, "solver.duration": 0.03})
     v, a = r.scenario.servovalve, r.scenario.actuator
     assert np.max(np.abs(r.xs)) == v.spool_limit
     assert np.max(r.dxj) <= v.flow_gain * v.spool_limit / a.piston_area
@@ -44,8 +43,7 @@ def test_current_saturation(run):
 
 def test_instantaneous_spool_follows_the_current_eq1(run):
     """Eq. 1: ``XS[i+1] = GM/KFS·Cor[i]``; at t = 0 it opens fully and P12 saturates."""
-    r = run("pcomg2", {**EVERY_STEP, "servovalve.dynamics": "instantaneous",
-                       "solver.duration": 0.03})
+    r = run("pcomg2", {**EVERY_STEP, "servovalve.dynamics": "instantaneous", "solver.duration": 0.03})
     v = r.scenario.servovalve
     assert np.array_equal(r.xs[1:], v.torque_motor_gain / v.feedback_spring * r.cor[:-1])
     assert r.p12[0] == v.supply_pressure
@@ -95,9 +93,14 @@ def test_trace_rows_hold_the_state_and_what_its_step_computes(run):
     assert r.t[0] == 0.0 and r.xj[0] == 0.0 and r.dxj[0] == 0.0 and r.xs[0] == 0.0
     assert np.array_equal(r.qj, a.piston_area * r.dxj)
     assert np.array_equal(r.fatt, a.piston_area * r.p12 - r.fr - a.viscous_coefficient * r.dxj)
-    assert np.allclose(r.cor, np.clip(s.controller.proportional_gain * r.err,
-                                      -s.controller.current_limit, s.controller.current_limit),
-                       rtol=0, atol=1e-18)
+    assert np.allclose(
+        r.cor,
+        np.clip(
+            s.controller.proportional_gain * r.err, -s.controller.current_limit, s.controller.current_limit
+        ),
+        rtol=0,
+        atol=1e-18,
+    )
     assert np.all(np.abs(r.p12) <= v.supply_pressure)
 
 

@@ -39,6 +39,7 @@ def rows(path):
 
 def interrupted(sweep, out, chunk=2):
     """``sweep`` stopped after its first chunk."""
+
     def stop(runs):
         raise KeyboardInterrupt
 
@@ -46,18 +47,23 @@ def interrupted(sweep, out, chunk=2):
         run_sweep(sweep, out, chunk=chunk, progress=stop)
 
 
-@pytest.mark.parametrize("change, differs", [
-    (lambda t: t.replace("[1800.0, 2200.0]", "[1800.0, 2400.0]"), "parameters"),
-    (lambda t: t.replace('scenario = "pcomg2"', 'scenario = "pcarg2"'), "scenario, base"),
-    (lambda t: t.replace('["final_error", "rest_time"]', '["final_error"]'), "metrics"),
-    (lambda t: t.replace("seed = 4", "seed = 5"), "seed"),
-    (lambda t: t.replace("0.01", "0.02"), "base, overrides"),
-])
+@pytest.mark.parametrize(
+    "change, differs",
+    [
+        (lambda t: t.replace("[1800.0, 2200.0]", "[1800.0, 2400.0]"), "parameters"),
+        (lambda t: t.replace('scenario = "pcomg2"', 'scenario = "pcarg2"'), "scenario, base"),
+        (lambda t: t.replace('["final_error", "rest_time"]', '["final_error"]'), "metrics"),
+        (lambda t: t.replace("seed = 4", "seed = 5"), "seed"),
+        (lambda t: t.replace("0.01", "0.02"), "base, overrides"),
+    ],
+)
 def test_a_resume_with_another_sweep_is_refused(tmp_path, change, differs):
     out = tmp_path / "out"
     interrupted(sweep_file(tmp_path), out)
     other = sweep_file(tmp_path, "other.toml", change(BASE))
-    with pytest.raises(ehsa.ScenarioError, match=rf"^out = '.*out': holds another sweep's results \(its {differs} differ"):
+    with pytest.raises(
+        ehsa.ScenarioError, match=rf"^out = '.*out': holds another sweep's results \(its {differs} differ"
+    ):
         run_sweep(other, out, resume=True)
     finished = sorted(p.name for p in (out / "parts").iterdir())
     assert finished == ["part-000000000000.arrow"]  # nothing of the other sweep was written
@@ -87,8 +93,12 @@ def test_a_changed_table_file_is_another_sweep(tmp_path):
 def test_traces_cannot_be_added_on_resume(tmp_path):
     out = tmp_path / "out"
     interrupted(sweep_file(tmp_path), out)
-    traced = sweep_file(tmp_path, "traced.toml", BASE.replace("samples = 2", 'samples = 2\ntraces = {names = ["xj"]}'))
-    with pytest.raises(ehsa.ScenarioError, match=r"it kept no traces, and traces cannot be added to finished runs"):
+    traced = sweep_file(
+        tmp_path, "traced.toml", BASE.replace("samples = 2", 'samples = 2\ntraces = {names = ["xj"]}')
+    )
+    with pytest.raises(
+        ehsa.ScenarioError, match=r"it kept no traces, and traces cannot be added to finished runs"
+    ):
         run_sweep(traced, out, resume=True)
 
 
@@ -103,7 +113,9 @@ def test_a_finished_folder_is_not_returned_for_another_sweep(tmp_path):
 def test_a_folder_of_something_else_is_refused(tmp_path):
     (tmp_path / "out").mkdir()
     (tmp_path / "out" / "notes.txt").write_text("mine")
-    with pytest.raises(ehsa.ScenarioError, match=r"not empty and not a sweep's folder \(it holds notes\.txt\)"):
+    with pytest.raises(
+        ehsa.ScenarioError, match=r"not empty and not a sweep's folder \(it holds notes\.txt\)"
+    ):
         run_sweep(sweep_file(tmp_path), tmp_path / "out")
 
 
@@ -118,13 +130,20 @@ def test_a_folder_in_use_is_locked(tmp_path):
     path = tmp_path / "long.toml"
     path.write_text(BASE.replace("samples = 2", "samples = 400").replace("0.01", "0.3"))
     out = tmp_path / "out"
-    first = subprocess.Popen([sys.executable, "-m", "ehsa", "sweep", str(path), "--out", str(out),
-                              "--chunk", "4"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    first = subprocess.Popen(
+        [sys.executable, "-m", "ehsa", "sweep", str(path), "--out", str(out), "--chunk", "4"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         while not list((out / "parts").glob("part-*")) and first.poll() is None:
             time.sleep(0.01)
-        second = subprocess.run([sys.executable, "-m", "ehsa", "sweep", str(path), "--out", str(out),
-                                 "--resume"], capture_output=True, text=True, timeout=600)
+        second = subprocess.run(
+            [sys.executable, "-m", "ehsa", "sweep", str(path), "--out", str(out), "--resume"],
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
         assert second.returncode == 2 and second.stderr.count("\n") == 1
         assert f"--out = '{out}': in use by another ehsa sweep (pid {first.pid})" in second.stderr
     finally:
@@ -155,49 +174,84 @@ def test_mixed_axes_complete_with_types_decided_once(tmp_path):
     assert types["friction.velocity_threshold"] == "string" and types["seed"] == "int64"
     assert table.column("friction.velocity_threshold").to_pylist()[:4] == ["auto", "auto", "0.0001", "0.0001"]
     assert table.column("status").to_pylist() == ["ok"] * 8
-    direct = ehsa.simulate(ehsa.load_scenario("pcomg2", {
-        "solver.duration": 0.005, "friction.model": "karnopp", "friction.static_force": 2200.5,
-        "friction.velocity_threshold": 1e-4, "sensor.seed": 2}))
+    direct = ehsa.simulate(
+        ehsa.load_scenario(
+            "pcomg2",
+            {
+                "solver.duration": 0.005,
+                "friction.model": "karnopp",
+                "friction.static_force": 2200.5,
+                "friction.velocity_threshold": 1e-4,
+                "sensor.seed": 2,
+            },
+        )
+    )
     assert table.column("final_error").to_pylist()[-1] == direct.metrics["final_error"]
 
 
 def test_a_run_whose_trim_fails_is_a_row(tmp_path):
-    sweep = sweep_file(tmp_path, text='scenario = "pcarg2"\n[overrides]\n"solver.duration" = 0.005\n'
-                                      '"solver.initial_state" = "trim"\n[parameters]\n'
-                                      '"load.amplitude" = [1000.0, 30000.0, 2000.0]\n')
+    sweep = sweep_file(
+        tmp_path,
+        text='scenario = "pcarg2"\n[overrides]\n"solver.duration" = 0.005\n'
+        '"solver.initial_state" = "trim"\n[parameters]\n'
+        '"load.amplitude" = [1000.0, 30000.0, 2000.0]\n',
+    )
     table = rows(run_sweep(sweep, tmp_path / "out"))
     assert [r["status"] for r in table] == ["ok", "invalid", "ok"]
-    assert table[1]["message"].startswith("solver.initial_state = 'trim': no equilibrium at t = 0: "
-                                          "the load 3e+04 N exceeds the jack's largest force")
+    assert table[1]["message"].startswith(
+        "solver.initial_state = 'trim': no equilibrium at t = 0: "
+        "the load 3e+04 N exceeds the jack's largest force"
+    )
     assert table[1]["final_error"] is None and table[0]["final_error"] is not None
 
 
 def test_a_run_that_diverges_is_a_row(tmp_path):
-    sweep = sweep_file(tmp_path, text='scenario = "pcomg2"\n[overrides]\n"solver.duration" = 0.005\n'
-                                      '"actuator.end_stops" = "elastic"\n[parameters]\n'
-                                      '"actuator.aerodynamic_stiffness" = [0.0, -1e12]\n')
+    sweep = sweep_file(
+        tmp_path,
+        text='scenario = "pcomg2"\n[overrides]\n"solver.duration" = 0.005\n'
+        '"actuator.end_stops" = "elastic"\n[parameters]\n'
+        '"actuator.aerodynamic_stiffness" = [0.0, -1e12]\n',
+    )
     table = rows(run_sweep(sweep, tmp_path / "out"))
     assert [r["status"] for r in table] == ["ok", "invalid"]
     assert table[1]["message"].startswith("the state became non-finite at step ")
     assert "likely cause: actuator.aerodynamic_stiffness = -1000000000000.0" in table[1]["message"]
 
 
-@pytest.mark.parametrize("text, message", [
-    ('scenario = "pcomg2"\n[parameters]\n"friction.statc_force" = [1.0]\n',
-     r"^parameters\.friction\.statc_force: unknown key 'statc_force' of \[friction\] \(allowed: model, static_force"),
-    ('scenario = "pcomg2"\n[parameters]\n"frction.static_force" = [1.0]\n',
-     r"^parameters\.frction\.static_force: unknown table 'frction'"),
-    ('scenario = "pcomg2"\n[parameters]\n"command.frequency" = [1.0]\n',
-     r"^parameters\.command\.frequency: unknown key 'frequency' of \[command\] \(allowed: kind, initial, amplitude, time\)"),
-    ('scenario = "pcomg2"\ntraces = {names = ["x"]}\n',
-     r"^traces\.names: 'x' is not a trace of this sweep's runs \(allowed: com, xj"),
-    ('scenario = "pcomg2"\ntraces = {names = ["p1"]}\n', r"^traces\.names: 'p1' is not a trace of this sweep's runs"),
-    ('scenario = "coulomb-oscillator"\nmetrics = ["final_error"]\n',
-     r"^metrics: 'final_error' is not a metric of a 'mechanism' scenario \(allowed: final_position"),
-    ('scenario = "pcomg2"\n[parameters]\n"x" = {low = 1.0, high = 2.0}\n',
-     r"^parameters\.x\.distribution = None: must be one of 'uniform', 'normal', 'lognormal'$"),
-    ('scenario = "pcomg2"\n[parameters]\n"x" = 5\n', r"^parameters\.x = 5: must be a list of values"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (
+            'scenario = "pcomg2"\n[parameters]\n"friction.statc_force" = [1.0]\n',
+            r"^parameters\.friction\.statc_force: unknown key 'statc_force' of \[friction\] \(allowed: model, static_force",
+        ),
+        (
+            'scenario = "pcomg2"\n[parameters]\n"frction.static_force" = [1.0]\n',
+            r"^parameters\.frction\.static_force: unknown table 'frction'",
+        ),
+        (
+            'scenario = "pcomg2"\n[parameters]\n"command.frequency" = [1.0]\n',
+            r"^parameters\.command\.frequency: unknown key 'frequency' of \[command\] \(allowed: kind, initial, amplitude, time\)",
+        ),
+        (
+            'scenario = "pcomg2"\ntraces = {names = ["x"]}\n',
+            r"^traces\.names: 'x' is not a trace of this sweep's runs \(allowed: com, xj",
+        ),
+        (
+            'scenario = "pcomg2"\ntraces = {names = ["p1"]}\n',
+            r"^traces\.names: 'p1' is not a trace of this sweep's runs",
+        ),
+        (
+            'scenario = "coulomb-oscillator"\nmetrics = ["final_error"]\n',
+            r"^metrics: 'final_error' is not a metric of a 'mechanism' scenario \(allowed: final_position",
+        ),
+        (
+            'scenario = "pcomg2"\n[parameters]\n"x" = {low = 1.0, high = 2.0}\n',
+            r"^parameters\.x\.distribution = None: must be one of 'uniform', 'normal', 'lognormal'$",
+        ),
+        ('scenario = "pcomg2"\n[parameters]\n"x" = 5\n', r"^parameters\.x = 5: must be a list of values"),
+    ],
+)
 def test_nothing_is_dropped_without_a_word(tmp_path, text, message):
     path = tmp_path / "bad.toml"
     path.write_text(text)
@@ -207,8 +261,11 @@ def test_nothing_is_dropped_without_a_word(tmp_path, text, message):
 
 
 def test_a_compressible_sweep_keeps_the_chamber_pressures(tmp_path):
-    sweep = sweep_file(tmp_path, text='scenario = "pcomg2"\ntraces = {names = ["p1", "p2"]}\n'
-                                      '[overrides]\n"solver.duration" = 0.002\n"actuator.fluid" = "compressible"\n')
+    sweep = sweep_file(
+        tmp_path,
+        text='scenario = "pcomg2"\ntraces = {names = ["p1", "p2"]}\n'
+        '[overrides]\n"solver.duration" = 0.002\n"actuator.fluid" = "compressible"\n',
+    )
     run_sweep(sweep, tmp_path / "out")
     kept = read_traces(tmp_path / "out")[0]
     direct = ehsa.simulate(sweep.base)
@@ -220,7 +277,9 @@ def test_a_missing_trace_part_is_an_error(tmp_path):
     out = tmp_path / "out"
     interrupted(sweep, out)
     next((out / "trace-parts").iterdir()).unlink()
-    with pytest.raises(ehsa.ScenarioError, match=r"trace part '.*part-000000000000\.arrow' is missing for runs 0–1; delete"):
+    with pytest.raises(
+        ehsa.ScenarioError, match=r"trace part '.*part-000000000000\.arrow' is missing for runs 0–1; delete"
+    ):
         run_sweep(sweep, out, resume=True)
 
 
@@ -238,7 +297,9 @@ def test_a_damaged_part_names_the_file_to_delete(tmp_path, damage):
 
 def test_the_table_holds_only_the_kinds_metrics_and_needs_no_seed_without_draws(tmp_path):
     servo = sweep_file(tmp_path, text='scenario = "pcomg2"\n[overrides]\n"solver.duration" = 0.002\n')
-    bench = sweep_file(tmp_path, "bench.toml", 'scenario = "coulomb-oscillator"\n[overrides]\n"solver.duration" = 0.01\n')
+    bench = sweep_file(
+        tmp_path, "bench.toml", 'scenario = "coulomb-oscillator"\n[overrides]\n"solver.duration" = 0.01\n'
+    )
     servo_columns = pq.read_table(run_sweep(servo, tmp_path / "servo")).column_names
     bench_columns = pq.read_table(run_sweep(bench, tmp_path / "bench")).column_names
     from ehsa.metrics import KIND_METRICS
@@ -257,11 +318,17 @@ def test_the_manifest_records_the_resolved_sweep(tmp_path):
 
 
 # -------------------------------------------------------------- Dask and workers
-@pytest.mark.parametrize("address, message", [
-    ("http://127.0.0.1:8786", r"^scheduler = 'http://127\.0\.0\.1:8786': must be a Dask scheduler address, tcp://HOST:PORT"),
-    ("tcp://127.0.0.1:99999", r"must be a Dask scheduler address"),
-    ("127.0.0.1", r"must be a Dask scheduler address"),
-])
+@pytest.mark.parametrize(
+    "address, message",
+    [
+        (
+            "http://127.0.0.1:8786",
+            r"^scheduler = 'http://127\.0\.0\.1:8786': must be a Dask scheduler address, tcp://HOST:PORT",
+        ),
+        ("tcp://127.0.0.1:99999", r"must be a Dask scheduler address"),
+        ("127.0.0.1", r"must be a Dask scheduler address"),
+    ],
+)
 def test_a_bad_scheduler_address_is_one_line(tmp_path, address, message):
     with pytest.raises(ehsa.ScenarioError, match=message):
         run_sweep(sweep_file(tmp_path), tmp_path / "out", scheduler=address)
@@ -270,12 +337,18 @@ def test_a_bad_scheduler_address_is_one_line(tmp_path, address, message):
 def test_something_that_is_not_a_scheduler_is_refused_within_the_timeout(tmp_path):
     """An HTTP server answers a Dask handshake with nothing: without a watch, the client
     waits for minutes."""
-    server = subprocess.Popen([sys.executable, "-m", "http.server", "0", "--bind", "127.0.0.1"],
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    server = subprocess.Popen(
+        [sys.executable, "-m", "http.server", "0", "--bind", "127.0.0.1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         port = int(server.stdout.readline().split("port ")[1].split()[0])
         start = time.monotonic()
-        with pytest.raises(ehsa.ScenarioError, match=rf"scheduler = 'tcp://127\.0\.0\.1:{port}': no Dask scheduler answers"):
+        with pytest.raises(
+            ehsa.ScenarioError, match=rf"scheduler = 'tcp://127\.0\.0\.1:{port}': no Dask scheduler answers"
+        ):
             run_sweep(sweep_file(tmp_path), tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}", timeout=3)
         assert time.monotonic() - start < 30  # the stated timeout (and the watch's margin), not minutes
     finally:
@@ -287,16 +360,26 @@ def test_a_cluster_that_loses_its_workers_stops_the_sweep_within_the_timeout(tmp
     from distributed import LocalCluster
 
     sweep = sweep_file(tmp_path, text=BASE.replace("samples = 2", "samples = 100").replace("0.01", "0.2"))
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster:
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+
         def kill_the_workers(runs):
             for worker in list(cluster.workers.values()):
                 os.kill(worker.process.pid, signal.SIGKILL)  # the nanny's worker process
             cluster.scale(0)
 
-        with pytest.raises(ehsa.ScenarioError, match=r"scheduler = .*(no worker for 5 s|a chunk failed on the cluster)"):
-            run_sweep(sweep, tmp_path / "out", chunk=10, scheduler=cluster.scheduler_address,
-                      timeout=5, progress=kill_the_workers)
+        with pytest.raises(
+            ehsa.ScenarioError, match=r"scheduler = .*(no worker for 5 s|a chunk failed on the cluster)"
+        ):
+            run_sweep(
+                sweep,
+                tmp_path / "out",
+                chunk=10,
+                scheduler=cluster.scheduler_address,
+                timeout=5,
+                progress=kill_the_workers,
+            )
     kept = list((tmp_path / "out" / "parts").iterdir())
     assert kept  # the finished chunk stays, for a resume
 
@@ -304,18 +387,39 @@ def test_a_cluster_that_loses_its_workers_stops_the_sweep_within_the_timeout(tmp
 def test_spawned_workers_end_with_their_parent(tmp_path):
     path = tmp_path / "long.toml"
     path.write_text(BASE.replace("samples = 2", "samples = 400").replace("0.01", "0.3"))
-    parent = subprocess.Popen([sys.executable, "-m", "ehsa", "sweep", str(path), "--out", str(tmp_path / "out"),
-                               "--workers", "2", "--chunk", "2"], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)
+    parent = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ehsa",
+            "sweep",
+            str(path),
+            "--out",
+            str(tmp_path / "out"),
+            "--workers",
+            "2",
+            "--chunk",
+            "2",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     while not list((tmp_path / "out" / "parts").glob("part-*")) and parent.poll() is None:
         time.sleep(0.01)
-    children = [int(pid) for pid in subprocess.run(["pgrep", "-P", str(parent.pid)], capture_output=True,
-                                                     text=True).stdout.split()]
+    children = [
+        int(pid)
+        for pid in subprocess.run(
+            ["pgrep", "-P", str(parent.pid)], capture_output=True, text=True
+        ).stdout.split()
+    ]
     assert children
     parent.send_signal(signal.SIGKILL)
     parent.wait()
     deadline = time.monotonic() + 30
-    while any(os.path.exists(f"/proc/{pid}") and _alive(pid) for pid in children) and time.monotonic() < deadline:
+    while (
+        any(os.path.exists(f"/proc/{pid}") and _alive(pid) for pid in children)
+        and time.monotonic() < deadline
+    ):
         time.sleep(0.1)
     assert not any(os.path.exists(f"/proc/{pid}") and _alive(pid) for pid in children)
 

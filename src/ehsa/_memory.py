@@ -46,4 +46,6 @@ def require_memory(nbytes: float, what: str, remedy: str, argument: str | None =
     if nbytes > free:
         raise ScenarioError(
             f"{what} would need {size_text(nbytes)} of memory, more than the "
-            f"{size_text(free)} available; {remedy}", argument)
+            f"{size_text(free)} available; {remedy}",
+            argument,
+        )

@@ -13,8 +13,13 @@ class Table(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
 
 
-def key(description: str, symbol: str | None = None, unit: str = "", allowed: str | None = None,
-        **constraints: Any) -> Any:
+def key(
+    description: str,
+    symbol: str | None = None,
+    unit: str = "",
+    allowed: str | None = None,
+    **constraints: Any,
+) -> Any:
     """A scenario key, described once: what it is, its ``symbol`` (the paper's, where it
     has one), its SI ``unit`` (``"-"`` for a ratio, ``"signal"`` for a signal's values,
     in the unit of what the signal drives) and pydantic's ``constraints`` (``gt``,

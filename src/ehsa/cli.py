@@ -41,8 +41,12 @@ def _print_version(asked: bool) -> None:
 @app.callback()
 def _overview(
     context: typer.Context,
-    version: Annotated[bool, typer.Option("--version", callback=_print_version, is_eager=True,
-                                          help="print ehsa's version and exit")] = False,
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_print_version, is_eager=True, help="print ehsa's version and exit"
+        ),
+    ] = False,
 ) -> None:
     if context.invoked_subcommand is None:
         typer.echo(context.get_help())
@@ -81,10 +85,24 @@ def keys(
     infos = key_infos(kind, table)
     if not infos:
         tables = sorted({info.key.partition(".")[0] for info in key_infos(kind)})
-        raise ScenarioError(f"table {table!r}: not a table of a {kind!r} scenario (tables: {', '.join(tables)})")
-    _print_table(["key", "symbol", "default", "unit", "allowed", "meaning"],
-                 [[i.key, i.symbol, "–" if i.default is None else str(i.default), i.unit,
-                   i.allowed.replace("`", "'"), i.description] for i in infos], numbers=False)
+        raise ScenarioError(
+            f"table {table!r}: not a table of a {kind!r} scenario (tables: {', '.join(tables)})"
+        )
+    _print_table(
+        ["key", "symbol", "default", "unit", "allowed", "meaning"],
+        [
+            [
+                i.key,
+                i.symbol,
+                "–" if i.default is None else str(i.default),
+                i.unit,
+                i.allowed.replace("`", "'"),
+                i.description,
+            ]
+            for i in infos
+        ],
+        numbers=False,
+    )
 
 
 @app.command()
@@ -121,7 +139,8 @@ def reproduce(
     set_: SetOption = None,
 ) -> None:
     """Reproduce the paper's Figures 10-15 and the load-sensitive case, with a report."""
-    from .reproduce import CASES, reproduce as run_cases
+    from .reproduce import CASES
+    from .reproduce import reproduce as run_cases
 
     results = run_cases(out, _overrides(set_))
     for case in CASES:
@@ -145,8 +164,12 @@ def _print_table(header: list[str], rows: list[list[str]], numbers: bool = True)
     aligned (numbers) or left-aligned (text)."""
     widths = [max(len(h), *(len(r[j]) for r in rows)) for j, h in enumerate(header)]
     for line in [header, *rows]:
-        typer.echo("  ".join(cell.rjust(w) if j and numbers else cell.ljust(w)
-                             for j, (cell, w) in enumerate(zip(line, widths))).rstrip())
+        typer.echo(
+            "  ".join(
+                cell.rjust(w) if j and numbers else cell.ljust(w)
+                for j, (cell, w) in enumerate(zip(line, widths))
+            ).rstrip()
+        )
 
 
 def _g(value, digits=4) -> str:
@@ -168,20 +191,34 @@ def convergence(
     out: OutOption = Path("results"),
 ) -> None:
     """Fixed-step models at a ladder of dt against the event-located exact reference."""
+    from ._io import check_writable_folder
     from .plotting import plot_convergence, save_figure
     from .result import provenance
     from .scenario import load_scenario
     from .studies import convergence as study
 
-    from ._io import check_writable_folder
-
     resolved = load_scenario(scenario, _overrides(set_))
     check_writable_folder(out)
     rows = study(resolved, models.split(",") if models else None, levels)
-    header = ["model", "dt [s]", "max position error [m]", "rest_time error [s]",
-              "final error [m]", "CPU [s]"]
-    table = [[r.model, f"{r.dt:.4g}", _g(r.deviation.position), _g(r.deviation.rest_time),
-              _g(r.deviation.final), f"{r.cpu_time:.3g}"] for r in rows]
+    header = [
+        "model",
+        "dt [s]",
+        "max position error [m]",
+        "rest_time error [s]",
+        "final error [m]",
+        "CPU [s]",
+    ]
+    table = [
+        [
+            r.model,
+            f"{r.dt:.4g}",
+            _g(r.deviation.position),
+            _g(r.deviation.rest_time),
+            _g(r.deviation.final),
+            f"{r.cpu_time:.3g}",
+        ]
+        for r in rows
+    ]
     _print_table(header, table)
     stem = Path(scenario).stem
     _write_table(out / f"{stem}-convergence.csv", resolved, header, table)
@@ -199,23 +236,38 @@ def compare(
 ) -> None:
     """Overlay the responses of several friction models; tabulate metrics, CPU time and
     the error against the exact reference where one exists."""
+    from ._io import check_writable_folder
     from .plotting import plot_comparison, save_figure
     from .result import provenance
     from .scenario import load_scenario
-    from .studies import compare as study, final_value
-
-    from ._io import check_writable_folder
+    from .studies import compare as study
+    from .studies import final_value
 
     resolved = load_scenario(scenario, _overrides(set_))
     check_writable_folder(out)
     rows = study(resolved, models.split(","))
     final = "final error [m]" if resolved.kind == "ehsa" else "final position [m]"
-    header = ["model", "rest_time [s]", final, "reversals", "friction work [J]", "CPU [s]",
-              "max error vs exact [m]"]
-    table = [[r.model, _g(r.result.metrics["rest_time"]), _g(final_value(r.result.metrics)),
-              str(r.result.metrics["velocity_reversals"]), _g(r.result.metrics["friction_work"]),
-              f"{r.cpu_time:.3g}", _g(r.deviation.position) if r.deviation else "no reference"]
-             for r in rows]
+    header = [
+        "model",
+        "rest_time [s]",
+        final,
+        "reversals",
+        "friction work [J]",
+        "CPU [s]",
+        "max error vs exact [m]",
+    ]
+    table = [
+        [
+            r.model,
+            _g(r.result.metrics["rest_time"]),
+            _g(final_value(r.result.metrics)),
+            str(r.result.metrics["velocity_reversals"]),
+            _g(r.result.metrics["friction_work"]),
+            f"{r.cpu_time:.3g}",
+            _g(r.deviation.position) if r.deviation else "no reference",
+        ]
+        for r in rows
+    ]
     _print_table(header, table)
     stem = Path(scenario).stem
     figure = plot_comparison({f"{stem}, dt = {resolved.solver.dt:g} s": [r.result for r in rows]})
@@ -234,12 +286,12 @@ def friction_map(
     out: OutOption = Path("results"),
 ) -> None:
     """A friction law's steady friction–velocity curve and hysteresis loops."""
+    from ._io import check_writable_folder
     from .plotting import plot_friction_map, save_figure
     from .result import provenance
     from .scenario import reference_scenario
-    from .studies import check_models, friction_map as study
-
-    from ._io import check_writable_folder
+    from .studies import check_models
+    from .studies import friction_map as study
 
     check_models([model])
     resolved = reference_scenario(kind, {**_overrides(set_), "friction.model": model})
@@ -260,7 +312,9 @@ def bode(
     scenario: ScenarioArg,
     amplitude: Annotated[float, typer.Option(help="command amplitude [m]")] = 1e-4,
     frequencies: Annotated[str | None, typer.Option(help="comma-separated [Hz]; default 1 … 300 Hz")] = None,
-    at: Annotated[float, typer.Option(help="report the phase at this frequency [Hz] (measured there)")] = 10.0,
+    at: Annotated[
+        float, typer.Option(help="report the phase at this frequency [Hz] (measured there)")
+    ] = 10.0,
     set_: SetOption = None,
     out: OutOption = Path("results"),
 ) -> None:
@@ -279,30 +333,44 @@ def bode(
 
     resolved = load_scenario(scenario, _overrides(set_))
     try:
-        grid = ([float(f) for f in frequencies.split(",")] if frequencies
-                else list(np.logspace(0, np.log10(300), 12)))
+        grid = (
+            [float(f) for f in frequencies.split(",")]
+            if frequencies
+            else list(np.logspace(0, np.log10(300), 12))
+        )
     except ValueError:
-        raise ScenarioError(f"--frequencies = {frequencies!r}: expected numbers [Hz], e.g. 1,10,100") from None
+        raise ScenarioError(
+            f"--frequencies = {frequencies!r}: expected numbers [Hz], e.g. 1,10,100"
+        ) from None
     at = finite_positive("at", at, "Hz")
     check_writable_folder(out)
     result = study(resolved, amplitude, [*grid, at])
     header = ["f [Hz]", "gain [dB]", "phase [deg]", "linear gain [dB]", "linear phase [deg]"]
-    rows = [[f"{f:.6g}", f"{g:.6g}", f"{p:.6g}", f"{lg:.6g}", f"{lp:.6g}"]
-            for f, g, p, lg, lp in zip(result.frequency, result.db(result.gain), result.phase,
-                                       result.db(result.linear_gain), result.linear_phase)]
+    rows = [
+        [f"{f:.6g}", f"{g:.6g}", f"{p:.6g}", f"{lg:.6g}", f"{lp:.6g}"]
+        for f, g, p, lg, lp in zip(
+            result.frequency,
+            result.db(result.gain),
+            result.phase,
+            result.db(result.linear_gain),
+            result.linear_phase,
+        )
+    ]
     _print_table(header, [[f"{float(c):.4g}" for c in row] for row in rows])
     bands = {}
     for name, linear in (("nonlinear", False), ("linearised", True)):
         bands[name] = result.bandwidth(linear)
-        typer.echo(f"{name}: −3 dB bandwidth {_g(bands[name])} Hz, phase at {at:g} Hz "
-                   f"{result.phase_at(at, linear):.2f} deg")
+        typer.echo(
+            f"{name}: −3 dB bandwidth {_g(bands[name])} Hz, phase at {at:g} Hz "
+            f"{result.phase_at(at, linear):.2f} deg"
+        )
     stem = Path(scenario).stem
     path, csv = out / f"{stem}-bode.png", out / f"{stem}-bode.csv"
-    metadata = {**scenario_metadata(resolved), "amplitude [m]": result.amplitude,
-                "bandwidth [Hz]": bands}
+    metadata = {**scenario_metadata(resolved), "amplitude [m]": result.amplitude, "bandwidth [Hz]": bands}
     write_table(csv, header, rows, metadata)
-    save_figure(plot_bode(result, f"{stem}: XJ/Com, dt = {resolved.solver.dt:g} s"), path,
-                provenance(resolved))
+    save_figure(
+        plot_bode(result, f"{stem}: XJ/Com, dt = {resolved.solver.dt:g} s"), path, provenance(resolved)
+    )
     typer.echo(f"wrote {path} and {csv}")
 
 
@@ -310,16 +378,23 @@ def bode(
 def sweep(
     path: Annotated[Path, typer.Argument(help="sweep file (TOML)")],
     out: Annotated[Path, typer.Option(help="output folder (it belongs to this sweep)")] = Path("sweep"),
-    workers: Annotated[int, typer.Option(
-        help="processes of one thread each; 1: this process, all cores as numba threads")] = 1,
+    workers: Annotated[
+        int, typer.Option(help="processes of one thread each; 1: this process, all cores as numba threads")
+    ] = 1,
     resume: Annotated[bool, typer.Option(help="complete an interrupted sweep in --out")] = False,
     scheduler: Annotated[str | None, typer.Option(help="a Dask scheduler, tcp://host:port")] = None,
-    chunk: Annotated[int | None, typer.Option(
-        help="runs per chunk (per compiled call, part file and Dask task); default "
-        "256, fewer to give each worker at least 4",
-        show_default=False)] = None,
-    timeout: Annotated[float, typer.Option(
-        help="seconds a Dask cluster may not answer, or have no worker, before the sweep stops")] = 60.0,
+    chunk: Annotated[
+        int | None,
+        typer.Option(
+            help="runs per chunk (per compiled call, part file and Dask task); default "
+            "256, fewer to give each worker at least 4",
+            show_default=False,
+        ),
+    ] = None,
+    timeout: Annotated[
+        float,
+        typer.Option(help="seconds a Dask cluster may not answer, or have no worker, before the sweep stops"),
+    ] = 60.0,
 ) -> None:
     """Run a parameter sweep or Monte Carlo study into OUT/runs.parquet."""
     from rich.console import Console
@@ -330,8 +405,13 @@ def sweep(
     check_options(workers, chunk, timeout)
     plan = load_sweep(path)
     done = sum(map(len, finished_ranges(out))) if resume and out.is_dir() else 0
-    columns = (TextColumn("runs"), BarColumn(), MofNCompleteColumn(),
-               TextColumn("{task.fields[rate]:.1f} runs/s"), TimeRemainingColumn())
+    columns = (
+        TextColumn("runs"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[rate]:.1f} runs/s"),
+        TimeRemainingColumn(),
+    )
     console = Console(stderr=True)  # progress on stderr, shown only to a terminal
     with Progress(*columns, transient=True, console=console, disable=not console.is_terminal) as bar:
         task = bar.add_task("sweep", total=plan.runs, completed=done, rate=0.0)
@@ -372,8 +452,10 @@ def sweep_report(
     for name in table.metrics:
         values = table.numeric(name)
         values = values[np.isfinite(values)]
-        rows.append([name, str(values.size)] + ([_g(f(values)) for f in (np.mean, np.std, np.min, np.max)]
-                                                 if values.size else ["none"] * 4))
+        rows.append(
+            [name, str(values.size)]
+            + ([_g(f(values)) for f in (np.mean, np.std, np.min, np.max)] if values.size else ["none"] * 4)
+        )
     _print_table(["metric", "runs", "mean", "std", "min", "max"], rows)
     provenance = f"ehsa {__version__}\nsweep: {folder}"
     written = [folder / "report-histograms.png", folder / "report-scatter.png"]
@@ -392,16 +474,20 @@ def _map_axes(table, x: str | None, y: str | None) -> tuple[str, str] | None:
     numeric = [p for p in table.parameters if table.is_numeric(p)]
     for option, value in (("--x", x), ("--y", y)):
         if value is not None and value not in numeric:
-            raise ScenarioError(f"{option} = {value!r}: must be a numeric swept parameter "
-                                f"({', '.join(numeric) or 'none in this sweep'})")
+            raise ScenarioError(
+                f"{option} = {value!r}: must be a numeric swept parameter "
+                f"({', '.join(numeric) or 'none in this sweep'})"
+            )
     across = x or next((p for p in numeric if p != y), None)
     up = y or next((p for p in numeric if p != across), None)
     if across is not None and across == up:
         raise ScenarioError(f"--x = --y = {across!r}: the map needs two different parameters")
     if across is None or up is None:
         if x or y:
-            raise ScenarioError(f"--x/--y: the map needs two numeric swept parameters "
-                                f"({', '.join(numeric) or 'none in this sweep'})")
+            raise ScenarioError(
+                f"--x/--y: the map needs two numeric swept parameters "
+                f"({', '.join(numeric) or 'none in this sweep'})"
+            )
         return None
     return across, up
 
@@ -414,19 +500,20 @@ def valve_curves(
 ) -> None:
     """Plot DePC–XS and QJ–XS of the orifice valve beside the linear gains (paper
     Fig. 4) and print the gains at null the orifice model implies."""
+    from ._io import check_writable_folder
     from .plotting import plot_valve_curves, save_figure
     from .result import provenance
     from .scenario import load_scenario
     from .studies import valve_curves as study
 
-    from ._io import check_writable_folder
-
     resolved = load_scenario(scenario, _overrides(set_))
     curves = study(resolved)
     check_writable_folder(out)
     v = resolved.servovalve
-    typer.echo(f"orifice valve at null: GP = {curves.null_pressure_gain:.6g} Pa/m, "
-               f"GQ = {curves.null_flow_gain:.6g} m²/s")
+    typer.echo(
+        f"orifice valve at null: GP = {curves.null_pressure_gain:.6g} Pa/m, "
+        f"GQ = {curves.null_flow_gain:.6g} m²/s"
+    )
     typer.echo(f"linear gains:          GP = {v.pressure_gain:.6g} Pa/m, GQ = {v.flow_gain:.6g} m²/s")
     path = out / "valve-curves.png"
     save_figure(plot_valve_curves(curves), path, provenance(resolved))
@@ -439,16 +526,32 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 
 #: The options whose values the library checks, by the name of the argument it takes
 #: them as: its messages start with the argument, and show the option here instead.
-OPTION_OF_ARGUMENT = {name: f"--{name}" for name in (
-    "models", "levels", "amplitude", "frequency", "frequencies", "at", "chunk", "workers",
-    "out", "scheduler", "timeout", "metric", "x", "y")}
+OPTION_OF_ARGUMENT = {
+    name: f"--{name}"
+    for name in (
+        "models",
+        "levels",
+        "amplitude",
+        "frequency",
+        "frequencies",
+        "at",
+        "chunk",
+        "workers",
+        "out",
+        "scheduler",
+        "timeout",
+        "metric",
+        "x",
+        "y",
+    )
+}
 
 
 def _as_option(error: ScenarioError) -> str:
     """The message of ``error`` with its argument, if any, named as the option."""
     message, argument = str(error), error.argument
     if argument in OPTION_OF_ARGUMENT and message.startswith(argument):
-        return OPTION_OF_ARGUMENT[argument] + message[len(argument):]
+        return OPTION_OF_ARGUMENT[argument] + message[len(argument) :]
     return message
 
 
@@ -475,8 +578,11 @@ def main() -> None:
             _fail(error.format_message(), getattr(error, "exit_code", 2))
         if os.environ.get("EHSA_DEBUG"):
             raise
-        _fail(f"internal error ({type(error).__name__}: {error}); please report it with the "
-              "command that made it (EHSA_DEBUG=1 shows where it happened)", 3)
+        _fail(
+            f"internal error ({type(error).__name__}: {error}); please report it with the "
+            "command that made it (EHSA_DEBUG=1 shows where it happened)",
+            3,
+        )
     sys.exit(code if isinstance(code, int) else 0)
 
 

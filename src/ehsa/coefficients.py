@@ -1,8 +1,13 @@
-"""The compiled core's coefficient tuples of a scenario, built by each block family
-from its table (:mod:`ehsa.blocks`)."""
+"""The compiled core's block ids and coefficient tuples of a scenario: each record's
+id (:mod:`ehsa.blocks` names it), each family's coefficients from its table."""
 
-from .blocks import actuator, control, friction, servovalve
+from .blocks import Block, actuator, control, friction, servovalve
 from .core import stepping as kernel
+
+
+def kernel_id(block: Block) -> int:
+    """The compiled core's id of ``block``: the constant its record names."""
+    return getattr(kernel, block.kernel)
 
 
 def controller_coefficients(controller) -> kernel.ControllerCoeffs:
@@ -23,4 +28,4 @@ def actuator_coefficients(jack) -> kernel.ActuatorCoeffs:
 def friction_arguments(scenario) -> tuple[int, bool, kernel.FrictionCoeffs]:
     """The friction law's kernel id, its stop-on-reversal flag and its coefficients."""
     law = scenario.blocks.friction
-    return law.kernel_id, law.stops_on_reversal, kernel.FrictionCoeffs(**friction.coefficients(scenario))
+    return kernel_id(law), law.stops_on_reversal, kernel.FrictionCoeffs(**friction.coefficients(scenario))

@@ -36,9 +36,13 @@ def linear_system(scenario) -> signal.StateSpace:
     spool = blocks.spool.spool(v, target, derivatives)
     pressure = blocks.fluid.pressure(scenario, spool, derivatives)
     derivatives["xj"] = {"v": 1.0}
-    derivatives["v"] = scaled(summed(scaled(pressure, a.piston_area),
-                                     {"v": -a.viscous_coefficient, "fr": -1.0,
-                                      "xj": -a.aerodynamic_stiffness}), 1 / a.mass)
+    derivatives["v"] = scaled(
+        summed(
+            scaled(pressure, a.piston_area),
+            {"v": -a.viscous_coefficient, "fr": -1.0, "xj": -a.aerodynamic_stiffness},
+        ),
+        1 / a.mass,
+    )
 
     states = list(derivatives)
     A = np.zeros((len(states), len(states)))
@@ -59,10 +63,12 @@ def frequency_response(system: signal.StateSpace, frequencies_hz: np.ndarray) ->
     ``frequencies_hz`` (0 included: the DC gain), solved directly, without
     transfer-function polynomials."""
     identity = np.eye(system.A.shape[0])
-    return np.array([
-        (system.C @ np.linalg.solve(2j * np.pi * f * identity - system.A, system.B[:, 0]))[0]
-        for f in np.atleast_1d(np.asarray(frequencies_hz, float))
-    ])
+    return np.array(
+        [
+            (system.C @ np.linalg.solve(2j * np.pi * f * identity - system.A, system.B[:, 0]))[0]
+            for f in np.atleast_1d(np.asarray(frequencies_hz, float))
+        ]
+    )
 
 
 def command_response(scenario, frequencies_hz: np.ndarray) -> np.ndarray:

@@ -65,19 +65,46 @@ SERVO, BENCH, BOTH = ("ehsa",), ("mechanism",), ("ehsa", "mechanism")
 METRICS: dict[str, Metric] = {
     "final_error": Metric("m", "Com − XJ at the last step", SERVO, _value("final_error")),
     "final_position": Metric("m", "bench mass position at the last step", BENCH),
-    "error_sign_change_time": Metric("s", "first time the position error changes sign (None: never)", SERVO,
-                                     _time("sign_change_step")),
-    "rest_time": Metric("s", "start of the final run of zero velocity, exactly (None: moving at the end)", BOTH, _time("rest_step")),
-    "velocity_reversals": Metric("-", "sign changes of the velocity", BOTH, _count("reversals"), integer=True),
-    "friction_work": Metric("J", "Σ FF·v·dt, the energy friction dissipates; never negative for the laws without memory", BOTH, _value("friction_work")),
-    "rise_time": Metric("s", "from 10 % to 90 % of the way from XJ(0) to the final command (None: no way to go)", SERVO, _rise),
-    "overshoot": Metric("-", "the largest excursion beyond the final command, a fraction of the way",
-                        SERVO, _overshoot),
-    "settling_time": Metric("s", f"from when XJ stays within {SETTLING_BAND:.0%} of the way around the "
-                            "final command (None: never)", SERVO, _settling),
-    "peak_velocity": Metric("m/s", "the largest |DXJ|: the no-load velocity of a saturated step", SERVO,
-                            _value("peak_velocity")),
-    "steps": Metric("-", "integration steps N = duration/dt (the event reference: its accepted steps)", BOTH, lambda s, dt, steps: steps, integer=True),
+    "error_sign_change_time": Metric(
+        "s", "first time the position error changes sign (None: never)", SERVO, _time("sign_change_step")
+    ),
+    "rest_time": Metric(
+        "s",
+        "start of the final run of zero velocity, exactly (None: moving at the end)",
+        BOTH,
+        _time("rest_step"),
+    ),
+    "velocity_reversals": Metric(
+        "-", "sign changes of the velocity", BOTH, _count("reversals"), integer=True
+    ),
+    "friction_work": Metric(
+        "J",
+        "Σ FF·v·dt, the energy friction dissipates; never negative for the laws without memory",
+        BOTH,
+        _value("friction_work"),
+    ),
+    "rise_time": Metric(
+        "s", "from 10 % to 90 % of the way from XJ(0) to the final command (None: no way to go)", SERVO, _rise
+    ),
+    "overshoot": Metric(
+        "-", "the largest excursion beyond the final command, a fraction of the way", SERVO, _overshoot
+    ),
+    "settling_time": Metric(
+        "s",
+        f"from when XJ stays within {SETTLING_BAND:.0%} of the way around the final command (None: never)",
+        SERVO,
+        _settling,
+    ),
+    "peak_velocity": Metric(
+        "m/s", "the largest |DXJ|: the no-load velocity of a saturated step", SERVO, _value("peak_velocity")
+    ),
+    "steps": Metric(
+        "-",
+        "integration steps N = duration/dt (the event reference: its accepted steps)",
+        BOTH,
+        lambda s, dt, steps: steps,
+        integer=True,
+    ),
 }
 
 #: The metrics of each scenario kind, in order.
@@ -90,15 +117,18 @@ KIND_METRICS: dict[str, tuple[str, ...]] = {
 INTEGER_METRICS = {name for name, metric in METRICS.items() if metric.integer}
 
 
-def from_summary(kind: str, names: tuple[str, ...], summary, dt: float, steps: int,
-                 traced: Mapping[str, Any] | None = None) -> dict[str, Any]:
+def from_summary(
+    kind: str, names: tuple[str, ...], summary, dt: float, steps: int, traced: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
     """The metrics of a ``kind`` run from the core's summary (its values in the order of
     ``names``), its step ``dt`` [s] and its ``steps``; ``traced`` holds the metrics
     that come from the traces (the bench's final position)."""
     values = dict(zip(names, (float(x) for x in summary)))
     read = {name: METRICS[name].read for name in KIND_METRICS[kind]}
-    return {name: (traced or {})[name] if reader is None else reader(values, dt, steps)
-            for name, reader in read.items()}
+    return {
+        name: (traced or {})[name] if reader is None else reader(values, dt, steps)
+        for name, reader in read.items()
+    }
 
 
 def ordered(kind: str, values: Mapping[str, Any]) -> dict[str, Any]:

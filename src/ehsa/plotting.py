@@ -71,14 +71,24 @@ def plot_response(result) -> Figure:
                     style = {**style, "marker": ".", "ms": 3}
                 ax.plot(*_drawn(t, y), label=name, **style)
             ax.set_ylabel(ylabel)
-            if result.metrics.get("rest_time") is not None and (start is None or start <= result.metrics["rest_time"]):
-                ax.axvline(result.metrics["rest_time"], color="0.4", ls=":", lw=1,
-                           label="rest_time" if ax is axes[0, column] else None)
+            if result.metrics.get("rest_time") is not None and (
+                start is None or start <= result.metrics["rest_time"]
+            ):
+                ax.axvline(
+                    result.metrics["rest_time"],
+                    color="0.4",
+                    ls=":",
+                    lw=1,
+                    label="rest_time" if ax is axes[0, column] else None,
+                )
     axes[0, 1].set_title("rest phase (zoom)")
     if chattering:
-        axes[0, 2].set_title(f"the last {min(CHATTER_WINDOW, result.t.size)} output rows "
-                             f"(every {s.solver.output_dt:g} s): {result.metrics['velocity_reversals']} "
-                             "velocity reversals in the run", fontsize=9)
+        axes[0, 2].set_title(
+            f"the last {min(CHATTER_WINDOW, result.t.size)} output rows "
+            f"(every {s.solver.output_dt:g} s): {result.metrics['velocity_reversals']} "
+            "velocity reversals in the run",
+            fontsize=9,
+        )
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
         if len(ax.get_lines()) > 1:
@@ -141,7 +151,9 @@ def plot_mechanism(result) -> Figure:
         axes[1, 0].axhline(s.mechanism.belt_velocity * MM, color="k", ls="--", label="belt")
     axes[1, 0].set_ylabel("v [mm/s]")
     for name in ("force", "fatt", "ff"):
-        axes[2, 0].plot(result.t, result.channels[name], label={"force": "force", "fatt": "Fatt", "ff": "FF"}[name])
+        axes[2, 0].plot(
+            result.t, result.channels[name], label={"force": "force", "fatt": "Fatt", "ff": "FF"}[name]
+        )
     axes[2, 0].set_ylabel("force [N]")
     for ax in axes[:, 0]:
         ax.set_xlabel("time [s]")
@@ -158,9 +170,7 @@ def plot_mechanism(result) -> Figure:
         ax.grid(True, alpha=0.3)
         if len(ax.get_lines()) > 1:
             ax.legend()
-    figure.suptitle(
-        f"{s.source}: friction bench, friction model {s.friction.model}, dt = {s.solver.dt:g} s"
-    )
+    figure.suptitle(f"{s.source}: friction bench, friction model {s.friction.model}, dt = {s.solver.dt:g} s")
     return figure
 
 
@@ -219,8 +229,9 @@ def plot_convergence(rows, title: str) -> Figure:
         mine = [r for r in rows if r.model == model]
         dt = np.array([r.dt for r in mine])
         position = np.array([r.deviation.position for r in mine])
-        rest = np.array([np.nan if r.deviation.rest_time in (None, np.inf) else r.deviation.rest_time
-                         for r in mine])
+        rest = np.array(
+            [np.nan if r.deviation.rest_time in (None, np.inf) else r.deviation.rest_time for r in mine]
+        )
         cpu = np.array([r.cpu_time for r in mine])
         (line,) = axes[0].loglog(dt, position, "o-", label=model)
         axes[1].loglog(dt, rest, "o-", color=line.get_color(), label=model)
@@ -250,8 +261,13 @@ def plot_friction_map(friction_map) -> Figure:
     ax = axes[0, 0]
     ax.plot(friction_map.velocity * MM, friction_map.steady_force, label="steady state")
     if friction_map.static_force:
-        ax.plot([0, 0], [-friction_map.static_force, friction_map.static_force], "r-", lw=3,
-                label="static band at v = 0")
+        ax.plot(
+            [0, 0],
+            [-friction_map.static_force, friction_map.static_force],
+            "r-",
+            lw=3,
+            label="static band at v = 0",
+        )
     ax.set_xlabel("v [mm/s]")
     ax.set_ylabel("FF [N]")
     ax.set_title("steady friction–velocity curve")
@@ -261,8 +277,9 @@ def plot_friction_map(friction_map) -> Figure:
         ax.plot(x * UM, ff)
         ax.set_xlabel("x [µm]")
         ax.set_ylabel("FF [N]")
-        ax.set_title(f"loop, amplitude {amplitude * UM:.4g} µm: "
-                     f"∮FF dx = {friction_map.loop_energy(amplitude):.3g} J")
+        ax.set_title(
+            f"loop, amplitude {amplitude * UM:.4g} µm: ∮FF dx = {friction_map.loop_energy(amplitude):.3g} J"
+        )
     for amplitude in amplitudes:
         x, v, ff = friction_map.loops[amplitude]
         axes[1, 1].plot(v * MM, ff, label=f"{amplitude * UM:.4g} µm")
@@ -311,8 +328,13 @@ def plot_bode(bode, title: str) -> Figure:
     for linear, colour in ((False, "C0"), (True, "k")):
         band = bode.bandwidth(linear)
         if band:
-            gain.axvline(band, color=colour, ls=":", lw=1,
-                         label=f"{'linearised' if linear else 'nonlinear'} −3 dB: {band:.4g} Hz")
+            gain.axvline(
+                band,
+                color=colour,
+                ls=":",
+                lw=1,
+                label=f"{'linearised' if linear else 'nonlinear'} −3 dB: {band:.4g} Hz",
+            )
     gain.axhline(bode.db(bode.gain)[0] - 3, color="grey", lw=0.8)
     gain.set_ylabel("|XJ/Com| [dB]")
     phase.set_ylabel("phase [deg]")
@@ -360,8 +382,9 @@ def _grid(figure: Figure, count: int, width: float = 4.2, height: float = 3.4):
 
 def _constant_note(figure: Figure, constant: dict[str, float]) -> None:
     if constant:
-        figure.suptitle("constant over the runs: " + ", ".join(f"{k} = {v:.6g}" for k, v in constant.items()),
-                        fontsize=9)
+        figure.suptitle(
+            "constant over the runs: " + ", ".join(f"{k} = {v:.6g}" for k, v in constant.items()), fontsize=9
+        )
 
 
 def plot_sweep_histograms(table) -> Figure:
@@ -385,8 +408,9 @@ def plot_sweep_scatter(table) -> Figure:
     """Each varying kept metric against each numeric swept parameter, with units."""
     parameters = [p for p in table.parameters if table.is_numeric(p)]
     metrics, constant = varying_metrics(table)
-    figure = Figure(figsize=(3.8 * max(len(parameters), 1), 3.2 * max(len(metrics), 1) + 0.6),
-                    layout="constrained")
+    figure = Figure(
+        figsize=(3.8 * max(len(parameters), 1), 3.2 * max(len(metrics), 1) + 0.6), layout="constrained"
+    )
     axes = np.atleast_2d(figure.subplots(max(len(metrics), 1), max(len(parameters), 1), squeeze=False))
     for i, metric in enumerate(metrics):
         for j, parameter in enumerate(parameters):
@@ -406,8 +430,7 @@ def plot_sweep_map(table, metric: str, x: str, y: str) -> Figure:
     point (an open grey one where the run has no value: no rest, say, or invalid)."""
     xs, ys, values = (table.numeric(name, every_run=True) for name in (x, y, metric))
     grid_x, grid_y = np.unique(xs), np.unique(ys)
-    full_grid = (len(set(zip(xs, ys))) == grid_x.size * grid_y.size
-                 and max(grid_x.size, grid_y.size) <= 60)
+    full_grid = len(set(zip(xs, ys))) == grid_x.size * grid_y.size and max(grid_x.size, grid_y.size) <= 60
     figure = Figure(figsize=(7, 5.5), layout="constrained")
     ax = figure.subplots()
     if full_grid:
@@ -418,15 +441,23 @@ def plot_sweep_map(table, metric: str, x: str, y: str) -> Figure:
         if means.size <= 100:
             for i, j in np.ndindex(means.shape):
                 text = f"{means[i, j]:.3g}" if np.isfinite(means[i, j]) else "none"
-                ax.text(j + 0.5, i + 0.5, text, ha="center", va="center", fontsize=7,
-                        color="white" if np.isfinite(means[i, j]) else "0.4")
+                ax.text(
+                    j + 0.5,
+                    i + 0.5,
+                    text,
+                    ha="center",
+                    va="center",
+                    fontsize=7,
+                    color="white" if np.isfinite(means[i, j]) else "0.4",
+                )
         ax.set_title(f"{metric}: mean over each grid point's runs")
     else:
         colours = ax.scatter(xs, ys, c=values, s=30, cmap="viridis")
         missing = ~np.isfinite(values)
         if missing.any():
-            ax.scatter(xs[missing], ys[missing], s=30, facecolors="none", edgecolors="0.6",
-                       label=f"no {metric}")
+            ax.scatter(
+                xs[missing], ys[missing], s=30, facecolors="none", edgecolors="0.6", label=f"no {metric}"
+            )
             ax.legend(loc="best")
         ax.grid(True, alpha=0.3)
     figure.colorbar(colours, ax=ax, label=axis_label(table, metric))
@@ -458,8 +489,11 @@ def figure_format(path: str | Path) -> str:
     """The format a figure path's suffix names; ``ScenarioError`` for any other."""
     suffix = Path(path).suffix.lower().lstrip(".")
     if suffix not in FIGURE_FORMATS:
-        raise ScenarioError(f"path = {str(path)!r}: a figure is saved as "
-                            f"{', '.join('.' + f for f in FIGURE_FORMATS)} (by its suffix)", "path")
+        raise ScenarioError(
+            f"path = {str(path)!r}: a figure is saved as "
+            f"{', '.join('.' + f for f in FIGURE_FORMATS)} (by its suffix)",
+            "path",
+        )
     return suffix
 
 
@@ -476,6 +510,4 @@ def save_figure(figure: Figure, path: str | Path, provenance: str) -> Path:
     figure.text(0.995, 0.25 * footer, first, ha="right", va="bottom", fontsize=7)
     software, description = FIGURE_FORMATS[kind]
     metadata = {software: first, description: provenance}
-    return write_atomically(
-        path, lambda tmp: figure.savefig(tmp, format=kind, dpi=110, metadata=metadata)
-    )
+    return write_atomically(path, lambda tmp: figure.savefig(tmp, format=kind, dpi=110, metadata=metadata))

@@ -263,8 +263,11 @@ class _ServoPlant(_Plant):
 
     def active_force(self, t, y, mode):
         a = self.scenario.actuator
-        return (a.piston_area * self.pressure(t, y) - self.load(t, y)
-                - a.viscous_coefficient * y[self.velocity_index])
+        return (
+            a.piston_area * self.pressure(t, y)
+            - self.load(t, y)
+            - a.viscous_coefficient * y[self.velocity_index]
+        )
 
     def derivatives(self, t, y, mode):
         dy = np.zeros_like(y)
@@ -316,6 +319,7 @@ class _ServoPlant(_Plant):
                 events.append((target_returns, -s, lambda t, y, mode: (y, replace(mode, spool=0))))
             else:
                 for s in (1, -1):
+
                     def reaches_limit(t, y, s=s):
                         return y[0] - s * xsm
 
@@ -332,11 +336,20 @@ class _ServoPlant(_Plant):
         rows = []
         for ti, y, mode in zip(t, Y, modes):
             fatt, p12 = self.active_force(ti, y, mode), self.pressure(ti, y)
-            rows.append((
-                self.com(ti), y[self.xj_index], y[self.velocity_index], self.spool(ti, y),
-                p12, a.piston_area * y[self.velocity_index] + a.leakage_coefficient * p12,
-                self.current(ti, y), self.load(ti, y), fatt, self.friction_force(ti, y, mode),
-            ))
+            rows.append(
+                (
+                    self.com(ti),
+                    y[self.xj_index],
+                    y[self.velocity_index],
+                    self.spool(ti, y),
+                    p12,
+                    a.piston_area * y[self.velocity_index] + a.leakage_coefficient * p12,
+                    self.current(ti, y),
+                    self.load(ti, y),
+                    fatt,
+                    self.friction_force(ti, y, mode),
+                )
+            )
         names = ("com", "xj", "dxj", "xs", "p12", "qj", "cor", "fr", "fatt", "ff")
         return dict(zip(names, np.array(rows).T))
 
@@ -377,12 +390,15 @@ class _MechanismPlant(_Plant):
         if not mode.slip:
             return np.array([self.m.belt_velocity, 0.0, 0.0])
         ff = self.friction_force(t, y, mode)
-        return np.array([y[1], (self.active_force(t, y, mode) - ff) / self.m.mass,
-                         ff * self.relative_velocity(y)])
+        return np.array(
+            [y[1], (self.active_force(t, y, mode) - ff) / self.m.mass, ff * self.relative_velocity(y)]
+        )
 
     def traces(self, t, Y, modes):
-        rows = [(y[0], y[1], self.force(ti), self.active_force(ti, y, mode),
-                 self.friction_force(ti, y, mode)) for ti, y, mode in zip(t, Y, modes)]
+        rows = [
+            (y[0], y[1], self.force(ti), self.active_force(ti, y, mode), self.friction_force(ti, y, mode))
+            for ti, y, mode in zip(t, Y, modes)
+        ]
         return dict(zip(("x", "v", "force", "fatt", "ff"), np.array(rows).T))
 
 
@@ -400,10 +416,13 @@ def solve_events(scenario) -> Result:
     plant = (_MechanismPlant if isinstance(scenario, MechanismScenario) else _ServoPlant)(scenario, law)
     solver = scenario.solver
     rows = solver.steps // solver.output_every + 2
-    require_memory(rows * EVENT_ROW_BYTES, f"the event solution's {rows} output rows",
-                   "raise solver.output_dt")
+    require_memory(
+        rows * EVENT_ROW_BYTES, f"the event solution's {rows} output rows", "raise solver.output_dt"
+    )
     end = solver.steps * solver.dt
-    signals = [scenario.force] if isinstance(scenario, MechanismScenario) else [scenario.command, scenario.load]
+    signals = (
+        [scenario.force] if isinstance(scenario, MechanismScenario) else [scenario.command, scenario.load]
+    )
     breaks = sorted({b for s in signals for b in s.breakpoints(end) if 0 < b < end} | {end})
 
     t, y = 0.0, plant.initial_state()
@@ -420,13 +439,22 @@ def solve_events(scenario) -> Result:
         if isinstance(plant, _ServoPlant):
             events.append(_event(plant.error, 0, terminal=False))
         solution = solve_ivp(
-            plant.derivatives, (t, horizon), y, method="Radau", args=(mode,),
-            events=events, dense_output=True, rtol=RTOL, atol=plant.atol,
+            plant.derivatives,
+            (t, horizon),
+            y,
+            method="Radau",
+            args=(mode,),
+            events=events,
+            dense_output=True,
+            rtol=RTOL,
+            atol=plant.atol,
             max_step=10 * solver.output_dt,
         )
         if solution.status < 0:
-            raise ScenarioError(f"solver.method = 'event': the integration failed at t = {t:.6g} s "
-                                f"({solution.message}); the exact solution cannot follow this scenario")
+            raise ScenarioError(
+                f"solver.method = 'event': the integration failed at t = {t:.6g} s "
+                f"({solution.message}); the exact solution cannot follow this scenario"
+            )
         steps += solution.t.size - 1
         if isinstance(plant, _ServoPlant):
             error_zeros += list(solution.t_events[-1])
@@ -444,9 +472,11 @@ def solve_events(scenario) -> Result:
                 y = plant.hold(y, mode)
             mode = plant.settle(t, y, mode)  # a signal jumped: a breakaway, perhaps
     else:
-        raise ScenarioError(f"solver.method = 'event': more than {MAX_TRANSITIONS} mode changes before "
-                            f"t = {t:.6g} s (stick-slip faster than the integrator can locate: a "
-                            "Zeno-like chatter); use the fixed-step method")
+        raise ScenarioError(
+            f"solver.method = 'event': more than {MAX_TRANSITIONS} mode changes before "
+            f"t = {t:.6g} s (stick-slip faster than the integrator can locate: a "
+            "Zeno-like chatter); use the fixed-step method"
+        )
 
     return _result(scenario, plant, segments, y, mode, reversals, error_zeros, steps)
 
@@ -473,15 +503,19 @@ def _armed_events(plant: _Plant, mode: Mode):
     for function, direction, kind in plant.friction_events(mode):
         add(function, direction, lambda t, y, m, kind=kind: _friction_transition(plant, t, y, m, kind))
     for function, direction, handler in plant.limit_events(mode):
+
         def limit(t, y, m, handler=handler):
             y, m = handler(t, y, m)
             return y, plant.settle(t, y, m) if not m.slip else m, 0
+
         add(function, direction, limit)
     for k, (function, side) in enumerate(zip(plant.kinks(mode), mode.sides)):
+
         def crossed(t, y, m, k=k):
             sides = list(m.sides)
             sides[k] = -sides[k]
             return y, replace(m, sides=tuple(sides)), 0
+
         add(function, -side, crossed)
     return events, actions
 
@@ -546,6 +580,7 @@ def _result(scenario, plant, segments, y_end, mode_end, reversals, error_zeros, 
 
 def _first_sign_change(plant: _ServoPlant, segments, zeros) -> float | None:
     """The first zero of the error where its sign really changes."""
+
     def error_at(t):
         for segment in segments:
             if segment.start <= t <= segment.end:

@@ -7,7 +7,7 @@ Servomechanism, with different Coulomb Friction models", J. Phys.: Conf. Ser. 27
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -38,19 +38,30 @@ class Case:
 
 
 CASES = (
-    Case("pcomg2", "Fig. 10", "error changes sign at about 0.021 s; the jack then stays at "
-         "rest with a persistent, constant error"),
-    Case("pcomg2-mv", "Fig. 11", "as Fig. 10 up to the overshoot, then a slow convergence, "
-         "no rest"),
-    Case("pcomg2-md", "Fig. 12", "as Fig. 10 up to the overshoot, then a slow convergence "
-         "with a velocity reversal at nearly every step"),
-    Case("pcarg2", "Fig. 13", "peak at about 0.017 s, then rest with a persistent error: "
-         "the load plus a share of static friction"),
+    Case(
+        "pcomg2",
+        "Fig. 10",
+        "error changes sign at about 0.021 s; the jack then stays at rest with a persistent, constant error",
+    ),
+    Case("pcomg2-mv", "Fig. 11", "as Fig. 10 up to the overshoot, then a slow convergence, no rest"),
+    Case(
+        "pcomg2-md",
+        "Fig. 12",
+        "as Fig. 10 up to the overshoot, then a slow convergence "
+        "with a velocity reversal at nearly every step",
+    ),
+    Case(
+        "pcarg2",
+        "Fig. 13",
+        "peak at about 0.017 s, then rest with a persistent error: the load plus a share of static friction",
+    ),
     Case("pcarg2-mv", "Fig. 14", "as Fig. 13 up to the peak, then a slow convergence, no rest"),
-    Case("pcarg2-md", "Fig. 15", "as Fig. 13 up to the peak, then velocity reversals at "
-         "nearly every step"),
-    Case("pcarg2-ls", "§2.5.1", "(not simulated in the paper) the load-sensitive model of "
-         "Eq. 6-7 on the Fig. 13 load"),
+    Case("pcarg2-md", "Fig. 15", "as Fig. 13 up to the peak, then velocity reversals at nearly every step"),
+    Case(
+        "pcarg2-ls",
+        "§2.5.1",
+        "(not simulated in the paper) the load-sensitive model of Eq. 6-7 on the Fig. 13 load",
+    ),
 )
 
 
@@ -65,12 +76,16 @@ def reproduce(out_dir: str | Path, overrides: Mapping[str, Any] | None = None) -
     results = {case.preset: simulate(_every_step(case.preset, overrides)) for case in CASES}
     for case in CASES:
         results[case.preset].plot(out / f"{case.stem}.png")
-    comparison = plot_comparison({
-        "PCOMG2, step command 0.2 mm (Fig. 10-12)":
-            [results[p] for p in ("pcomg2", "pcomg2-mv", "pcomg2-md")],
-        "PCARG2, step load 8000 N (Fig. 13-15 and load-sensitive)":
-            [results[p] for p in ("pcarg2", "pcarg2-mv", "pcarg2-md", "pcarg2-ls")],
-    })
+    comparison = plot_comparison(
+        {
+            "PCOMG2, step command 0.2 mm (Fig. 10-12)": [
+                results[p] for p in ("pcomg2", "pcomg2-mv", "pcomg2-md")
+            ],
+            "PCARG2, step load 8000 N (Fig. 13-15 and load-sensitive)": [
+                results[p] for p in ("pcarg2", "pcarg2-mv", "pcarg2-md", "pcarg2-ls")
+            ],
+        }
+    )
     provenance = "\n".join(results[case.preset].header() for case in CASES)
     save_figure(comparison, out / "comparison.png", provenance)
     write_text_atomically(out / "report.md", report(results))
@@ -98,7 +113,7 @@ def report(results: Mapping[str, Result]) -> str:
         f"{PAPER}, doi:10.1088/1742-6596/2716/1/012052.",
         "",
         f"Made by ehsa {__version__} on "
-        f"{datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}, with the reference "
+        f"{datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}, with the reference "
         f"stepping at **dt = {dt:g} s** (dt·c/MJ = {dt * c / mass:.3f}, stability limit "
         f"{reference.dt_limit:.4g} s); the figures draw every step. The results below "
         "depend on that step; see "
@@ -165,10 +180,8 @@ def report(results: Mapping[str, Result]) -> str:
         "![comparison](comparison.png)",
         "",
     ]
-    lines += [f"### {case.preset} ({case.figure})\n\n![{case.preset}]({case.stem}.png)\n"
-              for case in CASES]
+    lines += [f"### {case.preset} ({case.figure})\n\n![{case.preset}]({case.stem}.png)\n" for case in CASES]
     lines += ["## Resolved scenarios", ""]
     for case in CASES:
-        lines += [f"### {case.preset}", "", "```toml", results[case.preset].scenario.to_toml(),
-                  "```", ""]
+        lines += [f"### {case.preset}", "", "```toml", results[case.preset].scenario.to_toml(), "```", ""]
     return "\n".join(lines)

@@ -33,6 +33,7 @@ TRACES = {
     "ff": ("N", "friction force FF"),
 }
 
+
 def provenance(scenario) -> str:
     """What every output records: the ehsa version and the resolved scenario."""
     from . import __version__
@@ -58,10 +59,12 @@ def write_table(path: str | Path, header: list[str], rows: list[list[str]], meta
     (provenance, units) in :func:`sidecar`; both whole or not at all."""
     path = Path(path)
     text = "\n".join(",".join(row) for row in [header, *rows]) + "\n"
-    write_all_atomically({
-        path: lambda tmp: tmp.write_text(text, encoding="utf-8"),
-        sidecar(path): lambda tmp: tmp.write_text(json.dumps(metadata, indent=1), encoding="utf-8"),
-    })
+    write_all_atomically(
+        {
+            path: lambda tmp: tmp.write_text(text, encoding="utf-8"),
+            sidecar(path): lambda tmp: tmp.write_text(json.dumps(metadata, indent=1), encoding="utf-8"),
+        }
+    )
     return path
 
 
@@ -87,8 +90,9 @@ class Result:
     metrics: dict[str, Any]
 
     @classmethod
-    def from_traces(cls, scenario, names, traces: np.ndarray, metrics: dict,
-                    stride: int | None = None) -> "Result":
+    def from_traces(
+        cls, scenario, names, traces: np.ndarray, metrics: dict, stride: int | None = None
+    ) -> "Result":
         """Wrap a kernel's trace array (one column per name, rows at the steps
         :func:`trace_steps` gives for ``stride``, by default ``solver.output_every``)."""
         solver = scenario.solver
@@ -127,13 +131,17 @@ class Result:
             with tmp.open("w", encoding="utf-8") as file:
                 file.write(",".join(self.channels) + "\n")
                 for start in range(0, len(columns[0]), CSV_ROWS_AT_ONCE):
-                    block = np.column_stack([c[start:start + CSV_ROWS_AT_ONCE] for c in columns])
+                    block = np.column_stack([c[start : start + CSV_ROWS_AT_ONCE] for c in columns])
                     np.savetxt(file, block, delimiter=",", fmt="%.17g")
 
-        write_all_atomically({
-            path: write_rows,
-            sidecar(path): lambda tmp: tmp.write_text(json.dumps(self.metadata(), indent=1), encoding="utf-8"),
-        })
+        write_all_atomically(
+            {
+                path: write_rows,
+                sidecar(path): lambda tmp: tmp.write_text(
+                    json.dumps(self.metadata(), indent=1), encoding="utf-8"
+                ),
+            }
+        )
         return path
 
     def metadata(self) -> dict[str, Any]:
@@ -142,10 +150,12 @@ class Result:
         metrics with their units."""
         return {
             **scenario_metadata(self.scenario),
-            "traces": {name: {"unit": TRACES[name][0], "description": TRACES[name][1]}
-                       for name in self.channels},
-            "metrics": {name: {"value": value, "unit": METRICS[name].unit}
-                        for name, value in self.metrics.items()},
+            "traces": {
+                name: {"unit": TRACES[name][0], "description": TRACES[name][1]} for name in self.channels
+            },
+            "metrics": {
+                name: {"value": value, "unit": METRICS[name].unit} for name, value in self.metrics.items()
+            },
         }
 
     def plot(self, path: str | Path | None = None):

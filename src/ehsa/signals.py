@@ -157,8 +157,11 @@ class TableSignal(_ContinuousSignal):
     kind: Literal["table"] = key("signal shape")
     times: list[float] | None = key("sample times", unit="s", default=None, allowed="increasing strictly")
     values: list[float] | None = key("sample values", unit="signal", default=None, allowed="finite")
-    file: str | None = key("CSV file of two columns, time and value (instead of times and values)",
-                           default=None, allowed="a file")
+    file: str | None = key(
+        "CSV file of two columns, time and value (instead of times and values)",
+        default=None,
+        allowed="a file",
+    )
 
     _table: tuple = PrivateAttr(default=())
     _digest: str = PrivateAttr(default="")
@@ -176,12 +179,16 @@ class TableSignal(_ContinuousSignal):
             )
         finite = np.isfinite(times) & np.isfinite(values)
         if not finite.all():
-            raise ValueError(f"table signal: row {int(np.argmin(finite))} is not finite "
-                             f"(time {times[~finite][0]!r}, value {values[~finite][0]!r})")
+            raise ValueError(
+                f"table signal: row {int(np.argmin(finite))} is not finite "
+                f"(time {times[~finite][0]!r}, value {values[~finite][0]!r})"
+            )
         if not np.all(np.diff(times) > 0):
             row = int(np.argmax(np.diff(times) <= 0)) + 1
-            raise ValueError(f"table signal: times must increase strictly (row {row}: "
-                             f"{times[row]!r} after {times[row - 1]!r})")
+            raise ValueError(
+                f"table signal: times must increase strictly (row {row}: "
+                f"{times[row]!r} after {times[row - 1]!r})"
+            )
         self._table = (times, values)
         self._digest = hashlib.sha256(times.tobytes() + values.tobytes()).hexdigest()
         return self
@@ -205,13 +212,11 @@ class TableSignal(_ContinuousSignal):
             raise ValueError(f"{name}: not a file" if path.exists() else f"{name}: no such file")
         size = path.stat().st_size
         # the parsed floats and numpy's buffers, for rows of at least 4 bytes ("0,0\n")
-        require_memory(8 * size, f"{name} ({size_text(size)})",
-                       "use a shorter table or resample it")
+        require_memory(8 * size, f"{name} ({size_text(size)})", "use a shorter table or resample it")
         try:
             with path.open(encoding="utf-8") as lines:
                 skip = _header_lines(lines)
-            table = np.loadtxt(path, delimiter=",", comments="#", skiprows=skip, ndmin=2,
-                               encoding="utf-8")
+            table = np.loadtxt(path, delimiter=",", comments="#", skiprows=skip, ndmin=2, encoding="utf-8")
         except (OSError, ValueError, UnicodeDecodeError) as error:
             raise ValueError(f"{name}: {error}") from None
         if table.shape[1] != 2:

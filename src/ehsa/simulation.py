@@ -16,6 +16,7 @@ from .coefficients import (
     actuator_coefficients,
     controller_coefficients,
     friction_arguments,
+    kernel_id,
     servovalve_coefficients,
 )
 from .core import stepping as kernel
@@ -46,12 +47,12 @@ def simulate(scenario: Scenario | MechanismScenario | str | Path) -> Result:
     if isinstance(scenario, MechanismScenario):
         traces, summary = kernel.run_mechanism(**bench_arguments(scenario))
         check_finite(scenario, summary[kernel.MECHANISM_SUMMARY.index("diverged_step")])
-        return Result.from_traces(scenario, kernel.MECHANISM_CHANNELS, traces,
-                                  mechanism_metrics(scenario, summary, traces))
+        return Result.from_traces(
+            scenario, kernel.MECHANISM_CHANNELS, traces, mechanism_metrics(scenario, summary, traces)
+        )
     traces, summary = kernel.run_steps(**servo_arguments(acting))
     check_finite(scenario, summary[kernel.SERVO_SUMMARY.index("diverged_step")])
-    return Result.from_traces(scenario, servo_channels(scenario), traces,
-                              servo_metrics(scenario, summary))
+    return Result.from_traces(scenario, servo_channels(scenario), traces, servo_metrics(scenario, summary))
 
 
 def _as_scenario(scenario, where: str) -> _Scenario:
@@ -84,8 +85,9 @@ def mechanism_metrics(scenario: MechanismScenario, summary, traces) -> dict:
     """The metrics of a friction-bench run from the kernel's summary and traces."""
     solver = scenario.solver
     final = {"final_position": float(traces[-1, kernel.MECHANISM_CHANNELS.index("x")])}
-    return metrics.from_summary("mechanism", kernel.MECHANISM_SUMMARY, summary, solver.dt,
-                                solver.steps, final)
+    return metrics.from_summary(
+        "mechanism", kernel.MECHANISM_SUMMARY, summary, solver.dt, solver.steps, final
+    )
 
 
 # -------------------------------------------------------- non-finite states
@@ -135,13 +137,13 @@ def _farthest_from_reference(scenario: _Scenario) -> str:
 
 
 def _flat(tables: dict) -> dict:
-    return {f"{t}.{k}": v for t, table in tables.items() if isinstance(table, dict)
-            for k, v in table.items()}
+    return {f"{t}.{k}": v for t, table in tables.items() if isinstance(table, dict) for k, v in table.items()}
 
 
 # ------------------------------------------------------------------ memory
-def run_memory(scenario: _Scenario, runs: int = 1, kept_rows: int | None = None,
-               kept_channels: int | None = None) -> tuple[int, str, str]:
+def run_memory(
+    scenario: _Scenario, runs: int = 1, kept_rows: int | None = None, kept_channels: int | None = None
+) -> tuple[int, str, str]:
     """The bytes ``runs`` fixed-step runs of ``scenario`` would hold at once, what
     they are and the key to change: the per-step inputs and delay lines, the traces
     (``kept_rows`` of ``kept_channels`` each; by default every output row and channel)
@@ -157,8 +159,9 @@ def run_memory(scenario: _Scenario, runs: int = 1, kept_rows: int | None = None,
     }
     if scenario.kind == "ehsa":
         parts["sensor.noise (noise needs one draw a step)"] = 8 * (steps + 1) if scenario.sensor.noise else 0
-        parts["controller.delay or sensor.delay"] = 8 * (scenario.steps_of("controller.delay")
-                                                         + scenario.steps_of("sensor.delay") + 2)
+        parts["controller.delay or sensor.delay"] = 8 * (
+            scenario.steps_of("controller.delay") + scenario.steps_of("sensor.delay") + 2
+        )
     key = max(parts, key=parts.get)
     what = f"{'a run' if runs == 1 else f'{runs} runs'} of {steps} steps with {rows} trace rows"
     return sum(parts.values()), what, f"lower {key}"
@@ -170,8 +173,9 @@ def trace_steps_count(steps: int, stride: int) -> int:
 
 
 # ------------------------------------------------------------------ many runs
-def simulate_many(scenarios: Sequence, traces: Sequence[str] = (), every: int = 1,
-                  errors: str = "raise") -> list:
+def simulate_many(
+    scenarios: Sequence, traces: Sequence[str] = (), every: int = 1, errors: str = "raise"
+) -> list:
     """Run many scenarios; one :class:`~ehsa.result.Result` each, with the metrics of
     :func:`simulate` and only the traces named in ``traces`` that the run's kind has (and
     ``t``; none without ``traces``), at every ``every``-th row of its
@@ -188,14 +192,18 @@ def simulate_many(scenarios: Sequence, traces: Sequence[str] = (), every: int = 
     from .result import TRACES
 
     if isinstance(scenarios, (str, Path)) or not isinstance(scenarios, Sequence):
-        raise TypeError("simulate_many(scenarios): expected a list of scenarios, preset names "
-                        f"or TOML paths, got {type(scenarios).__name__}")
+        raise TypeError(
+            "simulate_many(scenarios): expected a list of scenarios, preset names "
+            f"or TOML paths, got {type(scenarios).__name__}"
+        )
     if isinstance(traces, str):
         traces = [traces]
     for name in traces:
         if name not in TRACES or name == "t":
-            raise ScenarioError(f"traces: {name!r} is not a trace (allowed: "
-                                f"{', '.join(n for n in TRACES if n != 't')})", "traces")
+            raise ScenarioError(
+                f"traces: {name!r} is not a trace (allowed: {', '.join(n for n in TRACES if n != 't')})",
+                "traces",
+            )
     if not isinstance(every, int) or isinstance(every, bool) or every < 1:
         raise argument_error("every", every, "must be a whole number ≥ 1 (output rows)")
     if errors not in ("raise", "keep"):
@@ -223,9 +231,14 @@ def simulate_many(scenarios: Sequence, traces: Sequence[str] = (), every: int = 
         except ScenarioError as error:  # no trim, say
             fail(index, error)
             continue
-        shared = (acting.solver.dt, acting.solver.steps, acting.solver.output_every,
-                  acting.command.content_key, acting.load.content_key,
-                  tuple(getattr(blocks, name) for name in SHARED_BLOCKS))
+        shared = (
+            acting.solver.dt,
+            acting.solver.steps,
+            acting.solver.output_every,
+            acting.command.content_key,
+            acting.load.content_key,
+            tuple(getattr(blocks, name) for name in SHARED_BLOCKS),
+        )
         groups.setdefault(shared, []).append((index, acting, blocks))
     for members in groups.values():
         _run_group(scenarios, members, traces, every, results, fail)
@@ -241,13 +254,20 @@ def _run_group(scenarios, members, traces, every, results, fail) -> None:
     rows = trace_steps_count(solver.steps, stride) if traces else 0
     require_memory(*run_memory(acting, len(members), rows, len(kept)))
     channels = np.array([kernel.TRACE_CHANNELS.index(name) for name in kept], dtype=np.int64)
-    per_run = {BATCH_NAMES[name]: np.array([getattr(blocks, name) for *_, blocks in members], dtype=float)
-               for name in PER_RUN_BLOCKS}
+    per_run = {
+        BATCH_NAMES[name]: np.array([getattr(blocks, name) for *_, blocks in members], dtype=float)
+        for name in PER_RUN_BLOCKS
+    }
     summaries, kept_traces = kernel.run_batch(
-        com=acting.command.sample(solver.steps, solver.dt), fr=acting.load.sample(solver.steps, solver.dt),
-        dt=solver.dt, every=stride, settling_band=metrics.SETTLING_BAND, channels=channels,
+        com=acting.command.sample(solver.steps, solver.dt),
+        fr=acting.load.sample(solver.steps, solver.dt),
+        dt=solver.dt,
+        every=stride,
+        settling_band=metrics.SETTLING_BAND,
+        channels=channels,
         **{name: value for name, value in first._asdict().items() if name not in PER_RUN_BLOCKS},
-        **per_run)
+        **per_run,
+    )
     diverged = kernel.SERVO_SUMMARY.index("diverged_step")
     for k, (index, *_) in enumerate(members):
         scenario = scenarios[index]
@@ -255,8 +275,11 @@ def _run_group(scenarios, members, traces, every, results, fail) -> None:
             fail(index, divergence_error(scenario, int(summaries[k, diverged])))
             continue
         run_metrics = servo_metrics(scenario, summaries[k])
-        results[index] = (Result.from_traces(scenario, kept, kept_traces[k], run_metrics, stride)
-                          if traces else Result(scenario, {}, run_metrics))
+        results[index] = (
+            Result.from_traces(scenario, kept, kept_traces[k], run_metrics, stride)
+            if traces
+            else Result(scenario, {}, run_metrics)
+        )
 
 
 def _decimated(result: Result, traces: Sequence[str], every: int) -> Result:
@@ -295,8 +318,16 @@ class BlockArguments(NamedTuple):
 #: What the runs of one batch-core call share (the kernel ids and the digital loop; the
 #: sensor noise is empty for all of them), and what each run has its own row of, with
 #: the names :func:`ehsa.core.stepping.run_batch` takes those rows by.
-SHARED_BLOCKS = ("controller", "digital", "spool", "characteristic", "friction", "stop_rule",
-                 "fluid", "stops")
+SHARED_BLOCKS = (
+    "controller",
+    "digital",
+    "spool",
+    "characteristic",
+    "friction",
+    "stop_rule",
+    "fluid",
+    "stops",
+)
 PER_RUN_BLOCKS = ("ctrl", "valve", "fric", "jack", "initial")
 BATCH_NAMES = {"ctrl": "ctrls", "valve": "valves", "fric": "frics", "jack": "jacks", "initial": "initials"}
 
@@ -313,10 +344,14 @@ def servo_arguments(scenario: Scenario) -> dict:
     """The keyword arguments of :func:`ehsa.core.stepping.run_steps` for ``scenario``:
     the signals sampled on the grid, the step, the sampling and the blocks."""
     solver = scenario.solver
-    return {"com": scenario.command.sample(solver.steps, solver.dt),
-            "fr": scenario.load.sample(solver.steps, solver.dt), "dt": solver.dt,
-            "every": solver.output_every, "settling_band": metrics.SETTLING_BAND,
-            **block_arguments(scenario)._asdict()}
+    return {
+        "com": scenario.command.sample(solver.steps, solver.dt),
+        "fr": scenario.load.sample(solver.steps, solver.dt),
+        "dt": solver.dt,
+        "every": solver.output_every,
+        "settling_band": metrics.SETTLING_BAND,
+        **block_arguments(scenario)._asdict(),
+    }
 
 
 def bench_arguments(scenario: MechanismScenario) -> dict:
@@ -324,11 +359,21 @@ def bench_arguments(scenario: MechanismScenario) -> dict:
     solver, m = scenario.solver, scenario.mechanism
     law, stop_rule, coefficients = friction_arguments(scenario)
     return {
-        "force": scenario.force.sample(solver.steps, solver.dt), "dt": solver.dt,
+        "force": scenario.force.sample(solver.steps, solver.dt),
+        "dt": solver.dt,
         "every": solver.output_every,
-        "mech": kernel.MechanismCoeffs(m=m.mass, k=m.stiffness, c=m.damping, va=m.anchor_velocity,
-                                       vb=m.belt_velocity, x0=m.initial_position, v0=m.initial_velocity),
-        "friction": law, "stop_rule": stop_rule, "fric": coefficients,
+        "mech": kernel.MechanismCoeffs(
+            m=m.mass,
+            k=m.stiffness,
+            c=m.damping,
+            va=m.anchor_velocity,
+            vb=m.belt_velocity,
+            x0=m.initial_position,
+            v0=m.initial_velocity,
+        ),
+        "friction": law,
+        "stop_rule": stop_rule,
+        "fric": coefficients,
     }
 
 
@@ -338,18 +383,18 @@ def block_arguments(scenario: Scenario) -> BlockArguments:
     blocks = scenario.blocks
     law, stop_rule, coefficients = friction_arguments(scenario)
     return BlockArguments(
-        controller=blocks.controller.kernel_id,
+        controller=kernel_id(blocks.controller),
         ctrl=controller_coefficients(scenario.controller),
         digital=digital_loop(scenario),
         noise=sensor_noise(scenario),
-        spool=blocks.spool.kernel_id,
-        characteristic=blocks.characteristic.kernel_id,
+        spool=kernel_id(blocks.spool),
+        characteristic=kernel_id(blocks.characteristic),
         valve=servovalve_coefficients(scenario.servovalve),
         friction=law,
         stop_rule=stop_rule,
         fric=coefficients,
-        fluid=blocks.fluid.kernel_id,
-        stops=blocks.stops.kernel_id,
+        fluid=kernel_id(blocks.fluid),
+        stops=kernel_id(blocks.stops),
         jack=actuator_coefficients(scenario.actuator),
         initial=initial_state(scenario),
     )

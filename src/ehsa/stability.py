@@ -43,10 +43,10 @@ def compressible_step_limit(mass: float, damping: float, stiffness: float, decay
     scale = alpha + ell + math.sqrt(kappa)  # [1/s]: solve in dt·scale, which is O(1)
     if scale == 0.0:
         return math.inf
-    a, l, k = alpha / scale, ell / scale, (math.sqrt(kappa) / scale) ** 2
+    a, d, k = alpha / scale, ell / scale, (math.sqrt(kappa) / scale) ** 2  # per unit of dt·scale
     limits = [
-        _first_positive_root(a * l - k, -2 * (a + l), 4.0),  # 1 + trace + det > 0
-        _first_positive_root(a * l, -(a + l), 2.0),  # det > −1
-        1 / a + 1 / l if a > 0 and l > 0 else math.inf,  # det ≤ 1
+        _first_positive_root(a * d - k, -2 * (a + d), 4.0),  # 1 + trace + det > 0
+        _first_positive_root(a * d, -(a + d), 2.0),  # det > −1
+        1 / a + 1 / d if a > 0 and d > 0 else math.inf,  # det ≤ 1
     ]
     return min(limits) / scale

@@ -1,6 +1,7 @@
 """Studies across friction models: convergence against the exact reference, side-by-side
 comparison, and friction maps (steady curve and hysteresis loops)."""
 
+import itertools
 import math
 import time
 from collections.abc import Sequence
@@ -8,11 +9,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .blocks import FRICTION_LAWS, VALVE_CHARACTERISTICS
-from .core import stepping as kernel
 from ._memory import require_memory
-from .errors import ScenarioError, argument_error, finite_positive
+from .blocks import FRICTION_LAWS, VALVE_CHARACTERISTICS
 from .coefficients import friction_arguments, servovalve_coefficients
+from .core import stepping as kernel
+from .errors import ScenarioError, argument_error, finite_positive
 from .result import Result
 from .simulation import simulate
 
@@ -109,7 +110,8 @@ def convergence(scenario, models: Sequence[str] | None = None, levels: int = 5) 
     if lacking:
         raise ScenarioError(
             f"models: {', '.join(lacking)} has no exact reference (models with one: "
-            f"{', '.join(REFERENCED_MODELS)})", "models"
+            f"{', '.join(REFERENCED_MODELS)})",
+            "models",
         )
     if isinstance(levels, bool) or not isinstance(levels, int) or not 1 <= levels <= 12:
         raise argument_error("levels", levels, "must be a whole number from 1 to 12")
@@ -143,8 +145,9 @@ def compare(scenario, models: Sequence[str]) -> list[Comparison]:
     for model in models:
         result, cpu = timed_run(scenario.updated({"friction.model": model}))
         reference = references.of(model)
-        rows.append(Comparison(model, result, cpu,
-                               Deviation.between(result, reference) if reference else None))
+        rows.append(
+            Comparison(model, result, cpu, Deviation.between(result, reference) if reference else None)
+        )
     return rows
 
 
@@ -173,17 +176,23 @@ def friction_map(scenario, amplitudes: Sequence[float], frequency: float, period
     frequency = finite_positive("frequency", frequency, "Hz")
     amplitudes = [finite_positive("amplitude", a, "m") for a in amplitudes]
     steps = periods / frequency / scenario.solver.dt
-    require_memory(8 * 6 * (steps + 1), f"a friction map of {steps:.4g} steps a loop",
-                   "raise the frequency (or the scenario's solver.dt)", "frequency")
+    require_memory(
+        8 * 6 * (steps + 1),
+        f"a friction map of {steps:.4g} steps a loop",
+        "raise the frequency (or the scenario's solver.dt)",
+        "frequency",
+    )
     kind, _, coeffs = friction_arguments(scenario)
     f = scenario.friction
     v_max = 10 * max(f.stribeck_velocity, f.velocity_band(scenario.solver.dt, scenario.moving_mass))
     velocity = np.linspace(-v_max, v_max, 801)
     # each state update is exact for a held velocity: one long step reaches steady state
-    steady = np.array([
-        kernel.friction_under_motion(kind, np.array([v, v]), np.zeros(2), 0.0, 1e6, coeffs)[1]
-        for v in velocity
-    ])
+    steady = np.array(
+        [
+            kernel.friction_under_motion(kind, np.array([v, v]), np.zeros(2), 0.0, 1e6, coeffs)[1]
+            for v in velocity
+        ]
+    )
     static = kernel.friction_under_motion(kind, np.zeros(1), np.array([1e300]), 0.0, 1.0, coeffs)[0]
     dt = scenario.solver.dt
     loops = {}
@@ -215,8 +224,10 @@ class ValveCurves:
 def valve_curves(scenario, points: int = 801) -> ValveCurves:
     """The orifice characteristic of ``scenario``'s valve beside its linear gains."""
     if scenario.kind != "ehsa":
-        raise ScenarioError(f"scenario {scenario.source!r}: the valve curves need a servomechanism "
-                            f"(kind = 'ehsa'), not kind = {scenario.kind!r}")
+        raise ScenarioError(
+            f"scenario {scenario.source!r}: the valve curves need a servomechanism "
+            f"(kind = 'ehsa'), not kind = {scenario.kind!r}"
+        )
     v = scenario.servovalve
     coeffs = servovalve_coefficients(v)
     xs = np.linspace(-v.spool_limit, v.spool_limit, points)
@@ -224,8 +235,9 @@ def valve_curves(scenario, points: int = 801) -> ValveCurves:
     flow = np.array([kernel.orifice_load_flow(x, 0.0, coeffs) for x in xs])
     gp, gq = VALVE_CHARACTERISTICS["orifice"].null_gains(v)
     span = v.supply_pressure - v.return_pressure
-    return ValveCurves(xs, pressure, flow, np.clip(v.pressure_gain * xs, -span, span),
-                       v.flow_gain * xs, gp, gq)
+    return ValveCurves(
+        xs, pressure, flow, np.clip(v.pressure_gain * xs, -span, span), v.flow_gain * xs, gp, gq
+    )
 
 
 @dataclass(frozen=True)
@@ -270,8 +282,14 @@ class Bode:
         return float(np.degrees(np.interp(np.log10(frequency), np.log10(self.frequency), phase)))
 
 
-def bode(scenario, amplitude: float, frequencies: Sequence[float], settle: float = 0.05,
-         measure: int = 3, refine: int = 8) -> Bode:
+def bode(
+    scenario,
+    amplitude: float,
+    frequencies: Sequence[float],
+    settle: float = 0.05,
+    measure: int = 3,
+    refine: int = 8,
+) -> Bode:
     """Sine sweeps of the command (``offset`` = the scenario's initial command) at each
     frequency [Hz]: the first ``settle`` seconds (at least four periods) are discarded,
     the first harmonic of XJ over the next ``measure`` periods is fitted by least
@@ -280,8 +298,10 @@ def bode(scenario, amplitude: float, frequencies: Sequence[float], settle: float
     from .linear import bandwidth, frequency_response, linear_system
 
     if scenario.kind != "ehsa":
-        raise ScenarioError(f"scenario {scenario.source!r}: a Bode diagram needs a servomechanism "
-                            f"(kind = 'ehsa'), not kind = {scenario.kind!r}")
+        raise ScenarioError(
+            f"scenario {scenario.source!r}: a Bode diagram needs a servomechanism "
+            f"(kind = 'ehsa'), not kind = {scenario.kind!r}"
+        )
     amplitude = finite_positive("amplitude", amplitude, "m")
     if isinstance(frequencies, (str, bytes)) or not len(frequencies):
         raise argument_error("frequencies", frequencies, "must be a list of frequencies [Hz]")
@@ -297,7 +317,7 @@ def bode(scenario, amplitude: float, frequencies: Sequence[float], settle: float
         y0, y1 = np.log(abs(g0) / target), np.log(abs(g1) / target)
         x = x0 + (x1 - x0) * y0 / (y0 - y1)
         x = min(max(x, x0 + 0.05 * (x1 - x0)), x1 - 0.05 * (x1 - x0))  # keep bracketing
-        f = float(10 ** x)
+        f = float(10**x)
         measured[f] = _first_harmonic(scenario, amplitude, f, settle, measure)
         crossing = _crossing(measured)
     frequency = np.array(sorted(measured))
@@ -306,10 +326,20 @@ def bode(scenario, amplitude: float, frequencies: Sequence[float], settle: float
     linear = frequency_response(system, frequency)
     dense = np.logspace(np.log10(frequency[0]) - 1, np.log10(frequency[-1]) + 0.5, 400)
     dense_response = frequency_response(system, dense)
-    return Bode(frequency, amplitude, np.abs(response), np.degrees(np.unwrap(np.angle(response))),
-                np.abs(linear), np.degrees(np.unwrap(np.angle(linear))),
-                dense, np.abs(dense_response), np.degrees(np.unwrap(np.angle(dense_response))),
-                _interpolated_crossing(measured) if crossing else None, bandwidth(system), system)
+    return Bode(
+        frequency,
+        amplitude,
+        np.abs(response),
+        np.degrees(np.unwrap(np.angle(response))),
+        np.abs(linear),
+        np.degrees(np.unwrap(np.angle(linear))),
+        dense,
+        np.abs(dense_response),
+        np.degrees(np.unwrap(np.angle(dense_response))),
+        _interpolated_crossing(measured) if crossing else None,
+        bandwidth(system),
+        system,
+    )
 
 
 def _first_harmonic(scenario, amplitude: float, f: float, settle: float, measure: int) -> complex:
@@ -319,11 +349,20 @@ def _first_harmonic(scenario, amplitude: float, f: float, settle: float, measure
     every = max(1, int(1 / (f * 400 * dt)))
     start = max(settle, 4 / f)
     steps = every * int(np.ceil((start + measure / f) / dt / every))
-    result = simulate(scenario.updated({
-        "command.kind": "sine", "command.offset": scenario.command.value(0.0),
-        "command.amplitude": amplitude, "command.frequency": float(f), "command.phase": 0.0,
-        "command.time": 0.0, "solver.duration": steps * dt, "solver.output_dt": every * dt,
-    }))
+    result = simulate(
+        scenario.updated(
+            {
+                "command.kind": "sine",
+                "command.offset": scenario.command.value(0.0),
+                "command.amplitude": amplitude,
+                "command.frequency": float(f),
+                "command.phase": 0.0,
+                "command.time": 0.0,
+                "solver.duration": steps * dt,
+                "solver.output_dt": every * dt,
+            }
+        )
+    )
     keep = result.t >= start
     t, xj = result.t[keep], result.xj[keep]
     basis = np.column_stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t), np.ones_like(t)])
@@ -336,7 +375,7 @@ def _crossing(measured: dict) -> tuple | None:
     under the lowest frequency's: ((f0, XJ₁(f0)), (f1, XJ₁(f1))), or None."""
     points = sorted(measured.items())
     target = abs(points[0][1]) * 10 ** (-3 / 20)
-    for (f0, g0), (f1, g1) in zip(points, points[1:]):
+    for (f0, g0), (f1, g1) in itertools.pairwise(points):
         if abs(g0) >= target > abs(g1):
             return (f0, g0), (f1, g1)
     return None

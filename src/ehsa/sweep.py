@@ -34,6 +34,7 @@ runs only the missing ones. Chunks run in local processes or on an existing Dask
 cluster, with the same table either way.
 """
 
+import contextlib
 import json
 import math
 import multiprocessing
@@ -153,8 +154,10 @@ class SweepFile(Table):
             if not isinstance(value, list) and value.bounds is not None:
                 low, high = value.bounds
                 if not low < high or not value.cdf(high) > value.cdf(low):
-                    raise ValueError(f"parameters.{key}.bounds = {list(value.bounds)}: must be "
-                                     "increasing and hold some probability")
+                    raise ValueError(
+                        f"parameters.{key}.bounds = {list(value.bounds)}: must be "
+                        "increasing and hold some probability"
+                    )
             if key in self.overrides:
                 raise ValueError(f"parameters.{key}: also in [overrides]; give it in one place")
         return self
@@ -188,8 +191,10 @@ class Sweep:
     @cached_property
     def _truncations(self) -> dict[str, tuple[float, float]]:
         """Each distribution's CDF at its bounds (0, 1 without bounds)."""
-        return {key: (0.0, 1.0) if law.bounds is None else (law.cdf(law.bounds[0]), law.cdf(law.bounds[1]))
-                for key, law in self.distributions.items()}
+        return {
+            key: (0.0, 1.0) if law.bounds is None else (law.cdf(law.bounds[0]), law.cdf(law.bounds[1]))
+            for key, law in self.distributions.items()
+        }
 
     def parameters_of(self, run: int) -> dict[str, Any]:
         """The swept values of run ``run``: its grid point (the last axis varies
@@ -247,7 +252,9 @@ class Sweep:
         from .simulation import trace_steps_count
 
         solver = self.base.solver
-        rows = trace_steps_count(solver.steps, min(solver.output_every * self.spec.traces.every, solver.steps))
+        rows = trace_steps_count(
+            solver.steps, min(solver.output_every * self.spec.traces.every, solver.steps)
+        )
         return 8 * rows * (len(self.spec.traces.names) + 1)
 
     def scenario_source(self) -> str:
@@ -260,8 +267,11 @@ class Sweep:
         data by its digest), the parameters, metrics, traces, seed and samples. Two
         sweeps whose resolved forms differ cannot share a folder."""
         base = self.base
-        tables = [name for name in ("command", "load", "force")  # tabulated: their data
-                  if name in type(base).model_fields and getattr(base, name).kind == "table"]
+        tables = [
+            name
+            for name in ("command", "load", "force")  # tabulated: their data
+            if name in type(base).model_fields and getattr(base, name).kind == "table"
+        ]
         return {
             "scenario": self.spec.scenario,
             "base": base.to_dict(),
@@ -271,8 +281,9 @@ class Sweep:
             "metrics": self.metrics,
             "traces": self.spec.traces.model_dump() if self.spec.traces else None,
             "overrides": self.spec.overrides,
-            "parameters": {k: v if isinstance(v, list) else v.model_dump()
-                           for k, v in self.spec.parameters.items()},
+            "parameters": {
+                k: v if isinstance(v, list) else v.model_dump() for k, v in self.spec.parameters.items()
+            },
         }
 
     def check(self) -> None:
@@ -287,8 +298,10 @@ class Sweep:
         allowed = set(KIND_METRICS[base.kind])
         for name in self.spec.metrics or []:
             if name not in allowed:
-                raise ScenarioError(f"metrics: {name!r} is not a metric of a {base.kind!r} scenario "
-                                    f"(allowed: {', '.join(KIND_METRICS[base.kind])})")
+                raise ScenarioError(
+                    f"metrics: {name!r} is not a metric of a {base.kind!r} scenario "
+                    f"(allowed: {', '.join(KIND_METRICS[base.kind])})"
+                )
         if self.spec.traces:
             self._check_traces(base)
 
@@ -299,11 +312,19 @@ class Sweep:
         channels = servo_channels(base) if base.kind == "ehsa" else MECHANISM_CHANNELS
         for name in self.spec.traces.names:
             if name not in channels:
-                raise ScenarioError(f"traces.names: {name!r} is not a trace of this sweep's runs "
-                                    f"(allowed: {', '.join(channels)}; t comes with them)")
-        if base.kind == "ehsa" and {"p1", "p2"} & set(self.spec.traces.names) and "actuator.fluid" in self.grid_axes:
-            raise ScenarioError("traces.names: p1 and p2 exist only for compressible runs, and the "
-                                "sweep varies actuator.fluid")
+                raise ScenarioError(
+                    f"traces.names: {name!r} is not a trace of this sweep's runs "
+                    f"(allowed: {', '.join(channels)}; t comes with them)"
+                )
+        if (
+            base.kind == "ehsa"
+            and {"p1", "p2"} & set(self.spec.traces.names)
+            and "actuator.fluid" in self.grid_axes
+        ):
+            raise ScenarioError(
+                "traces.names: p1 and p2 exist only for compressible runs, and the "
+                "sweep varies actuator.fluid"
+            )
 
 
 def _axis_type(axis: list) -> str:
@@ -362,14 +383,17 @@ def _clause_of(error: Mapping[str, Any], data: Mapping[str, Any]) -> str | None:
     if isinstance(value, list) or not isinstance(value, Mapping):
         if isinstance(value, list):
             return None if error["type"] != "list_type" else _clause(f"parameters.{key}", error)
-        return (f"parameters.{key} = {value!r}: must be a list of values (a grid axis) or a "
-                'distribution table, e.g. {distribution = "normal", mean = 1.0, std = 0.1}')
+        return (
+            f"parameters.{key} = {value!r}: must be a list of values (a grid axis) or a "
+            'distribution table, e.g. {distribution = "normal", mean = 1.0, std = 0.1}'
+        )
     if error["type"] == "list_type":  # a table: the list alternative does not apply
         return None
     kind = value.get("distribution")
     if kind not in DISTRIBUTIONS:
-        return (f"parameters.{key}.distribution = {kind!r}: must be one of "
-                f"{', '.join(map(repr, DISTRIBUTIONS))}")
+        return (
+            f"parameters.{key}.distribution = {kind!r}: must be one of {', '.join(map(repr, DISTRIBUTIONS))}"
+        )
     if error["type"] == "value_error":
         return f"parameters.{key}: {error['ctx']['error']}"
     inner = [p for p in loc[3:] if p != kind]  # past the union's and the shape's names
@@ -396,8 +420,11 @@ def _run_chunk(sweep: Sweep, runs: range) -> tuple[list[dict[str, Any]], Any]:
     rows, valid = [], []
     for run in runs:
         parameters = sweep.parameters_of(run)
-        row = {"run": run, "seed": sweep.spec.seed,
-               **{key: _cell(value, types[key]) for key, value in parameters.items()}}
+        row = {
+            "run": run,
+            "seed": sweep.spec.seed,
+            **{key: _cell(value, types[key]) for key, value in parameters.items()},
+        }
         try:
             valid.append((row, sweep.base.updated(parameters)))
         except ScenarioError as error:
@@ -472,9 +499,16 @@ TRACE_CHUNK_BYTES = 256 * 2**20
 CLUSTER_TIMEOUT = 60.0
 
 
-def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = False,
-              chunk: int | None = None, progress: Callable[[int], None] | None = None,
-              scheduler: str | None = None, timeout: float = CLUSTER_TIMEOUT) -> Path:
+def run_sweep(
+    sweep: Sweep,
+    out: str | Path,
+    workers: int = 1,
+    resume: bool = False,
+    chunk: int | None = None,
+    progress: Callable[[int], None] | None = None,
+    scheduler: str | None = None,
+    timeout: float = CLUSTER_TIMEOUT,
+) -> Path:
     """Run every (missing) run of ``sweep`` into the folder ``out``; return the path of
     ``out/runs.parquet``.
 
@@ -491,7 +525,9 @@ def run_sweep(sweep: Sweep, out: str | Path, workers: int = 1, resume: bool = Fa
     without ``resume``, or that another process is writing, is refused.
     """
     if not isinstance(sweep, Sweep):
-        raise TypeError(f"run_sweep(sweep): expected a Sweep from ehsa.load_sweep(), got {type(sweep).__name__}")
+        raise TypeError(
+            f"run_sweep(sweep): expected a Sweep from ehsa.load_sweep(), got {type(sweep).__name__}"
+        )
     check_options(workers, chunk, timeout)
     out = Path(out)
     with _locked(out):
@@ -533,15 +569,18 @@ def _locked(out: Path) -> Iterator[None]:
     created = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
-        handle = open(out / ".lock", "a+")
+        handle = open(out / ".lock", "a+")  # noqa: SIM115 (held open while the sweep writes)
     except OSError as error:
         raise OSError(error.errno, error.strerror, str(out)) from None
     with handle:
         if not _try_lock(handle):
             handle.seek(0)
             holder = handle.read().strip() or "another process"
-            raise ScenarioError(f"out = {str(out)!r}: in use by another ehsa sweep ({holder}); "
-                                "wait for it to end or choose another folder", "out")
+            raise ScenarioError(
+                f"out = {str(out)!r}: in use by another ehsa sweep ({holder}); "
+                "wait for it to end or choose another folder",
+                "out",
+            )
         handle.seek(0)
         handle.truncate()
         handle.write(f"pid {os.getpid()}\n")
@@ -589,23 +628,31 @@ def _claim(out: Path, sweep: Sweep, resume: bool) -> bool:
         try:
             theirs = json.loads(manifest.read_text(encoding="utf-8"))
         except (OSError, ValueError) as error:
-            raise ScenarioError(f"out = {str(out)!r}: its {MANIFEST} is unreadable ({error}); "
-                                "choose another folder", "out") from None
+            raise ScenarioError(
+                f"out = {str(out)!r}: its {MANIFEST} is unreadable ({error}); choose another folder", "out"
+            ) from None
         if theirs != json.loads(json.dumps(mine)):
-            raise ScenarioError(f"out = {str(out)!r}: holds another sweep's results "
-                                f"({_difference(theirs, mine)}); choose another folder", "out")
+            raise ScenarioError(
+                f"out = {str(out)!r}: holds another sweep's results "
+                f"({_difference(theirs, mine)}); choose another folder",
+                "out",
+            )
         if not resume:
-            raise ScenarioError(f"out = {str(out)!r}: holds this sweep already; resume it or "
-                                "choose another folder", "out")
+            raise ScenarioError(
+                f"out = {str(out)!r}: holds this sweep already; resume it or choose another folder", "out"
+            )
         for folder in (out / "parts", out / "trace-parts"):  # a kill may leave a part being written
             for unfinished in folder.glob(".part-*.tmp"):
                 unfinished.unlink()
         return False
     others = [p.name for p in out.iterdir() if p.name != ".lock"]
     if others:
-        raise ScenarioError(f"out = {str(out)!r}: not empty and not a sweep's folder (it holds "
-                            f"{', '.join(sorted(others)[:3])}{'…' if len(others) > 3 else ''}); "
-                            "choose an empty or new folder", "out")
+        raise ScenarioError(
+            f"out = {str(out)!r}: not empty and not a sweep's folder (it holds "
+            f"{', '.join(sorted(others)[:3])}{'…' if len(others) > 3 else ''}); "
+            "choose an empty or new folder",
+            "out",
+        )
     return True
 
 
@@ -644,11 +691,15 @@ def _read_part(path: Path, schema=None, columns=None):
     try:
         table = feather.read_table(path, columns=columns, memory_map=True)
     except (pa.ArrowException, OSError, ValueError) as error:
-        raise ScenarioError(f"part file {str(path)!r} is damaged ({' '.join(str(error).split())[:120]}); "
-                            "delete it and resume to run its chunk again") from None
+        raise ScenarioError(
+            f"part file {str(path)!r} is damaged ({' '.join(str(error).split())[:120]}); "
+            "delete it and resume to run its chunk again"
+        ) from None
     if schema is not None and columns is None and not table.schema.equals(schema):
-        raise ScenarioError(f"part file {str(path)!r} does not belong to this sweep (its columns "
-                            "differ); delete it and resume to run its chunk again")
+        raise ScenarioError(
+            f"part file {str(path)!r} does not belong to this sweep (its columns "
+            "differ); delete it and resume to run its chunk again"
+        )
     return table
 
 
@@ -660,15 +711,20 @@ def finished_ranges(out: Path, sweep: Sweep | None = None) -> list[range]:
     for part in _parts(out):
         runs = _read_part(part, sweep.schema if sweep else None).column("run").to_numpy()
         if not runs.size or not np.array_equal(runs, np.arange(runs[0], runs[0] + runs.size)):
-            raise ScenarioError(f"part file {str(part)!r} does not hold one chunk of consecutive "
-                                "runs; delete it and resume to run its chunk again")
+            raise ScenarioError(
+                f"part file {str(part)!r} does not hold one chunk of consecutive "
+                "runs; delete it and resume to run its chunk again"
+            )
         if ranges and runs[0] < ranges[-1].stop:
-            raise ScenarioError(f"part file {str(part)!r} repeats runs of the part before it; "
-                                "delete it and resume")
+            raise ScenarioError(
+                f"part file {str(part)!r} repeats runs of the part before it; delete it and resume"
+            )
         traced = _part_path(out, int(runs[0]), "trace-parts")
         if sweep is not None and sweep.spec.traces and not traced.exists():
-            raise ScenarioError(f"trace part {str(traced)!r} is missing for runs {runs[0]}–{runs[-1]}; "
-                                f"delete {str(part)!r} and resume to run them again")
+            raise ScenarioError(
+                f"trace part {str(traced)!r} is missing for runs {runs[0]}–{runs[-1]}; "
+                f"delete {str(part)!r} and resume to run them again"
+            )
         ranges.append(range(int(runs[0]), int(runs[-1]) + 1))
     return ranges
 
@@ -700,18 +756,23 @@ def _check_sizes(sweep: Sweep, out: Path, pending: list[range], chunk: int | Non
     needed = 2 * runs * per_run
     free = shutil.disk_usage(out).free
     if needed > free:
-        raise ScenarioError(f"the sweep's {runs} runs would need about {size_text(needed)} on disk in "
-                            f"{str(out)!r}, more than the {size_text(free)} free; lower samples or "
-                            "the grid, or keep fewer traces")
+        raise ScenarioError(
+            f"the sweep's {runs} runs would need about {size_text(needed)} on disk in "
+            f"{str(out)!r}, more than the {size_text(free)} free; lower samples or "
+            "the grid, or keep fewer traces"
+        )
     if sweep.spec.traces:
         largest = min(chunk or sweep.largest_chunk, runs) or 1
-        require_memory(largest * 2 * sweep._trace_bytes_per_run(),
-                       f"a chunk of {largest} runs keeping traces",
-                       "keep fewer traces (traces.every, traces.names) or lower chunk")
+        require_memory(
+            largest * 2 * sweep._trace_bytes_per_run(),
+            f"a chunk of {largest} runs keeping traces",
+            "keep fewer traces (traces.every, traces.names) or lower chunk",
+        )
 
 
-def _chunks(pending: list[range], chunk: int | None, workers: int,
-            largest: int = DEFAULT_CHUNK) -> list[range]:
+def _chunks(
+    pending: list[range], chunk: int | None, workers: int, largest: int = DEFAULT_CHUNK
+) -> list[range]:
     """The ascending ``pending`` ranges in chunks of ``chunk`` runs, or by default of at
     most ``largest``, fewer to give each of ``workers`` several; a chunk never spans a
     gap (finished runs), so that every part file holds a range of runs and the parts in
@@ -720,11 +781,12 @@ def _chunks(pending: list[range], chunk: int | None, workers: int,
         total = sum(len(block) for block in pending)
         balanced = total // (CHUNKS_PER_WORKER * workers) if workers > 1 else largest
         chunk = max(min(largest, balanced), 1)
-    return [block[i:i + chunk] for block in pending for i in range(0, len(block), chunk)]
+    return [block[i : i + chunk] for block in pending for i in range(0, len(block), chunk)]
 
 
-def _chunk_results(sweep: Sweep, pending: list[range], chunk: int | None, workers: int,
-                   scheduler: str | None, timeout: float) -> Iterable[tuple[list[dict[str, Any]], Any]]:
+def _chunk_results(
+    sweep: Sweep, pending: list[range], chunk: int | None, workers: int, scheduler: str | None, timeout: float
+) -> Iterable[tuple[list[dict[str, Any]], Any]]:
     """The rows and traces of each chunk, as they finish."""
     largest = sweep.largest_chunk
     if scheduler:
@@ -734,22 +796,25 @@ def _chunk_results(sweep: Sweep, pending: list[range], chunk: int | None, worker
     else:
         # spawned, not forked: a fork would copy numba's running thread pool
         spawn = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=spawn, initializer=_worker_start,
-                                 initargs=(os.getpid(),)) as pool:
+        with ProcessPoolExecutor(
+            max_workers=workers, mp_context=spawn, initializer=_worker_start, initargs=(os.getpid(),)
+        ) as pool:
             chunks = _chunks(pending, chunk, workers, largest)
             yield from pool.map(_run_chunk, [sweep] * len(chunks), chunks)
 
 
-def _on_cluster(sweep: Sweep, pending: list[range], chunk: int | None, largest: int,
-                scheduler: str, timeout: float) -> Iterable[tuple[list[dict[str, Any]], Any]]:
+def _on_cluster(
+    sweep: Sweep, pending: list[range], chunk: int | None, largest: int, scheduler: str, timeout: float
+) -> Iterable[tuple[list[dict[str, Any]], Any]]:
     """The chunks as tasks of the Dask cluster at ``scheduler``, as they finish; a
     cluster that does not answer, loses every worker or fails a task stops the sweep
     with one clear error within ``timeout`` seconds."""
     try:
         import distributed
     except ImportError:
-        raise ScenarioError("scheduler: needs dask.distributed (pip install 'ehsa[cluster]')",
-                            "scheduler") from None
+        raise ScenarioError(
+            "scheduler: needs dask.distributed (pip install 'ehsa[cluster]')", "scheduler"
+        ) from None
     client = _connect(distributed, scheduler, timeout)
     try:
         chunks = _chunks(pending, chunk, max(sum(client.nthreads().values()), 1), largest)
@@ -763,12 +828,17 @@ def _on_cluster(sweep: Sweep, pending: list[range], chunk: int | None, largest: 
             if done or _has_workers(client, timeout):
                 idle_since = time.monotonic()
             elif time.monotonic() - idle_since > timeout:
-                raise ScenarioError(f"scheduler = {scheduler!r}: the cluster has had no worker for "
-                                    f"{timeout:g} s; the finished chunks are kept (resume later)",
-                                    "scheduler")
+                raise ScenarioError(
+                    f"scheduler = {scheduler!r}: the cluster has had no worker for "
+                    f"{timeout:g} s; the finished chunks are kept (resume later)",
+                    "scheduler",
+                )
     except (OSError, distributed.comm.core.CommClosedError) as error:
-        raise ScenarioError(f"scheduler = {scheduler!r}: the cluster stopped answering ({error}); the "
-                            "finished chunks are kept (resume later)", "scheduler") from None
+        raise ScenarioError(
+            f"scheduler = {scheduler!r}: the cluster stopped answering ({error}); the "
+            "finished chunks are kept (resume later)",
+            "scheduler",
+        ) from None
     finally:
         _close(client)
 
@@ -785,14 +855,18 @@ def _connect(distributed, scheduler: str, timeout: float):
         if scheme not in ("tcp", "tls", "ws", "wss") or not host or not 0 < int(port) < 65536:
             raise ValueError
     except (ValueError, TypeError):
-        raise argument_error("scheduler", scheduler, "must be a Dask scheduler address, "
-                             "tcp://HOST:PORT (or tls://, ws://, wss://) with a port from 1 to 65535") from None
+        raise argument_error(
+            "scheduler",
+            scheduler,
+            "must be a Dask scheduler address, "
+            "tcp://HOST:PORT (or tls://, ws://, wss://) with a port from 1 to 65535",
+        ) from None
     made: dict = {}
 
     def connect() -> None:
         try:
             made["client"] = distributed.Client(scheduler, timeout=f"{timeout}s")
-        except Exception as error:  # noqa: BLE001: reported below, in one line
+        except Exception as error:  # reported below, in one line
             made["error"] = error
 
     thread = threading.Thread(target=connect, daemon=True)
@@ -801,8 +875,10 @@ def _connect(distributed, scheduler: str, timeout: float):
     if "client" in made:
         return made["client"]
     reason = made.get("error") or f"no answer within {timeout:g} s: not a Dask scheduler?"
-    raise ScenarioError(f"scheduler = {scheduler!r}: no Dask scheduler answers "
-                        f"({' '.join(str(reason).split())[:160]})", "scheduler")
+    raise ScenarioError(
+        f"scheduler = {scheduler!r}: no Dask scheduler answers ({' '.join(str(reason).split())[:160]})",
+        "scheduler",
+    )
 
 
 def _wait_some(distributed, futures: set, seconds: float) -> tuple[set, set]:
@@ -812,7 +888,7 @@ def _wait_some(distributed, futures: set, seconds: float) -> tuple[set, set]:
         done, waiting = distributed.wait(futures, timeout=seconds, return_when="FIRST_COMPLETED")
     except TimeoutError:
         return set(), futures
-    except Exception:  # noqa: BLE001: cancelled futures: report the first as failed
+    except Exception:  # cancelled futures: report the first as failed
         lost = {f for f in futures if f.cancelled() or f.status in ("error", "lost")}
         return lost or set(list(futures)[:1]), futures - lost
     return set(done), set(waiting)
@@ -821,7 +897,7 @@ def _wait_some(distributed, futures: set, seconds: float) -> tuple[set, set]:
 def _has_workers(client, timeout: float) -> bool:
     try:
         return bool(client.nthreads())
-    except Exception:  # noqa: BLE001: an unreachable scheduler has no worker for us
+    except Exception:  # an unreachable scheduler has no worker for us
         return False
 
 
@@ -831,21 +907,22 @@ def _task_result(future, scheduler: str):
         result = future.result()
     except ScenarioError:
         raise
-    except Exception as error:  # noqa: BLE001: a worker killed, a task lost
+    except Exception as error:  # a worker killed, a task lost
         why = f"{type(error).__name__}: {' '.join(str(error).split())[:160]}"
     else:
         if isinstance(result, tuple):
             return result
         why = f"the task ended {future.status}"
-    raise ScenarioError(f"scheduler = {scheduler!r}: a chunk failed on the cluster ({why}); the "
-                        "finished chunks are kept (resume later)", "scheduler")
+    raise ScenarioError(
+        f"scheduler = {scheduler!r}: a chunk failed on the cluster ({why}); the "
+        "finished chunks are kept (resume later)",
+        "scheduler",
+    )
 
 
 def _close(client) -> None:
-    try:
+    with contextlib.suppress(Exception):  # a cluster that is gone needs no goodbye
         client.close(timeout=5)
-    except Exception:  # noqa: BLE001: a cluster that is gone needs no goodbye
-        pass
 
 
 def compact(out: Path, sweep: Sweep | None = None) -> Path:
@@ -888,14 +965,17 @@ def read_traces(out: str | Path, runs: Iterable[int] | None = None) -> dict[int,
 
     path = Path(out) / "traces.parquet"
     if not path.is_file():
-        raise ScenarioError(f"{str(path)!r} does not exist (a sweep file with traces = {{names = […]}} "
-                            "keeps them)")
+        raise ScenarioError(
+            f"{str(path)!r} does not exist (a sweep file with traces = {{names = […]}} keeps them)"
+        )
     filters = None if runs is None else [("run", "in", list(runs))]
     table = pq.read_table(path, filters=filters)
     names = [n for n in table.column_names if n != "run"]
     columns = {n: table.column(n).combine_chunks() for n in names}
-    return {run: {n: columns[n][i].values.to_numpy() for n in names}
-            for i, run in enumerate(table.column("run").to_pylist())}
+    return {
+        run: {n: columns[n][i].values.to_numpy() for n in names}
+        for i, run in enumerate(table.column("run").to_pylist())
+    }
 
 
 def _kind_of(folder: Path) -> str:
@@ -924,20 +1004,26 @@ class SweepTable:
 
         path = Path(folder) / "runs.parquet"
         if not path.is_file():
-            raise ScenarioError(f"{str(path)!r} does not exist (ehsa.run_sweep or the sweep command "
-                                "writes it)")
+            raise ScenarioError(
+                f"{str(path)!r} does not exist (ehsa.run_sweep or the sweep command writes it)"
+            )
         try:
             metadata = pq.read_metadata(path)
             names = metadata.schema.names
             if not {"run", "status"} <= set(names):
-                raise ScenarioError(f"{str(path)!r} is not a sweep's run table (it has no run and "
-                                    "status columns)")
-            require_memory(metadata.num_rows * len(names) * 64, f"reading {str(path)!r}",
-                           "summarise it in parts (pyarrow.parquet reads a row group at a time)")
+                raise ScenarioError(
+                    f"{str(path)!r} is not a sweep's run table (it has no run and status columns)"
+                )
+            require_memory(
+                metadata.num_rows * len(names) * 64,
+                f"reading {str(path)!r}",
+                "summarise it in parts (pyarrow.parquet reads a row group at a time)",
+            )
             table = pq.read_table(path)
         except (pa.ArrowException, OSError) as error:
-            raise ScenarioError(f"{str(path)!r} is not a readable Parquet file "
-                                f"({' '.join(str(error).split())[:120]})") from None
+            raise ScenarioError(
+                f"{str(path)!r} is not a readable Parquet file ({' '.join(str(error).split())[:120]})"
+            ) from None
         fixed = {"run", "seed", "status", "message"}
         metrics = [n for n in names if n in METRICS]
         parameters = [n for n in names if n not in fixed and n not in METRICS]

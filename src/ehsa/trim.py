@@ -10,7 +10,7 @@ current makes that balance. Both are one-dimensional roots (scipy's brentq). A
 compressible fluid starts with the chambers at ``(PS + PR)/2 ± P12/2``.
 """
 
-from .coefficients import servovalve_coefficients
+from .coefficients import kernel_id, servovalve_coefficients
 from .core import stepping as kernel
 from .errors import ScenarioError
 
@@ -20,9 +20,14 @@ def _static_force(scenario, cor: float) -> float:
     characteristic at zero piston flow, its leakage included."""
     v, a = scenario.servovalve, scenario.actuator
     xs = v.torque_motor_gain / v.feedback_spring * cor
-    p12 = kernel.differential_pressure(scenario.blocks.characteristic.kernel_id, xs, 0.0,
-                                       a.piston_area, a.leakage_coefficient,
-                                       servovalve_coefficients(v))
+    p12 = kernel.differential_pressure(
+        kernel_id(scenario.blocks.characteristic),
+        xs,
+        0.0,
+        a.piston_area,
+        a.leakage_coefficient,
+        servovalve_coefficients(v),
+    )
     return a.piston_area * p12
 
 
@@ -38,21 +43,30 @@ def initial_state(scenario) -> kernel.InitialState:
     v, a, c = scenario.servovalve, scenario.actuator, scenario.controller
     middle = 0.5 * (v.supply_pressure + v.return_pressure)
     if scenario.solver.initial_state == "given":
-        return kernel.InitialState(xs=v.initial_position, dxs=0.0, xj=a.initial_position,
-                                   v=a.initial_velocity, integral=0.0, p1=middle, p2=middle)
+        return kernel.InitialState(
+            xs=v.initial_position,
+            dxs=0.0,
+            xj=a.initial_position,
+            v=a.initial_velocity,
+            integral=0.0,
+            p1=middle,
+            p2=middle,
+        )
     from scipy.optimize import brentq  # only trimming needs scipy: keep start-up light
 
     com, fr, ka = scenario.command.value(0.0), scenario.load.value(0.0), a.aerodynamic_stiffness
     limit = c.current_limit
     if abs(com) > a.stroke_limit:
-        raise _no_trim(f"the command at t = 0, {com:.4g} m, lies beyond ±actuator.stroke_limit = "
-                       f"{a.stroke_limit:.4g} m")
+        raise _no_trim(
+            f"the command at t = 0, {com:.4g} m, lies beyond ±actuator.stroke_limit = {a.stroke_limit:.4g} m"
+        )
     integral = scenario.blocks.controller.integral
     if integral:
         xj = com
         residual = lambda cor: _static_force(scenario, cor) - fr - ka * xj  # noqa: E731
         bracket = (-limit, limit)
     else:
+
         def residual(xj):
             cor = min(max(c.proportional_gain * (com - xj), -limit), limit)
             return _static_force(scenario, cor) - fr - ka * xj
@@ -68,8 +82,7 @@ def initial_state(scenario) -> kernel.InitialState:
         xj, integral_state = root, 0.0
         cor = c.proportional_gain * (com - xj)
     if abs(cor) >= limit:
-        raise _no_trim(f"the current {cor:.4g} A it needs reaches controller.current_limit = "
-                       f"{limit:.4g} A")
+        raise _no_trim(f"the current {cor:.4g} A it needs reaches controller.current_limit = {limit:.4g} A")
     xs = v.torque_motor_gain / v.feedback_spring * cor
     p1, p2 = scenario.blocks.fluid.chamber_pressures(middle, _static_force(scenario, cor) / a.piston_area)
     return kernel.InitialState(xs=xs, dxs=0.0, xj=xj, v=0.0, integral=integral_state, p1=p1, p2=p2)
@@ -89,7 +102,11 @@ def _why_no_equilibrium(scenario, com: float, load: float, integral: bool) -> st
         return f"the load {load:.4g} N exceeds the jack's largest force AJ·{formula} = {most:.4g} N"
     at_limit = abs(_static_force(scenario, c.current_limit))
     if abs(load) >= at_limit:
-        return (f"the load {load:.4g} N needs more than the {at_limit:.4g} N the valve gives at "
-                f"controller.current_limit = {c.current_limit:.4g} A")
-    return (f"the proportional error that holds the load {load:.4g} N would put the jack beyond "
-            f"±actuator.stroke_limit = {a.stroke_limit:.4g} m")
+        return (
+            f"the load {load:.4g} N needs more than the {at_limit:.4g} N the valve gives at "
+            f"controller.current_limit = {c.current_limit:.4g} A"
+        )
+    return (
+        f"the proportional error that holds the load {load:.4g} N would put the jack beyond "
+        f"±actuator.stroke_limit = {a.stroke_limit:.4g} m"
+    )

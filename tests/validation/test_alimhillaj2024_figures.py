@@ -61,7 +61,7 @@ def test_pcarg2_rest_error_lies_in_the_static_band(run):
 
 
 def assert_same_start_as_proposed(metrics, proposed):
-    """"No noticeable distinctions are observed until the overshoot peak"."""
+    """ "No noticeable distinctions are observed until the overshoot peak"."""
     if proposed["error_sign_change_time"] is None:
         assert metrics["error_sign_change_time"] is None
     else:

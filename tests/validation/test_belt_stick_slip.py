@@ -30,8 +30,13 @@ def analytic(k=1000.0, m=1.0, fs=10.0, fd=8.0, vb=0.1):
     phi = math.atan2(-vb / (amplitude * omega), (xb - xc) / amplitude)
     slip = (math.pi - 2 * phi) / omega
     stick = 2 * (xb - xc) / vb
-    return {"first_stick": xb / vb, "slip": slip, "stick": stick, "period": slip + stick,
-            "peak": xc + amplitude}
+    return {
+        "first_stick": xb / vb,
+        "slip": slip,
+        "stick": stick,
+        "period": slip + stick,
+        "peak": xc + amplitude,
+    }
 
 
 def phases(result):

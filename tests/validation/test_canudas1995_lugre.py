@@ -29,7 +29,8 @@ def test_steady_state_is_the_stribeck_curve():
     fm = friction_map(BENCH, [1e-3], 1.0)
     f = BENCH.friction
     expected = np.sign(fm.velocity) * kernel.stribeck_curve(
-        fm.velocity, f.static_force, f.dynamic_force, f.stribeck_velocity)
+        fm.velocity, f.static_force, f.dynamic_force, f.stribeck_velocity
+    )
     moving = fm.velocity != 0
     assert np.allclose(fm.steady_force[moving], expected[moving], rtol=1e-12, atol=0)
     assert fm.static_force == 0.0  # no static band: LuGre presslides instead
@@ -39,8 +40,9 @@ def test_steady_state_is_reached_by_stepping_at_constant_velocity():
     v = np.full(200_001, 3e-3)
     ff = kernel.friction_under_motion(KIND, v, np.zeros_like(v), 0.0, 1e-5, COEFFS)
     f = BENCH.friction
-    assert ff[-1] == pytest.approx(kernel.stribeck_curve(3e-3, f.static_force, f.dynamic_force,
-                                                         f.stribeck_velocity), rel=1e-9)
+    assert ff[-1] == pytest.approx(
+        kernel.stribeck_curve(3e-3, f.static_force, f.dynamic_force, f.stribeck_velocity), rel=1e-9
+    )
 
 
 def test_bristle_update_is_exact_for_a_held_velocity():
@@ -52,15 +54,23 @@ def test_bristle_update_is_exact_for_a_held_velocity():
         z = kernel.lugre_bristles(z, 2e-3, 1e-6, COEFFS)
     assert z == pytest.approx(one, rel=1e-12)
     assert kernel.lugre_bristles(0.0, 2e-3, 1e9, COEFFS) == pytest.approx(
-        kernel.stribeck_curve(2e-3, 10.0, 8.0, 1e-2) / COEFFS.sigma0, rel=1e-15)
+        kernel.stribeck_curve(2e-3, 10.0, 8.0, 1e-2) / COEFFS.sigma0, rel=1e-15
+    )
 
 
 def test_presliding_is_a_spring_of_stiffness_sigma0(run):
     """A constant force far below breakaway: the mass settles at x = F/σ0."""
     force = 0.01  # N, 0.1 % of FDJ
-    r = run("lugre-presliding", {"force.kind": "step", "force.initial": 0.0,
-                                 "force.amplitude": force, "force.time": 0.0,
-                                 "mechanism.damping": 50.0})
+    r = run(
+        "lugre-presliding",
+        {
+            "force.kind": "step",
+            "force.initial": 0.0,
+            "force.amplitude": force,
+            "force.time": 0.0,
+            "mechanism.damping": 50.0,
+        },
+    )
     assert r.x[-1] * r.scenario.friction.sigma0 / force == pytest.approx(1.0, abs=2e-3)
     assert r.ff[-1] == pytest.approx(force, rel=1e-3)
 

@@ -51,7 +51,8 @@ def test_event_reference_is_the_analytic_solution(run):
         expected = centre + (points[n] - centre) * np.cos(omega * (r.t[inside] - times[n]))
         assert np.max(np.abs(r.x[inside] - expected)) < 1e-9
     assert r.metrics["friction_work"] == pytest.approx(
-        0.5 * m.stiffness * (points[0] ** 2 - points[-1] ** 2), rel=1e-9)  # all energy lost
+        0.5 * m.stiffness * (points[0] ** 2 - points[-1] ** 2), rel=1e-9
+    )  # all energy lost
 
 
 def test_fixed_step_stick_slip_stops_where_the_analysis_says(run):

@@ -24,15 +24,26 @@ def test_frictionless_reference_is_the_exact_linear_response(run, case):
 
 
 def deviations(run, case, model, levels, base_dt):
-    reference = run(case, {"solver.method": "event", "friction.model":
-                           "discontinuous" if model == "discontinuous" else
-                           "stick-slip" if model in ("stick-slip", "karnopp") else model})
-    return [Deviation.between(run(case, {"friction.model": model, "solver.dt": base_dt / 2**j}),
-                              reference) for j in levels]
+    reference = run(
+        case,
+        {
+            "solver.method": "event",
+            "friction.model": "discontinuous"
+            if model == "discontinuous"
+            else "stick-slip"
+            if model in ("stick-slip", "karnopp")
+            else model,
+        },
+    )
+    return [
+        Deviation.between(run(case, {"friction.model": model, "solver.dt": base_dt / 2**j}), reference)
+        for j in levels
+    ]
 
 
-@pytest.mark.parametrize("case, dt", [("pcomg2", 1e-6), ("pcarg2", 1e-6),
-                                      ("coulomb-oscillator", 1e-5), ("belt-stick-slip", 1e-5)])
+@pytest.mark.parametrize(
+    "case, dt", [("pcomg2", 1e-6), ("pcarg2", 1e-6), ("coulomb-oscillator", 1e-5), ("belt-stick-slip", 1e-5)]
+)
 def test_stick_slip_converges_at_first_order(run, case, dt):
     d = deviations(run, case, "stick-slip", range(4), dt)
     order = np.log2(d[0].position / d[-1].position) / 3
@@ -53,8 +64,8 @@ def test_karnopp_converges_at_first_order_once_its_band_is_narrow(run, case):
 def test_karnopp_drifts_where_the_stop_rule_rests(run):
     """At the reference step Karnopp's frozen velocity drifts ~µm; stick-slip is exact
     to 3e-8 m."""
-    karnopp, = deviations(run, "pcomg2", "karnopp", [0], 1e-6)
-    stick_slip, = deviations(run, "pcomg2", "stick-slip", [0], 1e-6)
+    (karnopp,) = deviations(run, "pcomg2", "karnopp", [0], 1e-6)
+    (stick_slip,) = deviations(run, "pcomg2", "stick-slip", [0], 1e-6)
     assert karnopp.position > 20 * stick_slip.position
     assert run("pcomg2", {"friction.model": "karnopp"}).metrics["rest_time"] is None
 
@@ -84,8 +95,7 @@ def test_reference_rests_exactly_inside_the_static_band(run, preset):
 
 
 def test_reference_holds_the_end_stop(run):
-    r = run("pcomg2", {"solver.method": "event", "actuator.stroke_limit": 1e-4,
-                       "solver.duration": 0.03})
+    r = run("pcomg2", {"solver.method": "event", "actuator.stroke_limit": 1e-4, "solver.duration": 0.03})
     assert np.max(r.xj) == 1e-4
     on_stop = r.xj == 1e-4
     assert np.all(r.dxj[on_stop] == 0.0) and np.all(r.ff[on_stop & (r.fatt > 0)] == 0.0)
@@ -94,8 +104,7 @@ def test_reference_holds_the_end_stop(run):
 def test_reference_follows_the_saturations(run):
     """A large command saturates the current and the spool; the reference and the
     fixed-step run agree within the stepping's first-order error."""
-    overrides = {"command.amplitude": 0.01, "controller.current_limit": 0.1,
-                 "solver.duration": 0.03}
+    overrides = {"command.amplitude": 0.01, "controller.current_limit": 0.1, "solver.duration": 0.03}
     r = run("pcomg2", {**overrides, "solver.method": "event"})
     fixed = run("pcomg2", {**overrides, "solver.dt": 2.5e-7})
     assert np.max(np.abs(r.xs)) == r.scenario.servovalve.spool_limit

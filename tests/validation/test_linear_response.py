@@ -32,23 +32,26 @@ def linear_system(scenario) -> signal.StateSpace:
     gap, m, force = c.proportional_gain, a.mass, a.piston_area * gpe
     # jack rows over (XJ, DXJ) given XS; spool rows given Cor = gap·(Com − XJ) − gdj·DXJ
     if v.dynamics == "instantaneous":
-        A = [[0, 1], [-(force * k * gap + a.aerodynamic_stiffness) / m,
-                      -(damping + force * k * gdj) / m]]
+        A = [[0, 1], [-(force * k * gap + a.aerodynamic_stiffness) / m, -(damping + force * k * gdj) / m]]
         B = [[0, 0], [force * k * gap / m, -1 / m]]
         C = [[1, 0]]
     elif v.dynamics == "first-order":
         ts = v.time_constant
-        A = [[-1 / ts, -k * gap / ts, -k * gdj / ts],
-             [0, 0, 1],
-             [force / m, -a.aerodynamic_stiffness / m, -damping / m]]
+        A = [
+            [-1 / ts, -k * gap / ts, -k * gdj / ts],
+            [0, 0, 1],
+            [force / m, -a.aerodynamic_stiffness / m, -damping / m],
+        ]
         B = [[k * gap / ts, 0], [0, 0], [0, -1 / m]]
         C = [[0, 1, 0]]
     else:
         w, z = v.natural_frequency, v.damping_ratio
-        A = [[0, 1, 0, 0],
-             [-w**2, -2 * z * w, -w**2 * k * gap, -w**2 * k * gdj],
-             [0, 0, 0, 1],
-             [force / m, 0, -a.aerodynamic_stiffness / m, -damping / m]]
+        A = [
+            [0, 1, 0, 0],
+            [-(w**2), -2 * z * w, -(w**2) * k * gap, -(w**2) * k * gdj],
+            [0, 0, 0, 1],
+            [force / m, 0, -a.aerodynamic_stiffness / m, -damping / m],
+        ]
         B = [[0, 0], [w**2 * k * gap, 0], [0, 0], [0, -1 / m]]
         C = [[0, 0, 1, 0]]
     return signal.StateSpace(A, B, C, [[0, 0]])
@@ -71,8 +74,10 @@ VARIANTS = {
     "instantaneous": {"servovalve.dynamics": "instantaneous", "command.amplitude": 1e-5},
     "second-order": {"servovalve.dynamics": "second-order"},
     "leakage, aerodynamic spring, speed loop": {
-        "actuator.leakage_coefficient": 2e-12, "actuator.aerodynamic_stiffness": 2e8,
-        "controller.kind": "p-speed"},
+        "actuator.leakage_coefficient": 2e-12,
+        "actuator.aerodynamic_stiffness": 2e8,
+        "controller.kind": "p-speed",
+    },
 }
 
 
@@ -92,16 +97,24 @@ def test_frictionless_servo_matches_the_linear_system(run, case, variant):
 @pytest.mark.parametrize("variant", VARIANTS)
 @pytest.mark.parametrize("case", ["pcomg2", "pcarg2"])
 def test_stepping_converges_at_first_order(run, case, variant):
-    errors = [max_error(run(case, {**FRICTIONLESS, **VARIANTS[variant], "solver.dt": dt}))
-              for dt in (4e-7, 2e-7, 1e-7)]
+    errors = [
+        max_error(run(case, {**FRICTIONLESS, **VARIANTS[variant], "solver.dt": dt}))
+        for dt in (4e-7, 2e-7, 1e-7)
+    ]
     ratios = [errors[0] / errors[1], errors[1] / errors[2]]
     assert ratios == pytest.approx([2.0, 2.0], abs=0.05)
 
 
 LIBRARY_VARIANTS = {
     "pi": {"controller.kind": "pi"},
-    "pid": {"controller.kind": "pid", "command.kind": "ramp", "command.initial": 0.0,
-            "command.amplitude": 2e-4, "command.time": 0.0, "command.duration": 0.01},
+    "pid": {
+        "controller.kind": "pid",
+        "command.kind": "ramp",
+        "command.initial": 0.0,
+        "command.amplitude": 2e-4,
+        "command.time": 0.0,
+        "command.duration": 0.01,
+    },
     "compressible": {"actuator.fluid": "compressible"},
     "orifice at null": {"servovalve.characteristic": "orifice", "command.amplitude": 1e-6},
 }
@@ -128,6 +141,8 @@ def test_library_linearisation_equals_the_hand_derived_system(variant):
     s = ehsa.load_scenario("pcomg2", VARIANTS[variant])
     hand = linear_system(s)
     frequencies = np.logspace(-1, 3, 20)
-    expected = [(hand.C @ np.linalg.solve(2j * np.pi * f * np.eye(len(hand.A)) - hand.A,
-                                          hand.B[:, 0]))[0] for f in frequencies]
+    expected = [
+        (hand.C @ np.linalg.solve(2j * np.pi * f * np.eye(len(hand.A)) - hand.A, hand.B[:, 0]))[0]
+        for f in frequencies
+    ]
     assert np.allclose(command_response(s, frequencies), expected, rtol=1e-9)

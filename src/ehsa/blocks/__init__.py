@@ -9,7 +9,7 @@ simulation resolves each record's kernel id; nothing compares block names as str
 
 This package imports neither numba nor the scenario layer: a record reads the tables of
 a validated scenario handed to it, and names its kernel id, which only the simulation
-resolves (:attr:`Block.kernel_id`).
+resolves (:func:`ehsa.coefficients.kernel_id`).
 """
 
 from .actuator import END_STOPS, FLUIDS, EndStops, Fluid
@@ -29,7 +29,18 @@ FAMILIES: dict[str, tuple[str, dict[str, Block]]] = {
 }
 
 __all__ = [
-    "CONTROLLERS", "END_STOPS", "FAMILIES", "FLUIDS", "FRICTION_LAWS", "SPOOL_DYNAMICS",
-    "VALVE_CHARACTERISTICS", "Block", "Characteristic", "ControlLaw", "EndStops", "Fluid",
-    "FrictionLaw", "SpoolDynamics",
+    "CONTROLLERS",
+    "END_STOPS",
+    "FAMILIES",
+    "FLUIDS",
+    "FRICTION_LAWS",
+    "SPOOL_DYNAMICS",
+    "VALVE_CHARACTERISTICS",
+    "Block",
+    "Characteristic",
+    "ControlLaw",
+    "EndStops",
+    "Fluid",
+    "FrictionLaw",
+    "SpoolDynamics",
 ]

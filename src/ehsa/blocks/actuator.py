@@ -87,24 +87,31 @@ class Compressible(Fluid):
         a = scenario.actuator
         flow_pressure = scenario.blocks.characteristic.flow_pressure_coefficient(scenario.servovalve)
         swept = a.piston_area * a.stroke_limit
-        return a.bulk_modulus * (flow_pressure + a.leakage_coefficient) * (
-            1 / (a.chamber_volume - swept) + 1 / (a.chamber_volume + swept))
+        return (
+            a.bulk_modulus
+            * (flow_pressure + a.leakage_coefficient)
+            * (1 / (a.chamber_volume - swept) + 1 / (a.chamber_volume + swept))
+        )
 
     def step_limit(self, scenario: Any, damping: float, stiffness: float) -> float:
-        return compressible_step_limit(scenario.actuator.mass, damping, stiffness,
-                                       self.pressure_decay(scenario))
+        return compressible_step_limit(
+            scenario.actuator.mass, damping, stiffness, self.pressure_decay(scenario)
+        )
 
     def limit_formula(self, scenario: Any) -> str:
-        return (f"4 − 2a − 2l − e + a·l > 0 (a = dt·c/MJ, l = dt·λ, e = dt²·k/MJ, "
-                f"λ = β·(Kc + CL)·(1/V1 + 1/V2) = {self.pressure_decay(scenario):.4g} 1/s)")
+        return (
+            f"4 − 2a − 2l − e + a·l > 0 (a = dt·c/MJ, l = dt·λ, e = dt²·k/MJ, "
+            f"λ = β·(Kc + CL)·(1/V1 + 1/V2) = {self.pressure_decay(scenario):.4g} 1/s)"
+        )
 
     def pressure(self, scenario: Any, spool: Expression, derivatives: dict[str, Expression]) -> Expression:
         """``dP12/dt = (2β/V0)·(GQ·XS − (GQ/GP + CL)·P12 − AJ·DXJ)``, about the middle."""
         a = scenario.actuator
         gp, gq = scenario.blocks.characteristic.null_gains(scenario.servovalve)
         k = 2 * a.bulk_modulus / a.chamber_volume
-        derivatives["p12"] = summed(scaled(spool, k * gq), {"p12": -k * (gq / gp + a.leakage_coefficient),
-                                                             "v": -k * a.piston_area})
+        derivatives["p12"] = summed(
+            scaled(spool, k * gq), {"p12": -k * (gq / gp + a.leakage_coefficient), "v": -k * a.piston_area}
+        )
         return {"p12": 1.0}
 
     def chamber_pressures(self, middle: float, p12: float) -> tuple[float, float]:
@@ -113,11 +120,16 @@ class Compressible(Fluid):
 
 FLUIDS = {
     "incompressible": Incompressible(
-        name="incompressible", kernel="FLUID_INCOMPRESSIBLE", exact=True,
-        law="AJ·DXJ + CL·P12 = QL(XS, P12)", behaviour="The paper's rigid fluid.",
+        name="incompressible",
+        kernel="FLUID_INCOMPRESSIBLE",
+        exact=True,
+        law="AJ·DXJ + CL·P12 = QL(XS, P12)",
+        behaviour="The paper's rigid fluid.",
     ),
     "compressible": Compressible(
-        name="compressible", kernel="FLUID_COMPRESSIBLE", compressible=True,
+        name="compressible",
+        kernel="FLUID_COMPRESSIBLE",
+        compressible=True,
         keys=("actuator.bulk_modulus", "actuator.chamber_volume", "servovalve.return_pressure"),
         law="dP1,2/dt = ±β/V1,2·(Q1,2 − AJ·DXJ − CL·P12)",
         behaviour="The chamber pressures are states: the oil column is a spring that "
@@ -142,12 +154,16 @@ class EndStops(Block):
 
 END_STOPS = {
     "inelastic": EndStops(
-        name="inelastic", kernel="STOPS_INELASTIC", exact=True,
+        name="inelastic",
+        kernel="STOPS_INELASTIC",
+        exact=True,
         law="XJ clamped to ±XJM, the velocity into the stop zeroed (SPEC §4)",
         behaviour="Rigid stops: the jack lands and stays while it is pushed against them.",
     ),
     "elastic": EndStops(
-        name="elastic", kernel="STOPS_ELASTIC", elastic=True,
+        name="elastic",
+        kernel="STOPS_ELASTIC",
+        elastic=True,
         keys=("actuator.stop_stiffness", "actuator.stop_damping"),
         law="beyond ±XJM: −KS·δ − CS·DXJ, pushing only",
         behaviour="A stiff, damped contact: the jack bounces into its stops.",
@@ -156,10 +172,18 @@ END_STOPS = {
 
 
 #: Each field of the kernel's ``ActuatorCoeffs`` and the ``[actuator]`` key it takes.
-COEFFICIENT_KEYS = {"AJ": "piston_area", "MJ": "mass", "CJ": "viscous_coefficient",
-                    "CL": "leakage_coefficient", "KA": "aerodynamic_stiffness", "XJM": "stroke_limit",
-                    "BETA": "bulk_modulus", "V0": "chamber_volume", "KS": "stop_stiffness",
-                    "CS": "stop_damping"}
+COEFFICIENT_KEYS = {
+    "AJ": "piston_area",
+    "MJ": "mass",
+    "CJ": "viscous_coefficient",
+    "CL": "leakage_coefficient",
+    "KA": "aerodynamic_stiffness",
+    "XJM": "stroke_limit",
+    "BETA": "bulk_modulus",
+    "V0": "chamber_volume",
+    "KS": "stop_stiffness",
+    "CS": "stop_damping",
+}
 
 
 def coefficients(actuator: Any) -> dict[str, float]:

@@ -34,13 +34,6 @@ class Block:
     law: str = ""
     behaviour: str = ""
 
-    @property
-    def kernel_id(self) -> int:
-        """The kernel's id of the block (imports the compiled core)."""
-        from ..core import stepping
-
-        return getattr(stepping, self.kernel)
-
     def damping_terms(self, scenario: Any) -> dict[str, float]:
         """Damping the block adds to the velocity update within a step [N·s/m]."""
         return {}

@@ -31,9 +31,14 @@ class ControlLaw(Block):
         a, v = scenario.actuator, scenario.servovalve
         gp, gq = blocks.characteristic.null_gains(v)
         valve = gp / (gq + gp * a.leakage_coefficient)
-        return {"AJ·GP·GM/KFS·GDJ (the speed loop)":
-                a.piston_area * valve * gq * v.torque_motor_gain / v.feedback_spring
-                * scenario.controller.speed_gain}
+        return {
+            "AJ·GP·GM/KFS·GDJ (the speed loop)": a.piston_area
+            * valve
+            * gq
+            * v.torque_motor_gain
+            / v.feedback_spring
+            * scenario.controller.speed_gain
+        }
 
     def current(self, scenario: Any, error: Expression, derivatives: dict[str, Expression]) -> Expression:
         """The current ``Cor`` [A] of the linearised model as a linear expression (name →
@@ -57,8 +62,14 @@ class ControlLaw(Block):
 
 
 #: Each field of the kernel's ``ControllerCoeffs`` and the ``[controller]`` key it takes.
-COEFFICIENT_KEYS = {"GAP": "proportional_gain", "GI": "integral_gain", "GD": "derivative_gain",
-                    "TF": "derivative_filter_time", "GDJ": "speed_gain", "CorMax": "current_limit"}
+COEFFICIENT_KEYS = {
+    "GAP": "proportional_gain",
+    "GI": "integral_gain",
+    "GD": "derivative_gain",
+    "TF": "derivative_filter_time",
+    "GDJ": "speed_gain",
+    "CorMax": "current_limit",
+}
 
 
 def coefficients(controller: Any) -> dict[str, float]:
@@ -68,30 +79,43 @@ def coefficients(controller: Any) -> dict[str, float]:
 
 CONTROLLERS = {
     "p": ControlLaw(
-        name="p", kernel="CONTROLLER_P", exact=True,
-        law="Cor = GAP·Err", behaviour="The paper's proportional controller.",
+        name="p",
+        kernel="CONTROLLER_P",
+        exact=True,
+        law="Cor = GAP·Err",
+        behaviour="The paper's proportional controller.",
     ),
     "pi": ControlLaw(
-        name="pi", kernel="CONTROLLER_PI", integral=True,
+        name="pi",
+        kernel="CONTROLLER_PI",
+        integral=True,
         keys=("controller.integral_gain",),
         law="Cor = GAP·Err + I, dI/dt = GI·Err (conditional integration)",
         behaviour="The integral term removes the steady error under a constant load; "
         "the integration stops while the output is saturated (anti-windup).",
     ),
     "pd": ControlLaw(
-        name="pd", kernel="CONTROLLER_PD", derivative=True,
+        name="pd",
+        kernel="CONTROLLER_PD",
+        derivative=True,
         keys=("controller.derivative_gain", "controller.derivative_filter_time"),
         law="Cor = GAP·Err + GD·s/(1 + TF·s)·Err",
         behaviour="The filtered derivative of the error damps the approach.",
     ),
     "pid": ControlLaw(
-        name="pid", kernel="CONTROLLER_PID", integral=True, derivative=True,
-        keys=("controller.integral_gain", "controller.derivative_gain",
-              "controller.derivative_filter_time"),
-        law="Cor = GAP·Err + I + D", behaviour="Both terms.",
+        name="pid",
+        kernel="CONTROLLER_PID",
+        integral=True,
+        derivative=True,
+        keys=("controller.integral_gain", "controller.derivative_gain", "controller.derivative_filter_time"),
+        law="Cor = GAP·Err + I + D",
+        behaviour="Both terms.",
     ),
     "p-speed": ControlLaw(
-        name="p-speed", kernel="CONTROLLER_P_SPEED", speed_loop=True, exact=True,
+        name="p-speed",
+        kernel="CONTROLLER_P_SPEED",
+        speed_loop=True,
+        exact=True,
         keys=("controller.speed_gain",),
         law="Cor = GAP·Err − GDJ·DXJ",
         behaviour="Proportional with a speed feedback loop from the jack velocity.",

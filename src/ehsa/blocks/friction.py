@@ -43,10 +43,18 @@ class FrictionLaw(Block):
 
 #: Each field of the kernel's ``FrictionCoeffs`` and the ``[friction]`` key it takes
 #: (``velocity_threshold``: Karnopp's band ``DV``, "auto" resolved for the step and mass).
-COEFFICIENT_KEYS = {"FSJ": "static_force", "FDJ": "dynamic_force", "CHV": "viscous_gain",
-                    "eta_opp": "opposing_efficiency", "eta_aid": "aiding_efficiency",
-                    "DV": "velocity_threshold", "VS": "stribeck_velocity", "sigma0": "sigma0",
-                    "sigma1": "sigma1", "alpha": "dahl_exponent"}
+COEFFICIENT_KEYS = {
+    "FSJ": "static_force",
+    "FDJ": "dynamic_force",
+    "CHV": "viscous_gain",
+    "eta_opp": "opposing_efficiency",
+    "eta_aid": "aiding_efficiency",
+    "DV": "velocity_threshold",
+    "VS": "stribeck_velocity",
+    "sigma0": "sigma0",
+    "sigma1": "sigma1",
+    "alpha": "dahl_exponent",
+}
 
 
 def coefficients(scenario: Any) -> dict[str, float]:

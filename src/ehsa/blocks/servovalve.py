@@ -47,17 +47,26 @@ class SpoolDynamics(Block):
 
 SPOOL_DYNAMICS = {
     "instantaneous": SpoolDynamics(
-        name="instantaneous", kernel="SPOOL_INSTANTANEOUS", order=0, exact=True,
-        law="XS = GM/KFS·Cor (paper Eq. 1)", behaviour="The spool follows the current at once.",
+        name="instantaneous",
+        kernel="SPOOL_INSTANTANEOUS",
+        order=0,
+        exact=True,
+        law="XS = GM/KFS·Cor (paper Eq. 1)",
+        behaviour="The spool follows the current at once.",
     ),
     "first-order": SpoolDynamics(
-        name="first-order", kernel="SPOOL_FIRST_ORDER", order=1, exact=True,
+        name="first-order",
+        kernel="SPOOL_FIRST_ORDER",
+        order=1,
+        exact=True,
         keys=("servovalve.time_constant",),
         law="dXS/dt = (GM/KFS·Cor − XS)/TS",
         behaviour="The feedback spring re-centres the first stage: the spool lags the current.",
     ),
     "second-order": SpoolDynamics(
-        name="second-order", kernel="SPOOL_SECOND_ORDER", order=2,
+        name="second-order",
+        kernel="SPOOL_SECOND_ORDER",
+        order=2,
         keys=("servovalve.natural_frequency", "servovalve.damping_ratio"),
         law="d²XS/dt² = ωS²·(GM/KFS·Cor − XS) − 2·ζS·ωS·dXS/dt",
         behaviour="The spool's mass and damping: it can ring before it settles.",
@@ -109,8 +118,10 @@ class Linear(Characteristic):
         ``GP = GQ'/(GQ/GP + CLs)``."""
         v, d = servovalve, degradation
         flow_gain = v.flow_gain * math.sqrt(1 - d.supply_pressure_drop) * (1 - d.flow_gain_loss)
-        return {"servovalve.flow_gain": flow_gain,
-                "servovalve.pressure_gain": flow_gain / (v.flow_gain / v.pressure_gain + d.spool_leakage)}
+        return {
+            "servovalve.flow_gain": flow_gain,
+            "servovalve.pressure_gain": flow_gain / (v.flow_gain / v.pressure_gain + d.spool_leakage),
+        }
 
 
 @dataclass(frozen=True)
@@ -127,8 +138,12 @@ class Orifice(Characteristic):
     def flow_pressure_coefficient(self, servovalve: Any) -> float:
         """Widest open, with half the supply across each edge."""
         v = servovalve
-        return v.orifice_coefficient * v.spool_limit / (
-            4 * math.sqrt((v.supply_pressure - v.return_pressure) / 2)) + v.null_leakage
+        return (
+            v.orifice_coefficient
+            * v.spool_limit
+            / (4 * math.sqrt((v.supply_pressure - v.return_pressure) / 2))
+            + v.null_leakage
+        )
 
     def pressure_span(self, servovalve: Any) -> tuple[float, str]:
         return servovalve.supply_pressure - servovalve.return_pressure, "(PS − PR)"
@@ -137,20 +152,30 @@ class Orifice(Characteristic):
         """The rated flow falls with the flow loss (the gains follow √PS by
         themselves); the spool–sleeve leakage adds to the null leakage ``CN``."""
         v, d = servovalve, degradation
-        return {"servovalve.rated_flow": v.rated_flow * (1 - d.flow_gain_loss),
-                "servovalve.null_leakage": v.null_leakage + d.spool_leakage}
+        return {
+            "servovalve.rated_flow": v.rated_flow * (1 - d.flow_gain_loss),
+            "servovalve.null_leakage": v.null_leakage + d.spool_leakage,
+        }
 
 
 VALVE_CHARACTERISTICS = {
     "linear": Linear(
-        name="linear", kernel="VALVE_LINEAR", exact=True,
+        name="linear",
+        kernel="VALVE_LINEAR",
+        exact=True,
         keys=("servovalve.pressure_gain", "servovalve.flow_gain"),
-        law="QL = GQ·(XS − P12/GP)", behaviour="The paper's linearised gains GP, GQ.",
+        law="QL = GQ·(XS − P12/GP)",
+        behaviour="The paper's linearised gains GP, GQ.",
     ),
     "orifice": Orifice(
-        name="orifice", kernel="VALVE_ORIFICE",
-        keys=("servovalve.return_pressure", "servovalve.rated_flow",
-              "servovalve.rated_pressure_drop", "servovalve.null_leakage"),
+        name="orifice",
+        kernel="VALVE_ORIFICE",
+        keys=(
+            "servovalve.return_pressure",
+            "servovalve.rated_flow",
+            "servovalve.rated_pressure_drop",
+            "servovalve.null_leakage",
+        ),
         law="QL = KV·XS·√((PS − PR − sgn(XS)·P12)/2) − CN·P12",
         behaviour="A critically centred four-way valve: the flow falls as the load "
         "pressure rises, and the gains at null follow √PS.",
@@ -160,11 +185,22 @@ VALVE_CHARACTERISTICS = {
 
 #: Each field of the kernel's ``ServovalveCoeffs`` and the ``[servovalve]`` key it takes
 #: (``orifice_coefficient``: ``KV``, derived from the rated flow and drop).
-COEFFICIENT_KEYS = {"GM": "torque_motor_gain", "KFS": "feedback_spring", "TS": "time_constant",
-                    "WS": "natural_frequency", "ZS": "damping_ratio", "XSM": "spool_limit",
-                    "GP": "pressure_gain", "GQ": "flow_gain", "PS": "supply_pressure",
-                    "PR": "return_pressure", "KV": "orifice_coefficient", "CN": "null_leakage",
-                    "ITH": "threshold", "IHY": "hysteresis"}
+COEFFICIENT_KEYS = {
+    "GM": "torque_motor_gain",
+    "KFS": "feedback_spring",
+    "TS": "time_constant",
+    "WS": "natural_frequency",
+    "ZS": "damping_ratio",
+    "XSM": "spool_limit",
+    "GP": "pressure_gain",
+    "GQ": "flow_gain",
+    "PS": "supply_pressure",
+    "PR": "return_pressure",
+    "KV": "orifice_coefficient",
+    "CN": "null_leakage",
+    "ITH": "threshold",
+    "IHY": "hysteresis",
+}
 
 
 def coefficients(servovalve: Any) -> dict[str, float]:

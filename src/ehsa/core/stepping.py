@@ -75,9 +75,19 @@ MECHANISM_CHANNELS = ("x", "v", "force", "fatt", "ff")
 #: 10 % and 90 % of the way, the largest overshoot beyond ``Com[N]`` as a fraction of
 #: the way, the step after which it stays within ``settling_band`` of the way around
 #: ``Com[N]``, and the largest speed ``|DXJ|`` [m/s].
-SERVO_SUMMARY = ("final_error", "sign_change_step", "rest_step", "reversals", "friction_work",
-                 "diverged_step", "rise_start_step", "rise_end_step", "overshoot",
-                 "settling_step", "peak_velocity")
+SERVO_SUMMARY = (
+    "final_error",
+    "sign_change_step",
+    "rest_step",
+    "reversals",
+    "friction_work",
+    "diverged_step",
+    "rise_start_step",
+    "rise_end_step",
+    "overshoot",
+    "settling_step",
+    "peak_velocity",
+)
 #: What :func:`run_mechanism` reports besides its traces, as :data:`SERVO_SUMMARY`.
 MECHANISM_SUMMARY = ("rest_step", "reversals", "friction_work", "diverged_step")
 
@@ -226,8 +236,13 @@ def controller_current(kind, err, err_prev, dxj, integral, derivative, dt, c):
     integral ``I' = I + dt·GI·Err`` is integrated only while the output is unsaturated
     or the error drives it back (conditional integration, the anti-windup).
     """
-    if not (kind == CONTROLLER_P or kind == CONTROLLER_PI or kind == CONTROLLER_PD
-            or kind == CONTROLLER_PID or kind == CONTROLLER_P_SPEED):
+    if not (
+        kind == CONTROLLER_P
+        or kind == CONTROLLER_PI
+        or kind == CONTROLLER_PD
+        or kind == CONTROLLER_PID
+        or kind == CONTROLLER_P_SPEED
+    ):
         raise ValueError("controller_current: unknown controller kernel id")
     u = c.GAP * err
     if kind == CONTROLLER_P_SPEED:
@@ -369,10 +384,8 @@ def chamber_flows(characteristic, xs, p1, p2, c):
     leak = c.CN * (p1 - p2)
     opening = c.KV * abs(xs)
     if xs >= 0.0:
-        return (opening * np.sqrt(max(c.PS - p1, 0.0)) - leak,
-                opening * np.sqrt(max(p2 - c.PR, 0.0)) - leak)
-    return (-opening * np.sqrt(max(p1 - c.PR, 0.0)) - leak,
-            -opening * np.sqrt(max(c.PS - p2, 0.0)) - leak)
+        return (opening * np.sqrt(max(c.PS - p1, 0.0)) - leak, opening * np.sqrt(max(p2 - c.PR, 0.0)) - leak)
+    return (-opening * np.sqrt(max(p1 - c.PR, 0.0)) - leak, -opening * np.sqrt(max(c.PS - p2, 0.0)) - leak)
 
 
 # --------------------------------------------------------------- friction (§2.4-2.5)
@@ -497,9 +510,15 @@ def friction_state(kind, z, v, dt, c):
         return lugre_bristles(z, v, dt, c)
     if kind == FRICTION_DAHL:
         return dahl_force(z, v * dt, c)
-    if (kind == FRICTION_NONE or kind == FRICTION_STICK_SLIP or kind == FRICTION_LOAD_SENSITIVE
-            or kind == FRICTION_DISCONTINUOUS or kind == FRICTION_HYPERVISCOUS
-            or kind == FRICTION_KARNOPP or kind == FRICTION_STRIBECK):
+    if (
+        kind == FRICTION_NONE
+        or kind == FRICTION_STICK_SLIP
+        or kind == FRICTION_LOAD_SENSITIVE
+        or kind == FRICTION_DISCONTINUOUS
+        or kind == FRICTION_HYPERVISCOUS
+        or kind == FRICTION_KARNOPP
+        or kind == FRICTION_STRIBECK
+    ):
         return z
     raise ValueError("friction_state: unknown friction kernel id")
 
@@ -599,8 +618,27 @@ def trace_rows(n_steps, every):
 
 
 @njit(cache=True)
-def run_steps(com, fr, dt, every, settling_band, controller, ctrl, digital, noise, spool,
-              characteristic, valve, friction, stop_rule, fric, fluid, stops, jack, initial):
+def run_steps(
+    com,
+    fr,
+    dt,
+    every,
+    settling_band,
+    controller,
+    ctrl,
+    digital,
+    noise,
+    spool,
+    characteristic,
+    valve,
+    friction,
+    stop_rule,
+    fric,
+    fluid,
+    stops,
+    jack,
+    initial,
+):
     """Step the servomechanism from ``initial`` over the grid ``t[i] = i·dt``, ``i = 0…N``.
 
     ``com`` and ``fr`` hold the command [m] and the external load signal [N] at every
@@ -673,8 +711,14 @@ def run_steps(com, fr, dt, every, settling_band, controller, ctrl, digital, nois
             measured, sensor_slot = sensed_position(xj, i, sensed, sensor_slot, noise, digital)
             if countdown == 0:
                 held, integral, derivative = controller_current(
-                    controller, com[i] - measured, err_prev, v, integral, derivative,
-                    dt * digital.sample_every, ctrl
+                    controller,
+                    com[i] - measured,
+                    err_prev,
+                    v,
+                    integral,
+                    derivative,
+                    dt * digital.sample_every,
+                    ctrl,
                 )
                 err_prev = com[i] - measured
                 countdown = digital.sample_every
@@ -825,9 +869,28 @@ N_INITIAL = len(InitialState._fields)
 
 
 @njit(cache=True, parallel=True)
-def run_batch(com, fr, dt, every, settling_band, channels, controller, ctrls, digital, noise,
-              spool, characteristic, valves, friction, stop_rule, frics, fluid, stops, jacks,
-              initials):
+def run_batch(
+    com,
+    fr,
+    dt,
+    every,
+    settling_band,
+    channels,
+    controller,
+    ctrls,
+    digital,
+    noise,
+    spool,
+    characteristic,
+    valves,
+    friction,
+    stop_rule,
+    frics,
+    fluid,
+    stops,
+    jacks,
+    initials,
+):
     """Many servomechanism runs in one call, in parallel over the runs: they share the
     signals and the choice of blocks; row ``r`` of the 2-D float arrays ``ctrls``,
     ``valves``, ``frics``, ``jacks`` and ``initials`` holds run ``r``'s
@@ -846,11 +909,24 @@ def run_batch(com, fr, dt, every, settling_band, channels, controller, ctrls, di
     summaries = np.empty((runs, len(SERVO_SUMMARY)))
     for r in prange(runs):
         run_traces, summary = run_steps(
-            com, fr, dt, stride, settling_band, controller,
-            ControllerCoeffs(*to_fixed_tuple(ctrls[r], N_CONTROLLER)), digital, noise, spool,
-            characteristic, ServovalveCoeffs(*to_fixed_tuple(valves[r], N_SERVOVALVE)),
-            friction, stop_rule, FrictionCoeffs(*to_fixed_tuple(frics[r], N_FRICTION)),
-            fluid, stops, ActuatorCoeffs(*to_fixed_tuple(jacks[r], N_ACTUATOR)),
+            com,
+            fr,
+            dt,
+            stride,
+            settling_band,
+            controller,
+            ControllerCoeffs(*to_fixed_tuple(ctrls[r], N_CONTROLLER)),
+            digital,
+            noise,
+            spool,
+            characteristic,
+            ServovalveCoeffs(*to_fixed_tuple(valves[r], N_SERVOVALVE)),
+            friction,
+            stop_rule,
+            FrictionCoeffs(*to_fixed_tuple(frics[r], N_FRICTION)),
+            fluid,
+            stops,
+            ActuatorCoeffs(*to_fixed_tuple(jacks[r], N_ACTUATOR)),
             InitialState(*to_fixed_tuple(initials[r], N_INITIAL)),
         )
         summaries[r, :] = summary

@@ -37,8 +37,11 @@ def allowed(field: FieldInfo, quote: str = "`") -> str:
     choices = [a for a in typing.get_args(field.annotation) if isinstance(a, str)]
     if typing.get_origin(field.annotation) is typing.Literal and choices:
         return ", ".join(f"{quote}{c}{quote}" for c in choices)
-    bounds = {type(m).__name__: getattr(m, type(m).__name__.lower()) for m in field.metadata
-              if type(m).__name__ in ("Gt", "Ge", "Lt", "Le")}
+    bounds = {
+        type(m).__name__: getattr(m, type(m).__name__.lower())
+        for m in field.metadata
+        if type(m).__name__ in ("Gt", "Ge", "Lt", "Le")
+    }
     low = ("(", bounds["Gt"]) if "Gt" in bounds else ("[", bounds["Ge"]) if "Ge" in bounds else None
     high = (")", bounds["Lt"]) if "Lt" in bounds else ("]", bounds["Le"]) if "Le" in bounds else None
     number = lambda x: f"{x:g}".replace("-", "−")  # noqa: E731
@@ -69,8 +72,16 @@ def key_infos(kind: str = "ehsa", table: str | None = None) -> list[KeyInfo]:
             extra = field.json_schema_extra or {}
             unit = extra.get("unit", "")
             unit = SIGNAL_UNITS.get(name, unit) if unit == "signal" else unit
-            rows.append(KeyInfo(f"{name}.{field_name}", extra.get("symbol") or "", unit,
-                                reference[name].get(field_name), allowed(field), field.description or ""))
+            rows.append(
+                KeyInfo(
+                    f"{name}.{field_name}",
+                    extra.get("symbol") or "",
+                    unit,
+                    reference[name].get(field_name),
+                    allowed(field),
+                    field.description or "",
+                )
+            )
     return rows
 
 
@@ -91,7 +102,14 @@ def markdown_table(kind: str, table: str) -> str:
     """The markdown table of one scenario table's keys (the README's, the docs')."""
     lines = ["| key | symbol | default | unit | allowed | meaning |", "|---|---|---|---|---|---|"]
     for info in key_infos(kind, table):
-        cells = [f"`{info.key}`", info.symbol, _shown(info.default), info.unit, info.allowed, info.description]
+        cells = [
+            f"`{info.key}`",
+            info.symbol,
+            _shown(info.default),
+            info.unit,
+            info.allowed,
+            info.description,
+        ]
         lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     return "\n".join(lines)
 
@@ -99,9 +117,15 @@ def markdown_table(kind: str, table: str) -> str:
 def signal_shapes() -> dict[str, list[str]]:
     """Each signal shape (``kind``) and its keys."""
     union = SCENARIO_KINDS["ehsa"].model_fields["command"].annotation
-    shapes = typing.get_args(typing.get_args(union)[0]) if typing.get_origin(union) is typing.Annotated else typing.get_args(union)
-    return {typing.get_args(m.model_fields["kind"].annotation)[0]: [f for f in m.model_fields if f != "kind"]
-            for m in shapes}
+    shapes = (
+        typing.get_args(typing.get_args(union)[0])
+        if typing.get_origin(union) is typing.Annotated
+        else typing.get_args(union)
+    )
+    return {
+        typing.get_args(m.model_fields["kind"].annotation)[0]: [f for f in m.model_fields if f != "kind"]
+        for m in shapes
+    }
 
 
 def commented_toml(scenario: Any) -> str:
@@ -152,10 +176,16 @@ _BLOCK = re.compile(r"<!-- (keys (\w+) (\w+)|metrics|shapes) -->\n.*?<!-- /(keys
 def fill_tables(markdown: str) -> str:
     """``markdown`` with every ``<!-- keys KIND TABLE -->…<!-- /keys -->``,
     ``<!-- metrics -->`` and ``<!-- shapes -->`` block made anew from the code."""
+
     def table(match: re.Match) -> str:
         what = match.group(1)
-        body = (markdown_table(match.group(2), match.group(3)) if what.startswith("keys")
-                else metrics_table() if what == "metrics" else shapes_table())
+        body = (
+            markdown_table(match.group(2), match.group(3))
+            if what.startswith("keys")
+            else metrics_table()
+            if what == "metrics"
+            else shapes_table()
+        )
         closing = what.split()[0]
         return f"<!-- {what} -->\n{body}\n<!-- /{closing} -->"
 

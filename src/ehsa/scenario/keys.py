@@ -18,8 +18,10 @@ def check_overrides(overrides: Any) -> Mapping[str, Any]:
     if overrides is None:
         return {}
     if not isinstance(overrides, Mapping) or not all(isinstance(k, str) for k in overrides):
-        raise TypeError("overrides: expected a mapping of dotted keys to values, e.g. "
-                        f"{{'solver.dt': 5e-7}}, got {type(overrides).__name__} {overrides!r:.60}")
+        raise TypeError(
+            "overrides: expected a mapping of dotted keys to values, e.g. "
+            f"{{'solver.dt': 5e-7}}, got {type(overrides).__name__} {overrides!r:.60}"
+        )
     return overrides
 
 
@@ -52,8 +54,12 @@ def lay_over(base: dict[str, Any], layer: Mapping[str, Any]) -> None:
     changes its ``kind`` (its shape) replaces the base's table whole."""
     for name, table in layer.items():
         under = base.get(name)
-        reshaped = name in SHAPED_TABLES and isinstance(table, Mapping) and isinstance(
-            under, dict) and table.get("kind", under.get("kind")) != under.get("kind")
+        reshaped = (
+            name in SHAPED_TABLES
+            and isinstance(table, Mapping)
+            and isinstance(under, dict)
+            and table.get("kind", under.get("kind")) != under.get("kind")
+        )
         if isinstance(table, Mapping) and isinstance(under, dict) and not reshaped:
             under.update(table)
         else:
@@ -66,9 +72,7 @@ def set_dotted(data: dict[str, Any], key: str, value: Any, model: type[BaseModel
         raise ScenarioError(f"override {key!r}: expected TABLE.KEY, e.g. solver.dt")
     tables = [t for t in model.model_fields if t != "kind"]
     if table not in tables:
-        raise ScenarioError(
-            f"override {key!r}: unknown table {table!r} (allowed: {', '.join(tables)})"
-        )
+        raise ScenarioError(f"override {key!r}: unknown table {table!r} (allowed: {', '.join(tables)})")
     lay_over(data, {table: {name: value}})
 
 
@@ -85,16 +89,26 @@ def check_key(scenario: BaseModel, key: str, where: str, shapes: Sequence[str] =
         raise ScenarioError(f"{where}: unknown table {table!r} (allowed: {', '.join(tables)})")
     current = getattr(scenario, table)
     if table in SHAPED_TABLES:
-        by_kind = {typing.get_args(m.model_fields["kind"].annotation)[0]: m
-                   for m in typing.get_args(model.model_fields[table].annotation)}
-        allowed = {field for kind in {current.kind, *shapes} if kind in by_kind
-                   for field in by_kind[kind].model_fields}
+        by_kind = {
+            typing.get_args(m.model_fields["kind"].annotation)[0]: m
+            for m in typing.get_args(model.model_fields[table].annotation)
+        }
+        allowed = {
+            field
+            for kind in {current.kind, *shapes}
+            if kind in by_kind
+            for field in by_kind[kind].model_fields
+        }
     else:
         allowed = set(type(current).model_fields)
     if name not in allowed:
         hint = f"; {_KEY_HINTS[key]}" if key in _KEY_HINTS else ""
-        listed = [f for f in type(current).model_fields if f in allowed] + sorted(allowed - set(type(current).model_fields))
-        raise ScenarioError(f"{where}: unknown key {name!r} of [{table}] (allowed: {', '.join(listed)}){hint}")
+        listed = [f for f in type(current).model_fields if f in allowed] + sorted(
+            allowed - set(type(current).model_fields)
+        )
+        raise ScenarioError(
+            f"{where}: unknown key {name!r} of [{table}] (allowed: {', '.join(listed)}){hint}"
+        )
 
 
 #: Unknown keys that users reach for, and where the concept lives instead.

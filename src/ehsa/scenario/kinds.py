@@ -126,8 +126,9 @@ class _Scenario(Table):
     @property
     def dt_limit(self) -> float:
         """Largest stable step of the velocity update [s], with what the law adds."""
-        return explicit_step_limit(self.moving_mass, sum(self.damping_terms().values()),
-                                   sum(self.stiffness_terms().values()))
+        return explicit_step_limit(
+            self.moving_mass, sum(self.damping_terms().values()), sum(self.stiffness_terms().values())
+        )
 
     @property
     def hyperviscous_dt_limit(self) -> float:
@@ -171,8 +172,7 @@ class _Scenario(Table):
             if not self.blocks.friction.exact:
                 exact = ", ".join(name for name, law in FRICTION_LAWS.items() if law.exact)
                 raise ValueError(
-                    f"solver.method = 'event': needs friction.model in {exact}, "
-                    f"not {self.friction.model!r}"
+                    f"solver.method = 'event': needs friction.model in {exact}, not {self.friction.model!r}"
                 )
             return
         acting = self.effective()
@@ -251,14 +251,16 @@ class Scenario(_Scenario):
         if not any(d.model_dump().values()):
             return self
         v, f = self.servovalve, self.friction
-        return self.updated({
-            "friction.static_force": f.static_force * (1 + d.friction_growth),
-            "friction.dynamic_force": f.dynamic_force * (1 + d.friction_growth),
-            "servovalve.torque_motor_gain": v.torque_motor_gain * (1 - d.torque_motor_loss),
-            "servovalve.supply_pressure": v.supply_pressure * (1 - d.supply_pressure_drop),
-            **self.blocks.characteristic.degraded(v, d),
-            **{f"degradation.{key}": 0.0 for key in Degradation.model_fields},
-        })
+        return self.updated(
+            {
+                "friction.static_force": f.static_force * (1 + d.friction_growth),
+                "friction.dynamic_force": f.dynamic_force * (1 + d.friction_growth),
+                "servovalve.torque_motor_gain": v.torque_motor_gain * (1 - d.torque_motor_loss),
+                "servovalve.supply_pressure": v.supply_pressure * (1 - d.supply_pressure_drop),
+                **self.blocks.characteristic.degraded(v, d),
+                **{f"degradation.{key}": 0.0 for key in Degradation.model_fields},
+            }
+        )
 
     @property
     def moving_mass(self) -> float:
@@ -303,8 +305,9 @@ class Scenario(_Scenario):
         """Largest stable step [s]: the fluid's bound (SPEC §4's for the incompressible
         fluid; compressible, the velocity coupled to the chamber pressures) with every
         term the blocks add."""
-        return self.blocks.fluid.step_limit(self, sum(self.damping_terms().values()),
-                                            sum(self.stiffness_terms().values()))
+        return self.blocks.fluid.step_limit(
+            self, sum(self.damping_terms().values()), sum(self.stiffness_terms().values())
+        )
 
     @property
     def position_stiffness(self) -> float:
@@ -313,16 +316,23 @@ class Scenario(_Scenario):
         at null)."""
         v = self.servovalve
         gp, _ = self.blocks.characteristic.null_gains(v)
-        return (self.actuator.piston_area * gp * v.torque_motor_gain
-                * self.controller.proportional_gain / v.feedback_spring)
+        return (
+            self.actuator.piston_area
+            * gp
+            * v.torque_motor_gain
+            * self.controller.proportional_gain
+            / v.feedback_spring
+        )
 
     def _dt_limit_formula(self) -> str:
         fluid = self.blocks.fluid
         damping = self.damping_terms()
         used = {label for label, value in {**damping, **self.stiffness_terms()}.items() if value}
         if not fluid.compressible and used <= {"AJ²·GP/GQ", "actuator.viscous_coefficient"}:
-            return (f"2·MJ/(AJ²·GP/GQ + CJ), set by the valve's AJ²·GP/GQ = "
-                    f"{damping['AJ²·GP/GQ']:.4g} N·s/m and actuator.viscous_coefficient CJ")
+            return (
+                f"2·MJ/(AJ²·GP/GQ + CJ), set by the valve's AJ²·GP/GQ = "
+                f"{damping['AJ²·GP/GQ']:.4g} N·s/m and actuator.viscous_coefficient CJ"
+            )
         return f"{fluid.limit_formula(self)} with {self._limit_terms()}"
 
     def check(self) -> None:
@@ -345,13 +355,18 @@ class Scenario(_Scenario):
         gains = dict(zip(("pressure gain GP", "flow gain GQ"), characteristic.null_gains(v)))
         for name, value in gains.items():
             if not 0 < value < math.inf:
-                raise ValueError(f"the valve's {name} at null comes out as {value:.4g}: "
-                                 f"{', '.join(characteristic.keys)} are beyond what a run can "
-                                 "compute with")
+                raise ValueError(
+                    f"the valve's {name} at null comes out as {value:.4g}: "
+                    f"{', '.join(characteristic.keys)} are beyond what a run can "
+                    "compute with"
+                )
 
     def _chambers(self) -> None:
         a = self.actuator
-        if "actuator.chamber_volume" in self.keys_in_use() and a.chamber_volume <= a.piston_area * a.stroke_limit:
+        if (
+            "actuator.chamber_volume" in self.keys_in_use()
+            and a.chamber_volume <= a.piston_area * a.stroke_limit
+        ):
             raise ValueError(
                 f"actuator.chamber_volume = {a.chamber_volume!r}: must exceed the swept "
                 f"volume AJ·XJM = {a.piston_area * a.stroke_limit:.4g} m³, so that no "
@@ -365,27 +380,35 @@ class Scenario(_Scenario):
             return
         bound, formula = limit
         if dt >= bound:
-            raise ValueError(f"solver.dt = {dt!r}: must be below {formula} = {bound:.4g} s for "
-                             f"{spool.name} spool dynamics")
+            raise ValueError(
+                f"solver.dt = {dt!r}: must be below {formula} = {bound:.4g} s for {spool.name} spool dynamics"
+            )
 
     def _whole_steps(self) -> None:
         for key in ("controller.sample_time", "controller.delay", "sensor.delay"):
             table, name = key.split(".")
             value = getattr(getattr(self, table), name)
             if key.endswith("delay") and value > self.solver.duration:
-                raise ValueError(f"{key} = {value!r}: must not exceed solver.duration = "
-                                 f"{self.solver.duration!r} (a longer delay never reaches the run)")
+                raise ValueError(
+                    f"{key} = {value!r}: must not exceed solver.duration = "
+                    f"{self.solver.duration!r} (a longer delay never reaches the run)"
+                )
             ratio = value / self.solver.dt
-            if value and not (ratio < MAX_STEPS and math.isclose(round(ratio) * self.solver.dt, value, rel_tol=1e-9)):
-                raise ValueError(f"{key} = {value!r}: must be a whole multiple of solver.dt = "
-                                 f"{self.solver.dt!r}")
+            if value and not (
+                ratio < MAX_STEPS and math.isclose(round(ratio) * self.solver.dt, value, rel_tol=1e-9)
+            ):
+                raise ValueError(
+                    f"{key} = {value!r}: must be a whole multiple of solver.dt = {self.solver.dt!r}"
+                )
 
     def _trim_or_given(self) -> None:
         if self.solver.initial_state != "trim":
             return
-        given = {"actuator.initial_position": self.actuator.initial_position,
-                 "actuator.initial_velocity": self.actuator.initial_velocity,
-                 "servovalve.initial_position": self.servovalve.initial_position}
+        given = {
+            "actuator.initial_position": self.actuator.initial_position,
+            "actuator.initial_velocity": self.actuator.initial_velocity,
+            "servovalve.initial_position": self.servovalve.initial_position,
+        }
         for key, value in given.items():
             if value != 0:
                 raise ValueError(
@@ -412,8 +435,9 @@ class Scenario(_Scenario):
         }
         for key, value in imperfect.items():
             if value:
-                raise ValueError(f"{key} = {value!r}: solver.method = 'event' needs it 0 "
-                                 "(a continuous, ideal loop)")
+                raise ValueError(
+                    f"{key} = {value!r}: solver.method = 'event' needs it 0 (a continuous, ideal loop)"
+                )
         for family in ("stops", "fluid", "characteristic"):
             self._exact(family, getattr(blocks, family))
 
@@ -422,13 +446,19 @@ class Scenario(_Scenario):
         key, registry = FAMILIES[family]
         if not block.exact:
             solved = " and ".join(repr(name) for name, b in registry.items() if b.exact)
-            raise ValueError(f"{key} = {block.name!r}: solver.method = 'event' solves the "
-                             f"{solved} {_EXACT_NOUNS[family]}")
+            raise ValueError(
+                f"{key} = {block.name!r}: solver.method = 'event' solves the {solved} {_EXACT_NOUNS[family]}"
+            )
 
 
 #: How the event-located reference's messages call each family's choices.
-_EXACT_NOUNS = {"controller": "controllers", "spool": "spools", "characteristic": "characteristic",
-                "fluid": "fluid", "stops": "stops"}
+_EXACT_NOUNS = {
+    "controller": "controllers",
+    "spool": "spools",
+    "characteristic": "characteristic",
+    "fluid": "fluid",
+    "stops": "stops",
+}
 
 
 class MechanismScenario(_Scenario):

@@ -42,8 +42,10 @@ def load_scenario(
     for a ``source`` or ``overrides`` of the wrong type.
     """
     if not isinstance(source, (str, Path)):
-        raise TypeError(f"load_scenario(source): expected a preset name or a TOML path, got "
-                        f"{type(source).__name__} (overrides go in the second argument)")
+        raise TypeError(
+            f"load_scenario(source): expected a preset name or a TOML path, got "
+            f"{type(source).__name__} (overrides go in the second argument)"
+        )
     layer = _read_source(source)
     return _resolve(layer.get("kind", "ehsa"), layer, overrides, str(source))
 

@@ -26,7 +26,8 @@ class Solver(Table):
     duration: float = key("simulated time", unit="s", gt=0)
     output_dt: float = key("trace sampling interval", unit="s", gt=0, allowed="a whole multiple of dt")
     method: Literal["fixed-step", "event"] = key(
-        "the reference stepping (SPEC §4), or the event-located exact solution")
+        "the reference stepping (SPEC §4), or the event-located exact solution"
+    )
 
     @property
     def steps(self) -> int:
@@ -54,11 +55,11 @@ class Solver(Table):
                 f"(≥ solver.dt / 2 = {self.dt / 2:.4g} s)"
             )
         k = self.output_dt / self.dt
-        if not (k < MAX_STEPS and round(k) >= 1
-                and math.isclose(round(k) * self.dt, self.output_dt, rel_tol=1e-9)):
+        if not (
+            k < MAX_STEPS and round(k) >= 1 and math.isclose(round(k) * self.dt, self.output_dt, rel_tol=1e-9)
+        ):
             raise ValueError(
-                f"solver.output_dt = {self.output_dt!r}: must be a whole multiple of "
-                f"solver.dt = {self.dt!r}"
+                f"solver.output_dt = {self.output_dt!r}: must be a whole multiple of solver.dt = {self.dt!r}"
             )
         return self
 
@@ -67,7 +68,8 @@ class ServoSolver(Solver):
     """The servomechanism's solver table: the grid, the method and the initial state."""
 
     initial_state: Literal["given", "trim"] = key(
-        "start from the initial_* keys, or in equilibrium under the command and load at t = 0")
+        "start from the initial_* keys, or in equilibrium under the command and load at t = 0"
+    )
 
 
 class Controller(Table):
@@ -80,8 +82,12 @@ class Controller(Table):
     derivative_filter_time: float = key("derivative filter time constant (pd, pid)", "TF", "s", ge=0)
     speed_gain: float = key("speed-loop gain (p-speed)", "GDJ", "A·s/m", ge=0)
     current_limit: float = key("current saturation", "CorMax", "A", gt=0)
-    sample_time: float = key("sample period of a digital controller; 0: every step", unit="s", ge=0,
-                             allowed="≥ 0, a whole multiple of dt")
+    sample_time: float = key(
+        "sample period of a digital controller; 0: every step",
+        unit="s",
+        ge=0,
+        allowed="≥ 0, a whole multiple of dt",
+    )
     delay: float = key("computation delay", unit="s", ge=0, allowed="≥ 0, a whole multiple of dt")
 
 
@@ -100,12 +106,15 @@ class Degradation(Table):
 
     friction_growth: float = key("FSJ and FDJ grow by this fraction (seal wear)", unit="-", gt=-1)
     torque_motor_loss: float = key("GM falls by this fraction (magnet or coil)", unit="-", ge=0, lt=1)
-    spool_leakage: float = key("spool–sleeve leakage added at null (wear): the pressure gain falls",
-                               unit="m³/(s·Pa)", ge=0)
-    flow_gain_loss: float = key("GQ (orifice: the rated flow) falls by this fraction (contamination)",
-                                unit="-", ge=0, lt=1)
-    supply_pressure_drop: float = key("PS falls by this fraction; the valve's gains follow √PS",
-                                      unit="-", ge=0, lt=1)
+    spool_leakage: float = key(
+        "spool–sleeve leakage added at null (wear): the pressure gain falls", unit="m³/(s·Pa)", ge=0
+    )
+    flow_gain_loss: float = key(
+        "GQ (orifice: the rated flow) falls by this fraction (contamination)", unit="-", ge=0, lt=1
+    )
+    supply_pressure_drop: float = key(
+        "PS falls by this fraction; the valve's gains follow √PS", unit="-", ge=0, lt=1
+    )
 
 
 class Servovalve(Table):
@@ -114,8 +123,9 @@ class Servovalve(Table):
     dynamics: SpoolDynamics = key("spool dynamics")
     torque_motor_gain: float = key("torque-motor gain", "GM", "N/A", gt=0)
     feedback_spring: float = key("feedback spring stiffness", "KFS", "N/m", gt=0)
-    time_constant: float = key("spool time constant (first-order)", "TS", "s", gt=0,
-                               allowed="> 0; dt < 2·TS for a first-order spool")
+    time_constant: float = key(
+        "spool time constant (first-order)", "TS", "s", gt=0, allowed="> 0; dt < 2·TS for a first-order spool"
+    )
     natural_frequency: float = key("spool natural frequency (second-order)", "ωS", "rad/s", gt=0)
     damping_ratio: float = key("spool damping ratio (second-order)", "ζS", "-", ge=0)
     spool_limit: float = key("spool end stop", "XSM", "m", gt=0)
@@ -123,16 +133,17 @@ class Servovalve(Table):
     flow_gain: float = key("flow gain (linear characteristic)", "GQ", "m²/s", gt=0)
     supply_pressure: float = key("supply pressure", "PS", "Pa", gt=0)
     characteristic: ValveCharacteristic = key("pressure–flow characteristic")
-    return_pressure: float = key("return pressure (orifice, compressible)", "PR", "Pa", ge=0,
-                                 allowed="≥ 0, below supply_pressure")
+    return_pressure: float = key(
+        "return pressure (orifice, compressible)", "PR", "Pa", ge=0, allowed="≥ 0, below supply_pressure"
+    )
     rated_flow: float = key("flow at full opening and the rated drop (orifice)", "Qr", "m³/s", gt=0)
-    rated_pressure_drop: float = key("pressure drop across the valve at the rated flow (orifice)", "Δpr",
-                                     "Pa", gt=0)
+    rated_pressure_drop: float = key(
+        "pressure drop across the valve at the rated flow (orifice)", "Δpr", "Pa", gt=0
+    )
     null_leakage: float = key("laminar leakage at null (orifice)", "CN", "m³/(s·Pa)", gt=0)
     threshold: float = key("torque-motor dead band", unit="A", ge=0)
     hysteresis: float = key("torque-motor hysteresis width", unit="A", ge=0)
-    initial_position: float = key("spool position at t = 0", "XS", "m",
-                                  allowed="within ±spool_limit")
+    initial_position: float = key("spool position at t = 0", "XS", "m", allowed="within ±spool_limit")
 
     @model_validator(mode="after")
     def _spool_inside(self):
@@ -162,16 +173,18 @@ class Actuator(Table):
     mass: float = key("moving mass", "MJ", "kg", gt=0)
     viscous_coefficient: float = key("viscous coefficient", "CJ", "N·s/m", ge=0)
     leakage_coefficient: float = key("leakage across the piston", "CL", "m³/(s·Pa)", ge=0)
-    aerodynamic_stiffness: float = key("aerodynamic spring: the load grows by KA·XJ", "KA", "N/m",
-                                       allowed="any")
+    aerodynamic_stiffness: float = key(
+        "aerodynamic spring: the load grows by KA·XJ", "KA", "N/m", allowed="any"
+    )
     stroke_limit: float = key("end-stop position", "XJM", "m", gt=0)
     end_stops: EndStopsKind = key("end-stop model")
     stop_stiffness: float = key("end-stop stiffness (elastic)", "KS", "N/m", gt=0)
     stop_damping: float = key("end-stop damping (elastic)", "CS", "N·s/m", ge=0)
     fluid: Fluid = key("rigid fluid, or compressible chambers")
     bulk_modulus: float = key("bulk modulus (compressible)", "β", "Pa", gt=0)
-    chamber_volume: float = key("each chamber with its lines, jack centred (compressible)", "V0", "m³",
-                                gt=0, allowed="> AJ·XJM")
+    chamber_volume: float = key(
+        "each chamber with its lines, jack centred (compressible)", "V0", "m³", gt=0, allowed="> AJ·XJM"
+    )
     initial_position: float = key("jack position at t = 0", "XJ", "m", allowed="within ±stroke_limit")
     initial_velocity: float = key("jack velocity at t = 0", "DXJ", "m/s", allowed="any")
 
@@ -187,8 +200,11 @@ class Actuator(Table):
     def hydraulic_stiffness(self) -> float:
         """``Kh = β·AJ²·(1/V1 + 1/V2)`` [N/m] at the end of the stroke, where it peaks."""
         swept = self.piston_area * self.stroke_limit
-        return self.bulk_modulus * self.piston_area**2 * (
-            1 / (self.chamber_volume - swept) + 1 / (self.chamber_volume + swept))
+        return (
+            self.bulk_modulus
+            * self.piston_area**2
+            * (1 / (self.chamber_volume - swept) + 1 / (self.chamber_volume + swept))
+        )
 
 
 class Mechanism(Table):
@@ -210,12 +226,15 @@ class Friction(Table):
     static_force: float = key("static friction force", "FSJ", "N", ge=0, allowed="≥ dynamic_force")
     dynamic_force: float = key("dynamic (sliding) friction force", "FDJ", "N", ge=0)
     viscous_gain: float = key("viscous gain (hyperviscous)", "CHV", "N·s/m", gt=0)
-    opposing_efficiency: float = key("efficiency where the load opposes the motion (load-sensitive)",
-                                     "ηopp", "-", gt=0, le=1)
-    aiding_efficiency: float = key("efficiency where the load aids it (load-sensitive); ≤ 0: irreversible",
-                                   "ηaid", "-", ge=-1, le=1)
+    opposing_efficiency: float = key(
+        "efficiency where the load opposes the motion (load-sensitive)", "ηopp", "-", gt=0, le=1
+    )
+    aiding_efficiency: float = key(
+        "efficiency where the load aids it (load-sensitive); ≤ 0: irreversible", "ηaid", "-", ge=-1, le=1
+    )
     velocity_threshold: float | Literal["auto"] = key(
-        "stick band (Karnopp); 'auto': dt·(FSJ + FDJ)/(2·MJ)", "DV", "m/s", allowed="> 0 or 'auto'")
+        "stick band (Karnopp); 'auto': dt·(FSJ + FDJ)/(2·MJ)", "DV", "m/s", allowed="> 0 or 'auto'"
+    )
     stribeck_velocity: float = key("Stribeck velocity (Stribeck, LuGre)", "VS", "m/s", gt=0)
     sigma0: float = key("bristle stiffness (LuGre, Dahl)", "σ0", "N/m", gt=0)
     sigma1: float = key("bristle damping (LuGre)", "σ1", "N·s/m", ge=0)
@@ -235,7 +254,9 @@ class Friction(Table):
     @model_validator(mode="after")
     def _static_at_least_dynamic(self):
         reads = FRICTION_LAWS[self.model].keys
-        if {"friction.static_force", "friction.dynamic_force"} <= set(reads) and self.static_force < self.dynamic_force:
+        if {"friction.static_force", "friction.dynamic_force"} <= set(
+            reads
+        ) and self.static_force < self.dynamic_force:
             raise ValueError(
                 f"friction.static_force = {self.static_force!r}: must be ≥ "
                 f"friction.dynamic_force = {self.dynamic_force!r}"
@@ -249,4 +270,3 @@ class Friction(Table):
         if self.velocity_threshold == "auto":
             return dt * (self.static_force + self.dynamic_force) / (2 * mass)
         return self.velocity_threshold
-
