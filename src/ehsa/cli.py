@@ -55,7 +55,7 @@ def _overview(
 @app.command("presets")
 def presets_command() -> None:
     """List the built-in scenarios."""
-    from .scenario import preset_description, presets
+    from .scenario.files import preset_description, presets
 
     for name in presets():
         typer.echo(f"{name:12s} {preset_description(name)}")

@@ -5,15 +5,19 @@ Each signal samples itself on the fixed-step grid (``sample``), evaluates at any
 kinks (``breakpoints``), where an exact solver must restart.
 """
 
+from __future__ import annotations
+
 import hashlib
 import math
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
-import numpy as np
 from pydantic import Field, PrivateAttr, model_validator
 
 from ._table import Table, key
+
+if TYPE_CHECKING:  # numpy is imported where a signal is sampled: reading scenarios stays quick
+    import numpy as np
 
 
 class _Signal(Table):
@@ -38,6 +42,8 @@ class StepSignal(_Signal):
 
     def sample(self, steps: int, dt: float) -> np.ndarray:
         """Values at ``t[i] = i·dt`` for ``i = 0 … steps``."""
+        import numpy as np
+
         values = np.full(steps + 1, self.initial)
         values[round(self.time / dt) :] = self.amplitude
         return values
@@ -54,9 +60,13 @@ class _ContinuousSignal(_Signal):
 
     def sample(self, steps: int, dt: float) -> np.ndarray:
         """Values at ``t[i] = i·dt`` for ``i = 0 … steps``."""
+        import numpy as np
+
         return self._at(np.arange(steps + 1) * dt)
 
     def value(self, t: float) -> float:
+        import numpy as np
+
         return float(self._at(np.asarray(t)))
 
     def _at(self, t: np.ndarray) -> np.ndarray:
@@ -74,6 +84,8 @@ class RampSignal(_ContinuousSignal):
     duration: float = key("length of the ramp", unit="s", gt=0)
 
     def _at(self, t: np.ndarray) -> np.ndarray:
+        import numpy as np
+
         fraction = np.clip((t - self.time) / self.duration, 0.0, 1.0)
         return self.initial + (self.amplitude - self.initial) * fraction
 
@@ -93,6 +105,8 @@ class SineSignal(_ContinuousSignal):
     time: float = key("start", unit="s", ge=0)
 
     def _at(self, t: np.ndarray) -> np.ndarray:
+        import numpy as np
+
         started = t >= self.time
         wave = np.sin(2 * math.pi * self.frequency * (t - self.time) + self.phase)
         return self.offset + np.where(started, self.amplitude * wave, 0.0)
@@ -115,6 +129,8 @@ class ChirpSignal(_ContinuousSignal):
     time: float = key("start", unit="s", ge=0)
 
     def _at(self, t):
+        import numpy as np
+
         tau = t - self.time
         inside = (tau >= 0) & (tau <= self.duration)
         rate = (self.end_frequency - self.start_frequency) / (2 * self.duration)
@@ -137,11 +153,15 @@ class SquareSignal(_ContinuousSignal):
     time: float = key("start", unit="s", ge=0)
 
     def _at(self, t):
+        import numpy as np
+
         phase = np.mod((t - self.time) * self.frequency, 1.0)
         level = np.where(phase < self.duty, self.amplitude, -self.amplitude)
         return self.offset + np.where(t >= self.time, level, 0.0)
 
     def breakpoints(self, until: float) -> list[float]:
+        import numpy as np
+
         periods = max(0, math.ceil((until - self.time) * self.frequency)) + 1
         starts = self.time + np.arange(periods) / self.frequency
         return sorted([*starts, *(starts + self.duty / self.frequency)])
@@ -168,6 +188,8 @@ class TableSignal(_ContinuousSignal):
 
     @model_validator(mode="after")
     def _one_source(self):
+        import numpy as np
+
         inline = self.times is not None or self.values is not None
         if inline == (self.file is not None):
             raise ValueError("a table signal needs either times and values, or file")
@@ -202,6 +224,8 @@ class TableSignal(_ContinuousSignal):
         return self._table
 
     def _read(self) -> tuple[np.ndarray, np.ndarray]:
+        import numpy as np
+
         if self.file is None:
             return np.asarray(self.times, float), np.asarray(self.values, float)
         from ._memory import require_memory, size_text
@@ -224,6 +248,8 @@ class TableSignal(_ContinuousSignal):
         return table[:, 0].copy(), table[:, 1].copy()
 
     def _at(self, t):
+        import numpy as np
+
         times, values = self.data()
         return np.interp(t, times, values)
 

@@ -9,35 +9,36 @@ the stability limit of the explicit stepping (SPEC §4) are
 :class:`~ehsa.errors.ScenarioError`.
 
 ``tables`` holds the keys, ``kinds`` the two scenario classes and their cross-key
-checks, ``keys`` the dotted keys and their error messages, ``loading`` the sources.
+checks, ``keys`` the dotted keys and their error messages, ``loading`` the sources,
+``files`` the files that ship, ``describe`` the keys' descriptions. Each name is
+imported on first use: listing the presets needs no validation.
 """
 
-from ..stability import compressible_step_limit, explicit_step_limit
-from .keys import SHAPED_TABLES, check_key, check_overrides
-from .kinds import SCENARIO_KINDS, MechanismScenario, Scenario, _Scenario
-from .loading import (
-    key_unit,
-    load_scenario,
-    parse_override,
-    preset_description,
-    presets,
-    reference_scenario,
-)
+from importlib import import_module
 
-__all__ = [
-    "SCENARIO_KINDS",
-    "SHAPED_TABLES",
-    "MechanismScenario",
-    "Scenario",
-    "_Scenario",
-    "check_key",
-    "check_overrides",
-    "compressible_step_limit",
-    "explicit_step_limit",
-    "key_unit",
-    "load_scenario",
-    "parse_override",
-    "preset_description",
-    "presets",
-    "reference_scenario",
-]
+#: Each public name and the submodule it lives in.
+_LAZY = {
+    "compressible_step_limit": "ehsa.stability",
+    "explicit_step_limit": "ehsa.stability",
+    "preset_description": "ehsa.scenario.files",
+    "presets": "ehsa.scenario.files",
+    "SHAPED_TABLES": "ehsa.scenario.keys",
+    "check_key": "ehsa.scenario.keys",
+    "check_overrides": "ehsa.scenario.keys",
+    "SCENARIO_KINDS": "ehsa.scenario.kinds",
+    "MechanismScenario": "ehsa.scenario.kinds",
+    "Scenario": "ehsa.scenario.kinds",
+    "_Scenario": "ehsa.scenario.kinds",
+    "key_unit": "ehsa.scenario.loading",
+    "load_scenario": "ehsa.scenario.loading",
+    "parse_override": "ehsa.scenario.loading",
+    "reference_scenario": "ehsa.scenario.loading",
+}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'ehsa.scenario' has no attribute {name!r}")

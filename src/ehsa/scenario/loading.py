@@ -4,31 +4,15 @@ the reference set and validated into one-line error messages."""
 import tomllib
 import typing
 from collections.abc import Mapping
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from pydantic import ValidationError
 
 from ..errors import ScenarioError
+from .files import REFERENCE_FILES, preset_text, presets
 from .keys import SHAPED_TABLES, check_overrides, describe, lay_over, set_dotted
 from .kinds import SCENARIO_KINDS, MechanismScenario, Scenario, _Scenario
-
-REFERENCE_FILES = {"ehsa": "reference.toml", "mechanism": "reference-mechanism.toml"}
-
-
-def presets() -> list[str]:
-    """Names of the built-in scenarios."""
-    return sorted(
-        f.name.removesuffix(".toml")
-        for f in (resources.files("ehsa") / "presets").iterdir()
-        if f.name.endswith(".toml") and f.name not in REFERENCE_FILES.values()
-    )
-
-
-def preset_description(name: str) -> str:
-    """The first comment line of a preset file: what the preset is."""
-    return _preset_text(name).splitlines()[0].lstrip("# ").strip()
 
 
 def load_scenario(
@@ -61,7 +45,7 @@ def _resolve(kind, layer, overrides, source) -> Scenario | MechanismScenario:
     overrides = check_overrides(overrides)
     if not isinstance(kind, str) or kind not in SCENARIO_KINDS:
         raise ScenarioError(f"kind = {kind!r}: must be one of {', '.join(map(repr, SCENARIO_KINDS))}")
-    data = tomllib.loads(_preset_text(REFERENCE_FILES[kind].removesuffix(".toml")))
+    data = tomllib.loads(preset_text(REFERENCE_FILES[kind].removesuffix(".toml")))
     lay_over(data, layer)
     for key, value in overrides.items():
         set_dotted(data, key, value, SCENARIO_KINDS[kind])
@@ -81,10 +65,6 @@ def parse_override(assignment: str) -> tuple[str, Any]:
     return key.strip(), value
 
 
-def _preset_text(name: str) -> str:
-    return (resources.files("ehsa") / "presets" / f"{name}.toml").read_text(encoding="utf-8")
-
-
 def _validate(data: Mapping[str, Any], source: str) -> _Scenario:
     model = SCENARIO_KINDS[data.get("kind", "ehsa")]
     try:
@@ -97,7 +77,7 @@ def _validate(data: Mapping[str, Any], source: str) -> _Scenario:
 
 def _read_source(source: str | Path) -> dict[str, Any]:
     if isinstance(source, str) and source in presets():
-        text, name = _preset_text(source), source
+        text, name = preset_text(source), source
     else:
         path = Path(source)
         if not path.is_file():
