@@ -262,3 +262,159 @@ def test_the_library_never_names_a_command_line_option():
             continue
         named = [s for s in _strings(ast.parse(path.read_text())) if flags.search(s)]
         assert not named, (path.name, named)
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (
+            ("--set", "load.amplitude=1e308"),
+            "the response figure cannot be drawn: its values are beyond what matplotlib",
+        ),
+        (
+            (
+                "--set",
+                "actuator.fluid='compressible'",
+                "--set",
+                "servovalve.characteristic='orifice'",
+                "--set",
+                "servovalve.supply_pressure=5e-324",
+            ),
+            "solver.dt = 1e-06: must be below the stability limit",
+        ),
+        (
+            ("--set", "solver.method='event'", "--set", "command.time=5e-324"),
+            "solver.method = 'event': the exact solution cannot follow this scenario",
+        ),
+        (
+            (
+                "--set",
+                "solver.method='event'",
+                "--set",
+                "command.kind='square'",
+                "--set",
+                "command.offset=0.0",
+                "--set",
+                "command.amplitude=1e-4",
+                "--set",
+                "command.frequency=1e12",
+                "--set",
+                "command.duty=0.5",
+                "--set",
+                "command.time=0.0",
+            ),
+            "the signals switch 4e+09 times in the run",
+        ),
+        (
+            (
+                "--set",
+                "solver.initial_state='trim'",
+                "--set",
+                "servovalve.dynamics='second-order'",
+                "--set",
+                "controller.kind='pid'",
+                "--set",
+                "controller.current_limit=1e308",
+                "--set",
+                "load.amplitude=8000.0",
+            ),
+            "solver.initial_state = 'trim': no equilibrium at t = 0: the equilibrium equation cannot be solved",
+        ),
+    ],
+)
+def test_extreme_runs_are_one_line_and_leave_nothing(tmp_path, args, message):
+    out = one_line(
+        ehsa_cli("run", "pcomg2", "--set", "solver.duration=0.002", *args, "--out", str(tmp_path / "o"))
+    )
+    assert message in out
+    assert not list((tmp_path / "o").glob("*.csv"))  # no half of the outputs
+
+
+def test_a_far_command_time_is_a_step_that_never_comes(tmp_path):
+    r = ehsa.simulate(ehsa.load_scenario("pcomg2", {"solver.duration": 0.002, "command.time": 1e308}))
+    assert np.all(r.com == 0.0) and np.all(r.xj == 0.0)
+
+
+def test_a_deeply_nested_file_is_not_valid_toml(tmp_path):
+    (tmp_path / "deep.toml").write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+    assert "not valid TOML (nested too deeply)" in one_line(ehsa_cli("show", str(tmp_path / "deep.toml")))
+    (tmp_path / "sweep.toml").write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+    assert "not valid TOML (nested too deeply)" in one_line(ehsa_cli("sweep", str(tmp_path / "sweep.toml")))
+
+
+def test_an_output_in_the_way_is_named_and_nothing_is_half_written(tmp_path):
+    (tmp_path / "pcomg2.csv").mkdir()
+    message = one_line(
+        ehsa_cli("run", "pcomg2", "--set", "solver.duration=0.002", "--out", str(tmp_path)), code=1
+    )
+    assert message == f"{tmp_path / 'pcomg2.csv'}: Is a directory"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "pcomg2.csv",
+        "pcomg2.png",
+    ]  # no sidecar, no temporary
+    result = ehsa.simulate(ehsa.load_scenario("pcomg2", {"solver.duration": 0.001}))
+    with pytest.raises(OSError, match="Is a directory"):
+        result.to_csv(tmp_path)
+    assert not (tmp_path.parent / f"{tmp_path.name}.json").exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("friction-map", "bogus"), "MODEL = 'bogus': must be one of stick-slip"),
+        (
+            ("friction-map", "lugre", "--kind", "bogus"),
+            "--kind = 'bogus': must be one of 'ehsa', 'mechanism'",
+        ),
+        (
+            ("friction-map", "lugre", "--amplitude", "1e200"),
+            "--amplitude = 1e+200: makes the friction loop non-finite",
+        ),
+        (
+            ("friction-map", "stick-slip", "--amplitude", "1e308"),
+            "--amplitude = 1e+308: makes the friction loop non-finite",
+        ),
+        (
+            ("bode", "pcomg2", "--frequencies", "1e12"),
+            "--frequencies = 1000000000000.0: must be below a tenth of the step's Nyquist",
+        ),
+        (("run", "pcomg2", "--out", "/dev/null"), "/dev/null: Not a folder"),
+    ],
+)
+def test_study_options_at_their_edges_are_one_line(args, message):
+    out = ehsa_cli(*args)
+    assert message in one_line(out, code=out.returncode)
+
+
+def test_results_that_keep_no_traces_say_so():
+    bare = ehsa.simulate_many(["pcomg2"])[0]
+    with pytest.raises(ehsa.ScenarioError, match=r"^to_csv: this result keeps no traces"):
+        bare.to_csv("x.csv")
+    with pytest.raises(
+        ehsa.ScenarioError, match=r"^plot: the figure needs the traces .*; this result lacks com,"
+    ):
+        ehsa.simulate_many(["pcomg2"], traces=["xj"])[0].plot()
+
+
+def test_numpy_values_and_tuples_are_taken_as_plain_values():
+    s = ehsa.load_scenario(
+        "pcomg2",
+        {
+            "sensor.seed": np.int64(3),
+            "friction.static_force": np.float64(2100.0),
+            "command.kind": "table",
+            "command.times": np.array([0.0, 1.0]),
+            "command.values": (0.0, 1e-4),
+        },
+    )
+    assert s.sensor.seed == 3 and s.command.times == [0.0, 1.0] and s.command.values == [0.0, 1e-4]
+
+
+def test_messages_never_name_the_schemas_classes(tmp_path):
+    (tmp_path / "case.toml").write_text("solver = 5\n")
+    message = one_line(ehsa_cli("show", str(tmp_path / "case.toml")))
+    assert message == "solver = 5: Input should be a valid dictionary (a TOML table of keys)"
+    (tmp_path / "semicolons.csv").write_text("0.0;0.0\n0.1;1.0\n")
+    (tmp_path / "table.toml").write_text('[load]\nkind = "table"\nfile = "semicolons.csv"\n')
+    message = one_line(ehsa_cli("show", str(tmp_path / "table.toml")))
+    assert "its columns must be separated by commas" in message

@@ -274,7 +274,10 @@ def test_a_table_file_with_a_header_row_is_read(tmp_path):
     "text, message",
     [
         ("0.0,0.0\n0.01,x\n", r"could not convert string 'x' to float64 at row 1, column 2"),
-        ("0.0,0.0,1.0\n0.01,1.0,2.0\n", r"needs 2 columns \(time, value\), has 3"),
+        (
+            "0.0,0.0,1.0\n0.01,1.0,2.0\n",
+            r"needs two comma-separated columns \(time, value\) and at least two rows; it has 3 columns",
+        ),
         ("0.0,0.0\n0.01,nan\n", r"row 1 is not finite"),
     ],
 )

@@ -74,3 +74,39 @@ def test_the_message_names_the_terms_that_set_the_bound():
     assert "k = 1e+14 N/m (actuator.aerodynamic_stiffness 1e+14)" in message
     assert "actuator.viscous_coefficient 1000" in message and "MJ = actuator.mass = 10 kg" in message
     assert ", =" not in message and "(+" not in message
+
+
+@pytest.mark.parametrize(
+    "mass, damping, stiffness, expected",
+    [
+        (1e308, 1e308, 0.0, 2.0),  # 4·m overflows; c/m does not
+        (1e308, 0.0, 1e308, 2.0),
+        (10.0, 1e308, 0.0, 2e-307),
+        (1e-300, 1e-300, 0.0, 2.0),
+    ],
+)
+def test_the_explicit_limit_holds_at_the_ends_of_the_floats(mass, damping, stiffness, expected):
+    assert explicit_step_limit(mass, damping, stiffness) == pytest.approx(expected, rel=1e-12)
+
+
+def test_a_heavily_damped_second_order_spool_keeps_its_small_step():
+    """2·(√(1 + ζ²) − ζ)/ω cancels for a large ζ; the step it allows, ≈ 1/(ω·ζ), stays."""
+    s = ehsa.load_scenario(
+        "pcomg2",
+        {
+            "servovalve.dynamics": "second-order",
+            "servovalve.damping_ratio": 1e9,
+            "solver.dt": 1e-13,
+            "solver.duration": 1e-10,
+            "solver.output_dt": 1e-13,
+        },
+    )
+    assert s.solver.dt == 1e-13
+    with pytest.raises(ehsa.ScenarioError, match=r"must be below 2·\(√\(1 \+ ζS²\) − ζS\)/ωS = 1\.25e-12 s"):
+        s.updated({"solver.dt": 2e-12, "solver.output_dt": 2e-12})
+
+
+def test_a_key_of_an_option_not_in_use_never_breaks_the_checks():
+    assert (
+        ehsa.load_scenario("pcomg2", {"servovalve.damping_ratio": 1e200}).servovalve.dynamics == "first-order"
+    )

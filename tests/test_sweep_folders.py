@@ -62,7 +62,8 @@ def test_a_resume_with_another_sweep_is_refused(tmp_path, change, differs):
     interrupted(sweep_file(tmp_path), out)
     other = sweep_file(tmp_path, "other.toml", change(BASE))
     with pytest.raises(
-        ehsa.ScenarioError, match=rf"^out = '.*out': holds another sweep's results \(its {differs} differ"
+        ehsa.ScenarioError,
+        match=rf"^out = '.*out': holds another sweep's results \(not the same: {differs}\)",
     ):
         run_sweep(other, out, resume=True)
     finished = sorted(p.name for p in (out / "parts").iterdir())
@@ -75,7 +76,7 @@ def test_a_changed_scenario_file_is_another_sweep(tmp_path):
     out = tmp_path / "out"
     interrupted(sweep_file(tmp_path, text=text), out)
     (tmp_path / "case.toml").write_text("[command]\namplitude = 3e-4\n")  # same name, other content
-    with pytest.raises(ehsa.ScenarioError, match=r"holds another sweep's results \(its base differs\)"):
+    with pytest.raises(ehsa.ScenarioError, match=r"holds another sweep's results \(not the same: base\)"):
         run_sweep(sweep_file(tmp_path, text=text), out, resume=True)
 
 
@@ -86,7 +87,7 @@ def test_a_changed_table_file_is_another_sweep(tmp_path):
     out = tmp_path / "out"
     interrupted(sweep_file(tmp_path, text=text), out)
     (tmp_path / "load.csv").write_text("0.0,0.0\n0.01,8000.0\n")
-    with pytest.raises(ehsa.ScenarioError, match=r"its signals differ"):
+    with pytest.raises(ehsa.ScenarioError, match=r"not the same: signals\)"):
         run_sweep(sweep_file(tmp_path, text=text), out, resume=True)
 
 
@@ -246,10 +247,17 @@ def test_a_run_that_diverges_is_a_row(tmp_path):
             r"^metrics: 'final_error' is not a metric of a 'mechanism' scenario \(allowed: final_position",
         ),
         (
-            'scenario = "pcomg2"\n[parameters]\n"x" = {low = 1.0, high = 2.0}\n',
-            r"^parameters\.x\.distribution = None: must be one of 'uniform', 'normal', 'lognormal'$",
+            'scenario = "pcomg2"\n[parameters]\n"load.amplitude" = {low = 1.0, high = 2.0}\n',
+            r"^parameters\.load\.amplitude\.distribution = None: must be one of 'uniform', 'normal', 'lognormal'$",
         ),
-        ('scenario = "pcomg2"\n[parameters]\n"x" = 5\n', r"^parameters\.x = 5: must be a list of values"),
+        (
+            'scenario = "pcomg2"\n[parameters]\n"load.amplitude" = 5\n',
+            r"^parameters\.load\.amplitude = 5: must be a list of values",
+        ),
+        (
+            'scenario = "pcomg2"\n[parameters]\n"load.amplitude" = [1.0]\ntraces = {names = ["xj"]}\n',
+            r"^parameters\.traces: not a dotted scenario key \(a key written after \[parameters\] belongs",
+        ),
     ],
 )
 def test_nothing_is_dropped_without_a_word(tmp_path, text, message):
@@ -431,3 +439,147 @@ def _alive(pid: int) -> bool:
             return stat.read().split(")")[-1].split()[0] != "Z"
     except OSError:
         return False
+
+
+@pytest.mark.parametrize(
+    "axis",
+    [
+        '"controller.current_limit" = [0.01, 1e308]',  # trim's equation out of reach
+        '"servovalve.feedback_spring" = [1000.0, 5e-324]',  # diverges; its cause still named
+        '"command.time" = [0.0, 1e308]',
+        '"actuator.piston_area" = [1e-3, 1e200]',
+    ],
+)
+def test_whatever_fails_in_one_run_is_its_row(tmp_path, axis):
+    sweep = sweep_file(
+        tmp_path,
+        text='scenario = "pcarg2"\n[overrides]\n"solver.duration" = 0.002\n'
+        '"solver.initial_state" = "trim"\n"servovalve.dynamics" = "second-order"\n'
+        f'"controller.kind" = "pid"\n[parameters]\n{axis}\n',
+    )
+    table = rows(run_sweep(sweep, tmp_path / "out"))
+    assert table[0]["status"] == "ok"
+    assert len(table) == 2 and table[1]["status"] in ("ok", "invalid") and table[1]["message"] is not None
+
+
+def test_an_event_run_that_fails_is_its_row(tmp_path):
+    sweep = sweep_file(
+        tmp_path,
+        text='scenario = "pcomg2"\n[overrides]\n"solver.duration" = 0.002\n'
+        '"solver.method" = "event"\n[parameters]\n"command.time" = [0.0, 5e-324]\n',
+    )
+    table = rows(run_sweep(sweep, tmp_path / "out"))
+    assert [r["status"] for r in table] == ["ok", "invalid"]
+    assert table[1]["message"].startswith("solver.method = 'event': the exact solution cannot follow")
+
+
+def test_seeds_beyond_int64_and_dates_complete(tmp_path):
+    sweep = sweep_file(
+        tmp_path,
+        text='scenario = "pcomg2"\n[overrides]\n"solver.duration" = 0.001\n'
+        '[parameters]\n"sensor.seed" = [0, 99999999999999999999]\n'
+        '"command.initial" = [0.0, 1979-05-27]\n',
+    )
+    table = pq.read_table(run_sweep(sweep, tmp_path / "out"))
+    assert table.column("sensor.seed").to_pylist() == [
+        "0",
+        "0",
+        "99999999999999999999",
+        "99999999999999999999",
+    ]
+    assert table.column("command.initial").to_pylist()[1] == '"1979-05-27"'
+    assert table.column("status").to_pylist() == ["ok", "invalid", "ok", "invalid"]  # a date is no number
+    too_big = tmp_path / "seed.toml"
+    too_big.write_text('scenario = "pcomg2"\nseed = 99999999999999999999\n')
+    with pytest.raises(ehsa.ScenarioError, match=r"^seed = 99999999999999999999: Input should be less than"):
+        load_sweep(too_big)
+
+
+def test_a_truncated_normal_far_in_its_upper_tail_is_drawn_exactly(tmp_path):
+    """Bounds at 8σ and 9σ: Φ there is 1 − 6e-16, so drawing by Φ⁻¹ near 1 loses every
+    digit; drawn in the mirrored lower tail, the draws fill the interval with the
+    truncated law's mean."""
+    from scipy.stats import truncnorm
+
+    sweep = sweep_file(
+        tmp_path,
+        text='scenario = "pcomg2"\nseed = 1\nsamples = 2000\n[parameters]\n'
+        '"command.amplitude" = {distribution = "normal", mean = 0.0, std = 1e-5, '
+        "bounds = [8e-5, 9e-5]}\n",
+    )
+    draws = np.array([sweep.parameters_of(r)["command.amplitude"] for r in range(sweep.runs)])
+    assert np.all((draws >= 8e-5) & (draws <= 9e-5)) and len(set(draws)) == 2000
+    assert draws.mean() == pytest.approx(1e-5 * truncnorm.mean(8, 9), rel=2e-3)
+    lower = sweep_file(
+        tmp_path,
+        "lower.toml",
+        text='scenario = "pcomg2"\nseed = 1\nsamples = 2000\n[parameters]\n'
+        '"command.amplitude" = {distribution = "normal", mean = 0.0, std = 1e-5, '
+        "bounds = [-9e-5, -8e-5]}\n",
+    )
+    mirrored = np.array([lower.parameters_of(r)["command.amplitude"] for r in range(lower.runs)])
+    assert mirrored.mean() == pytest.approx(-draws.mean(), rel=2e-3)
+
+
+def test_a_warning_goes_in_its_runs_message(tmp_path, capfd):
+    sweep = sweep_file(
+        tmp_path,
+        text='scenario = "pcomg2-mv"\n[overrides]\n"solver.duration" = 0.002\n'
+        '[parameters]\n"friction.viscous_gain" = [1e6, 2e7]\n',
+    )
+    table = rows(run_sweep(sweep, tmp_path / "out"))
+    assert [r["status"] for r in table] == ["ok", "ok"]
+    assert table[0]["message"] == "" and table[1]["message"].startswith(
+        "warning: solver.dt = 1e-06: at or above"
+    )
+    assert "StabilityWarning" not in capfd.readouterr().err
+
+
+def test_the_order_of_the_axes_is_part_of_the_sweep(tmp_path):
+    out = tmp_path / "out"
+    two = BASE.replace(
+        '"friction.static_force" = [1800.0, 2200.0]',
+        '"friction.static_force" = [1800.0, 2200.0]\n"load.amplitude" = [0.0, 100.0]',
+    )
+    interrupted(sweep_file(tmp_path, text=two), out)
+    swapped = two.replace(
+        '"friction.static_force" = [1800.0, 2200.0]\n"load.amplitude" = [0.0, 100.0]',
+        '"load.amplitude" = [0.0, 100.0]\n"friction.static_force" = [1800.0, 2200.0]',
+    )
+    with pytest.raises(ehsa.ScenarioError, match=r"not the same: axes"):
+        run_sweep(sweep_file(tmp_path, "swapped.toml", swapped), out, resume=True)
+
+
+def test_override_tables_are_dotted_keys_and_empty_metrics_are_refused(tmp_path):
+    nested = sweep_file(tmp_path, text='scenario = "pcomg2"\n[overrides.solver]\nduration = 0.002\n')
+    assert nested.base.solver.duration == 0.002
+    (tmp_path / "empty.toml").write_text('scenario = "pcomg2"\nmetrics = []\n')
+    with pytest.raises(ehsa.ScenarioError, match=r"^metrics = \[\]: keeps no metric"):
+        load_sweep(tmp_path / "empty.toml")
+
+
+def test_a_bad_scheduler_is_refused_before_the_folder_is_touched(tmp_path):
+    with pytest.raises(ehsa.ScenarioError, match="must be a Dask scheduler address"):
+        run_sweep(sweep_file(tmp_path), tmp_path / "out", scheduler="tcp://127.0.0.1:0")
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_listener_that_never_answers_is_refused_within_the_timeout(tmp_path):
+    import socket
+
+    listener = socket.socket()
+    listener.bind(("127.0.0.1", 0))
+    listener.listen(5)  # accepts, never speaks
+    try:
+        start = time.monotonic()
+        with pytest.raises(ehsa.ScenarioError, match="no Dask scheduler answers"):
+            run_sweep(
+                sweep_file(tmp_path),
+                tmp_path / "out",
+                timeout=3,
+                scheduler=f"tcp://127.0.0.1:{listener.getsockname()[1]}",
+            )
+        assert time.monotonic() - start < 8
+    finally:
+        listener.close()
+    assert not (tmp_path / "out" / "sweep.json").exists()

@@ -128,8 +128,8 @@ def run(
         shown = "none" if value is None else f"{value:.6g}"
         typer.echo(f"{name:24s} {shown:>14s}  {METRICS[name].unit}")
     csv, png = out / f"{stem}.csv", out / f"{stem}.png"
+    result.plot(png)  # first: a figure that cannot be drawn leaves no half of the outputs
     result.to_csv(csv)
-    result.plot(png)
     typer.echo(f"wrote {csv}, {sidecar(csv)} and {png}")
 
 
@@ -287,13 +287,21 @@ def friction_map(
 ) -> None:
     """A friction law's steady friction–velocity curve and hysteresis loops."""
     from ._io import check_writable_folder
+    from .blocks import FRICTION_LAWS
+    from .errors import finite_positive
+    from .scenario import SCENARIO_KINDS, reference_scenario
+
+    if model not in FRICTION_LAWS:  # the options first: before any work
+        raise ScenarioError(f"MODEL = {model!r}: must be one of {', '.join(FRICTION_LAWS)}")
+    if kind not in SCENARIO_KINDS:
+        raise ScenarioError(f"--kind = {kind!r}: must be one of {', '.join(map(repr, SCENARIO_KINDS))}")
+    finite_positive("frequency", frequency, "Hz")
+    for value in amplitude or []:
+        finite_positive("amplitude", value, "m")
     from .plotting import plot_friction_map, save_figure
     from .result import provenance
-    from .scenario import reference_scenario
-    from .studies import check_models
     from .studies import friction_map as study
 
-    check_models([model])
     resolved = reference_scenario(kind, {**_overrides(set_), "friction.model": model})
     f = resolved.friction
     amplitudes = amplitude or [0.5 * f.dynamic_force / f.sigma0, 20 * f.static_force / f.sigma0]
@@ -326,12 +334,14 @@ def bode(
 
     from ._io import check_writable_folder
     from .errors import finite_positive
-    from .plotting import plot_bode, save_figure
     from .result import provenance, scenario_metadata, write_table
     from .scenario import load_scenario
+
+    finite_positive("amplitude", amplitude, "m")  # the options first: before any work
+    resolved = load_scenario(scenario, _overrides(set_))
+    from .plotting import plot_bode, save_figure
     from .studies import bode as study
 
-    resolved = load_scenario(scenario, _overrides(set_))
     try:
         grid = (
             [float(f) for f in frequencies.split(",")]

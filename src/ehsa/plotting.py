@@ -2,7 +2,9 @@
 phase where the friction models part ways. matplotlib is imported only here."""
 
 import math
-from collections.abc import Mapping, Sequence
+import warnings
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -131,9 +133,27 @@ def _drawn(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def plot_result(result) -> Figure:
     """The figure of a result, by its scenario's kind."""
-    if result.scenario.kind == "mechanism":
-        return plot_mechanism(result)
-    return plot_response(result)
+    with drawable("the response figure"):
+        if result.scenario.kind == "mechanism":
+            return plot_mechanism(result)
+        return plot_response(result)
+
+
+@contextmanager
+def drawable(what: str) -> Iterator[None]:
+    """Draw in the block with numpy's and matplotlib's warnings silenced; values that
+    matplotlib cannot scale (1e308 N…) are one ``ScenarioError`` naming ``what``."""
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        try:
+            yield
+        except (ValueError, OverflowError, np.linalg.LinAlgError) as error:
+            if isinstance(error, ScenarioError):
+                raise
+            raise ScenarioError(
+                f"{what} cannot be drawn: its values are beyond what matplotlib can "
+                f"scale ({type(error).__name__}: {error})"
+            ) from None
 
 
 def plot_mechanism(result) -> Figure:
@@ -510,4 +530,9 @@ def save_figure(figure: Figure, path: str | Path, provenance: str) -> Path:
     figure.text(0.995, 0.25 * footer, first, ha="right", va="bottom", fontsize=7)
     software, description = FIGURE_FORMATS[kind]
     metadata = {software: first, description: provenance}
-    return write_atomically(path, lambda tmp: figure.savefig(tmp, format=kind, dpi=110, metadata=metadata))
+
+    def draw(tmp: Path) -> None:
+        with drawable(f"the figure {str(path)!r}"):
+            figure.savefig(tmp, format=kind, dpi=110, metadata=metadata)
+
+    return write_atomically(path, draw)

@@ -22,6 +22,7 @@ grid, so they compare row by row with a fixed-step run; ``steps`` counts the
 integrator's accepted steps.
 """
 
+import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -411,7 +412,42 @@ class _Segment:
 
 
 def solve_events(scenario) -> Result:
-    """The event-located solution of ``scenario`` on its output grid (see the module)."""
+    """The event-located solution of ``scenario`` on its output grid (see the module);
+    ``ScenarioError`` where it cannot follow the scenario (too many signal edges, an
+    integration that fails, a state that is not finite)."""
+    end = scenario.solver.steps * scenario.solver.dt
+    signals = [
+        getattr(scenario, name)
+        for name in ("command", "load", "force")
+        if name in type(scenario).model_fields
+    ]
+    edges = sum(signal.breakpoint_count(end) for signal in signals)
+    if edges > MAX_TRANSITIONS:
+        raise ScenarioError(
+            f"solver.method = 'event': the signals switch {edges:.4g} times in the run, more "
+            f"than the {MAX_TRANSITIONS} restarts the event solver makes; use the fixed-step method"
+        )
+    try:
+        with np.errstate(all="ignore"), warnings.catch_warnings():  # one line, not the solver's warnings
+            warnings.simplefilter("ignore", RuntimeWarning)
+            result = _solve_events(scenario)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as error:
+        if isinstance(error, ScenarioError):
+            raise
+        raise ScenarioError(
+            f"solver.method = 'event': the exact solution cannot follow this scenario "
+            f"({type(error).__name__}: {' '.join(str(error).split())[:120]}); a parameter is "
+            "beyond its range, or use the fixed-step method"
+        ) from None
+    if not all(np.all(np.isfinite(values)) for values in result.channels.values()):
+        raise ScenarioError(
+            "solver.method = 'event': the exact solution is not finite; a parameter is "
+            "beyond its range, or use the fixed-step method"
+        )
+    return result
+
+
+def _solve_events(scenario) -> Result:
     law = Coulomb.of(scenario)
     plant = (_MechanismPlant if isinstance(scenario, MechanismScenario) else _ServoPlant)(scenario, law)
     solver = scenario.solver

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from ._io import write_all_atomically
+from .errors import ScenarioError
 from .metrics import METRICS
 
 #: Rows formatted at once when a CSV is written (bounds the text held in memory).
@@ -125,6 +126,11 @@ class Result:
         (``pandas.read_csv(path)``). The units, the metrics, the ehsa version and the
         resolved scenario go beside it, in ``PATH.json`` (:meth:`metadata`)."""
         path = Path(path)
+        if not self.channels:
+            raise ScenarioError(
+                "to_csv: this result keeps no traces (simulate_many keeps only those "
+                "named in its traces argument)"
+            )
 
         def write_rows(tmp: Path) -> None:
             columns = list(self.channels.values())
@@ -164,6 +170,17 @@ class Result:
         in the file's metadata."""
         from .plotting import plot_result, save_figure
 
+        needed = (
+            ("t", "x", "v", "force", "fatt", "ff")
+            if self.scenario.kind == "mechanism"
+            else ("t", "com", "xj", "dxj", "xs", "p12", "fr", "fatt", "ff")
+        )
+        missing = [name for name in needed if name not in self.channels]
+        if missing:
+            raise ScenarioError(
+                f"plot: the figure needs the traces {', '.join(needed)}; this result "
+                f"lacks {', '.join(missing)} (simulate_many keeps only those it is asked for)"
+            )
         figure = plot_result(self)
         if path is not None:
             save_figure(figure, path, self.header())

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Literal
 
@@ -28,6 +29,10 @@ class _Signal(Table):
         """Equal for two signals exactly when they give the same values."""
         return self.model_dump_json()
 
+    def breakpoint_count(self, until: float) -> int:
+        """How many breakpoints the signal has before ``until`` [s] (without making them)."""
+        return len(self.breakpoints(until))
+
 
 class StepSignal(_Signal):
     """``initial`` before ``time`` [s], ``amplitude`` (the final value) from it on.
@@ -45,7 +50,7 @@ class StepSignal(_Signal):
         import numpy as np
 
         values = np.full(steps + 1, self.initial)
-        values[round(self.time / dt) :] = self.amplitude
+        values[round(min(self.time / dt, steps + 1)) :] = self.amplitude
         return values
 
     def value(self, t: float) -> float:
@@ -159,6 +164,9 @@ class SquareSignal(_ContinuousSignal):
         level = np.where(phase < self.duty, self.amplitude, -self.amplitude)
         return self.offset + np.where(t >= self.time, level, 0.0)
 
+    def breakpoint_count(self, until: float) -> int:
+        return 2 * (max(0, math.ceil((until - self.time) * self.frequency)) + 1)
+
     def breakpoints(self, until: float) -> list[float]:
         import numpy as np
 
@@ -203,13 +211,13 @@ class TableSignal(_ContinuousSignal):
         if not finite.all():
             raise ValueError(
                 f"table signal: row {int(np.argmin(finite))} is not finite "
-                f"(time {times[~finite][0]!r}, value {values[~finite][0]!r})"
+                f"(time {float(times[~finite][0])!r}, value {float(values[~finite][0])!r})"
             )
         if not np.all(np.diff(times) > 0):
             row = int(np.argmax(np.diff(times) <= 0)) + 1
             raise ValueError(
                 f"table signal: times must increase strictly (row {row}: "
-                f"{times[row]!r} after {times[row - 1]!r})"
+                f"{float(times[row])!r} after {float(times[row - 1])!r})"
             )
         self._table = (times, values)
         self._digest = hashlib.sha256(times.tobytes() + values.tobytes()).hexdigest()
@@ -240,11 +248,19 @@ class TableSignal(_ContinuousSignal):
         try:
             with path.open(encoding="utf-8") as lines:
                 skip = _header_lines(lines)
-            table = np.loadtxt(path, delimiter=",", comments="#", skiprows=skip, ndmin=2, encoding="utf-8")
+            with warnings.catch_warnings():  # an empty file is said below, in one line
+                warnings.simplefilter("ignore", UserWarning)
+                table = np.loadtxt(
+                    path, delimiter=",", comments="#", skiprows=skip, ndmin=2, encoding="utf-8"
+                )
         except (OSError, ValueError, UnicodeDecodeError) as error:
             raise ValueError(f"{name}: {error}") from None
-        if table.shape[1] != 2:
-            raise ValueError(f"{name}: needs 2 columns (time, value), has {table.shape[1]}")
+        if table.shape[0] < 2 or table.shape[1] != 2:
+            raise ValueError(
+                f"{name}: needs two comma-separated columns (time, value) and at least "
+                f"two rows; it has {table.shape[1] if table.size else 0} columns and "
+                f"{table.shape[0] if table.size else 0} rows"
+            )
         return table[:, 0].copy(), table[:, 1].copy()
 
     def _at(self, t):
@@ -264,6 +280,8 @@ def _header_lines(lines) -> int:
         text = line.split("#", 1)[0].strip()
         if not text:
             continue
+        if "," not in text and any(sep in text for sep in (";", "\t", " ")):
+            raise ValueError(f"line {count + 1}, {text[:40]!r}: its columns must be separated by commas")
         try:
             [float(cell) for cell in text.split(",")]
         except ValueError:

@@ -125,7 +125,7 @@ def _farthest_from_reference(scenario: _Scenario) -> str:
         if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (value, base)):
             continue
         if value and base:
-            ratios[key] = abs(math.log10(abs(value) / abs(base)))
+            ratios[key] = abs(math.log10(abs(value)) - math.log10(abs(base)))
         elif value and not base:
             unreferenced.append(key)
     if ratios and max(ratios.values()) >= 1:
@@ -211,24 +211,21 @@ def simulate_many(
     scenarios = [_as_scenario(s, "simulate_many(scenarios)") for s in scenarios]
     results: list = [None] * len(scenarios)
 
-    def fail(index: int, error: ScenarioError) -> None:
+    def fail(index: int, error: Exception) -> None:
         if errors == "raise":
             raise error
-        results[index] = error
+        results[index] = error if isinstance(error, ScenarioError) else run_failure(error)
 
     groups: dict = {}
     for index, scenario in enumerate(scenarios):
-        acting = scenario.effective()
-        if scenario.kind != "ehsa" or scenario.solver.method != "fixed-step" or acting.sensor.noise:
-            try:
-                results[index] = _decimated(simulate(scenario), traces, every)
-            except ScenarioError as error:
-                fail(index, error)
-            continue
-        _warn_if_chattering(acting)
         try:
-            blocks = block_arguments(acting)
-        except ScenarioError as error:  # no trim, say
+            acting = scenario.effective()
+            if scenario.kind != "ehsa" or scenario.solver.method != "fixed-step" or acting.sensor.noise:
+                results[index] = _decimated(simulate(scenario), traces, every)
+                continue
+            _warn_if_chattering(acting)
+            blocks = block_arguments(acting)  # trims: may have no equilibrium
+        except Exception as error:  # kept as the run's result with errors = "keep"
             fail(index, error)
             continue
         shared = (
@@ -243,6 +240,15 @@ def simulate_many(
     for members in groups.values():
         _run_group(scenarios, members, traces, every, results, fail)
     return results
+
+
+def run_failure(error: Exception) -> ScenarioError:
+    """The error a run that failed for a reason ehsa did not foresee is kept as."""
+    text = " ".join(str(error).split())[:200]
+    return ScenarioError(
+        f"the run failed ({type(error).__name__}: {text}); a parameter is likely beyond "
+        "the range the model can follow"
+    )
 
 
 def _run_group(scenarios, members, traces, every, results, fail) -> None:
@@ -421,16 +427,22 @@ def sensor_noise(scenario) -> np.ndarray:
     return rng.normal(0.0, sensor.noise, scenario.solver.steps + 1)
 
 
-def _warn_if_chattering(scenario: _Scenario) -> None:
+def chattering(scenario: _Scenario) -> str | None:
+    """Why the step makes the hyperviscous law chatter, or None (SPEC §4)."""
     if scenario.friction.model != "hyperviscous":
-        return
+        return None
     limit = scenario.hyperviscous_dt_limit
-    if scenario.solver.dt >= limit:
-        warnings.warn(
-            f"solver.dt = {scenario.solver.dt!r}: at or above {limit:.4g} s, the step "
-            "limit with CHV added to the damping (2·MJ/(AJ²·GP/GQ + CJ + CHV) for the "
-            f"servomechanism), so the hyperviscous law (friction.viscous_gain = "
-            f"{scenario.friction.viscous_gain!r}) chatters; lower solver.dt or the gain",
-            StabilityWarning,
-            stacklevel=3,
-        )
+    if scenario.solver.dt < limit:
+        return None
+    return (
+        f"solver.dt = {scenario.solver.dt!r}: at or above {limit:.4g} s, the step "
+        "limit with CHV added to the damping (2·MJ/(AJ²·GP/GQ + CJ + CHV) for the "
+        f"servomechanism), so the hyperviscous law (friction.viscous_gain = "
+        f"{scenario.friction.viscous_gain!r}) chatters; lower solver.dt or the gain"
+    )
+
+
+def _warn_if_chattering(scenario: _Scenario) -> None:
+    why = chattering(scenario)
+    if why:
+        warnings.warn(why, StabilityWarning, stacklevel=3)

@@ -28,7 +28,8 @@ def explicit_step_limit(mass: float, damping: float, stiffness: float) -> float:
     without stiffness, ``2·√(m/k)`` without damping, ``inf`` with neither."""
     if damping == 0.0 and stiffness == 0.0:
         return math.inf
-    return 4 * mass / (damping + math.hypot(damping, 2 * math.sqrt(stiffness) * math.sqrt(mass)))
+    alpha, root = damping / mass, math.sqrt(stiffness) / math.sqrt(mass)  # [1/s]: no overflow
+    return 4 / (alpha + math.hypot(alpha, 2 * root))
 
 
 def compressible_step_limit(mass: float, damping: float, stiffness: float, decay: float) -> float:

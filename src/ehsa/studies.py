@@ -165,6 +165,11 @@ class FrictionMap:
     def loop_energy(self, amplitude: float) -> float:
         """``∮ FF dx`` over the loop [J]: the energy one cycle dissipates."""
         x, _, ff = self.loops[amplitude]
+        return self.energy(x, ff)
+
+    @staticmethod
+    def energy(x: np.ndarray, ff: np.ndarray) -> float:
+        """``∮ FF dx`` [J] along positions ``x`` [m] and forces ``ff`` [N] (trapezoids)."""
         return float(np.sum(0.5 * (ff[1:] + ff[:-1]) * np.diff(x)))
 
 
@@ -199,9 +204,13 @@ def friction_map(scenario, amplitudes: Sequence[float], frequency: float, period
     for amplitude in amplitudes:
         t = np.arange(round(periods / frequency / dt) + 1) * dt
         omega = 2 * math.pi * frequency
-        x, v = amplitude * np.sin(omega * t), amplitude * omega * np.cos(omega * t)
-        ff = kernel.friction_under_motion(kind, v, np.zeros_like(v), 0.0, dt, coeffs)
-        last = t >= t[-1] - 1 / frequency
+        with np.errstate(all="ignore"):  # a loop beyond the floats is refused below, in one line
+            x, v = amplitude * np.sin(omega * t), amplitude * omega * np.cos(omega * t)
+            ff = kernel.friction_under_motion(kind, v, np.zeros_like(v), 0.0, dt, coeffs)
+            last = t >= t[-1] - 1 / frequency
+            finite = np.all(np.isfinite(ff)) and np.isfinite(FrictionMap.energy(x[last], ff[last]))
+        if not finite:
+            raise argument_error("amplitude", amplitude, "makes the friction loop non-finite: lower it")
         loops[amplitude] = (x[last], v[last], ff[last])
     return FrictionMap(f.model, velocity, steady, float(static), loops)
 
@@ -306,6 +315,14 @@ def bode(
     if isinstance(frequencies, (str, bytes)) or not len(frequencies):
         raise argument_error("frequencies", frequencies, "must be a list of frequencies [Hz]")
     grid = sorted({finite_positive("frequencies", f, "Hz") for f in frequencies})
+    nyquist = 1 / (2 * scenario.solver.dt)
+    if grid[-1] >= nyquist / 10:
+        raise argument_error(
+            "frequencies",
+            grid[-1],
+            f"must be below a tenth of the step's Nyquist "
+            f"frequency 1/(2·dt) = {nyquist:.4g} Hz, where a sine is drawn by ten or more steps",
+        )
     measured = {f: _first_harmonic(scenario, amplitude, f, settle, measure) for f in grid}
     crossing = _crossing(measured)
     for _ in range(refine if crossing else 0):

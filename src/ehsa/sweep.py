@@ -43,6 +43,7 @@ import shutil
 import threading
 import time
 import tomllib
+import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
@@ -58,7 +59,7 @@ from scipy.special import ndtr, ndtri  # the standard normal's CDF and its inver
 from ._io import write_atomically, write_text_atomically
 from ._memory import require_memory, size_text
 from ._table import Table
-from .errors import ScenarioError, argument_error
+from .errors import ScenarioError, StabilityWarning, argument_error
 from .metrics import INTEGER_METRICS, KIND_METRICS, METRICS
 
 
@@ -85,11 +86,30 @@ class Uniform(_Law):
             raise ValueError(f"uniform: low = {self.low!r} must be below high = {self.high!r}")
         return self
 
-    def ppf(self, q):
-        return self.low + (self.high - self.low) * q
-
-    def cdf(self, x):
+    def _clipped(self, x: float) -> float:
         return min(max((x - self.low) / (self.high - self.low), 0.0), 1.0)
+
+    def probability(self, low: float, high: float) -> float:
+        return self._clipped(high) - self._clipped(low)
+
+    def draw(self, u: float) -> float:
+        low, high = self.bounds or (self.low, self.high)
+        a, b = self._clipped(low), self._clipped(high)
+        return self.low + (self.high - self.low) * (a + (b - a) * u)
+
+
+def _normal_between(za: float, zb: float, u: float) -> float:
+    """The standard normal truncated to ``[za, zb]`` at the quantile ``u`` of that
+    interval, by its inverse CDF; an interval in the upper tail is mirrored into the
+    lower one, where ``Φ`` keeps its digits (Φ → 1 would lose them)."""
+    if za >= 0:
+        return -ndtri(ndtr(-zb) + (1 - u) * (ndtr(-za) - ndtr(-zb)))
+    return ndtri(ndtr(za) + u * (ndtr(zb) - ndtr(za)))
+
+
+def _normal_mass(za: float, zb: float) -> float:
+    """``Φ(zb) − Φ(za)``, computed in the tail where it is precise."""
+    return ndtr(-za) - ndtr(-zb) if za >= 0 else ndtr(zb) - ndtr(za)
 
 
 class Normal(_Law):
@@ -97,11 +117,15 @@ class Normal(_Law):
     mean: float
     std: float = Field(gt=0)
 
-    def ppf(self, q):
-        return self.mean + self.std * ndtri(q)
+    def _z(self, x: float) -> float:
+        return (x - self.mean) / self.std
 
-    def cdf(self, x):
-        return ndtr((x - self.mean) / self.std)
+    def probability(self, low: float, high: float) -> float:
+        return _normal_mass(self._z(low), self._z(high))
+
+    def draw(self, u: float) -> float:
+        low, high = self.bounds or (-math.inf, math.inf)
+        return self.mean + self.std * _normal_between(self._z(low), self._z(high), u)
 
 
 class LogNormal(_Law):
@@ -111,11 +135,15 @@ class LogNormal(_Law):
     median: float = Field(gt=0)
     sigma: float = Field(gt=0)
 
-    def ppf(self, q):
-        return self.median * math.exp(self.sigma * ndtri(q))
+    def _z(self, x: float) -> float:
+        return math.log(x / self.median) / self.sigma if x > 0 else -math.inf
 
-    def cdf(self, x):
-        return ndtr(math.log(x / self.median) / self.sigma) if x > 0 else 0.0
+    def probability(self, low: float, high: float) -> float:
+        return _normal_mass(self._z(low), self._z(high))
+
+    def draw(self, u: float) -> float:
+        low, high = self.bounds or (0.0, math.inf)
+        return self.median * math.exp(self.sigma * _normal_between(self._z(low), self._z(high), u))
 
 
 DISTRIBUTIONS = {"uniform": Uniform, "normal": Normal, "lognormal": LogNormal}
@@ -133,15 +161,31 @@ class SweepFile(Table):
     """The sweep file's contract (see the module)."""
 
     scenario: str
-    seed: int | None = Field(default=None, ge=0)
+    seed: int | None = Field(default=None, ge=0, lt=2**63)
     samples: int = Field(default=1, ge=1)
     metrics: list[str] | None = None
     traces: KeptTraces | None = None
     overrides: dict[str, Any] = Field(default_factory=dict)
     parameters: dict[str, list[Any] | Distribution] = Field(default_factory=dict)
 
+    @model_validator(mode="before")
+    @classmethod
+    def _tables_of_overrides(cls, data):
+        """``[overrides.solver]`` tables (and ``solver = {dt = …}``) as dotted keys."""
+        if isinstance(data, dict) and isinstance(data.get("overrides"), dict):
+            flat = {}
+            for key, value in data["overrides"].items():
+                if isinstance(value, dict) and "." not in key:
+                    flat.update({f"{key}.{name}": inner for name, inner in value.items()})
+                else:
+                    flat[key] = value
+            data = {**data, "overrides": flat}
+        return data
+
     @model_validator(mode="after")
     def _consistent(self):
+        if self.metrics == []:
+            raise ValueError("metrics = []: keeps no metric; leave the key out to keep them all")
         for name in self.metrics or []:
             if name not in METRICS:
                 raise ValueError(f"metrics: {name!r} is not a metric (allowed: {', '.join(METRICS)})")
@@ -153,7 +197,7 @@ class SweepFile(Table):
                 raise ValueError(f"parameters.{key}: a grid axis needs at least one value")
             if not isinstance(value, list) and value.bounds is not None:
                 low, high = value.bounds
-                if not low < high or not value.cdf(high) > value.cdf(low):
+                if not low < high or not value.probability(low, high) > 0:
                     raise ValueError(
                         f"parameters.{key}.bounds = {list(value.bounds)}: must be "
                         "increasing and hold some probability"
@@ -188,14 +232,6 @@ class Sweep:
         """The metrics kept: the file's, or every metric of the scenario's kind."""
         return self.spec.metrics or list(KIND_METRICS[self.base.kind])
 
-    @cached_property
-    def _truncations(self) -> dict[str, tuple[float, float]]:
-        """Each distribution's CDF at its bounds (0, 1 without bounds)."""
-        return {
-            key: (0.0, 1.0) if law.bounds is None else (law.cdf(law.bounds[0]), law.cdf(law.bounds[1]))
-            for key, law in self.distributions.items()
-        }
-
     def parameters_of(self, run: int) -> dict[str, Any]:
         """The swept values of run ``run``: its grid point (the last axis varies
         fastest, as in ``itertools.product``), then draws from its own RNG."""
@@ -207,8 +243,7 @@ class Sweep:
         if self.distributions:
             rng = np.random.default_rng([self.spec.seed, run])
             for key, law in self.distributions.items():
-                low, high = self._truncations[key]
-                values[key] = float(law.ppf(low + (high - low) * rng.random()))
+                values[key] = float(law.draw(rng.random()))
         return values
 
     @cached_property
@@ -258,9 +293,14 @@ class Sweep:
         return 8 * rows * (len(self.spec.traces.names) + 1)
 
     def scenario_source(self) -> str:
+        from .scenario import presets
+
         source = self.spec.scenario
         path = Path(source)
-        return str(self.folder / path) if source.endswith(".toml") and not path.is_absolute() else source
+        if source in presets() or path.is_absolute():
+            return source
+        beside = self.folder / path  # a file relative to the sweep file's folder
+        return str(beside) if beside.exists() or source.endswith(".toml") else source
 
     def resolved(self) -> dict[str, Any]:
         """What the sweep is, all of it: the base scenario resolved (a table signal's
@@ -281,6 +321,7 @@ class Sweep:
             "metrics": self.metrics,
             "traces": self.spec.traces.model_dump() if self.spec.traces else None,
             "overrides": self.spec.overrides,
+            "axes": list(self.spec.parameters),  # their order numbers the runs
             "parameters": {
                 k: v if isinstance(v, list) else v.model_dump() for k, v in self.spec.parameters.items()
             },
@@ -328,20 +369,21 @@ class Sweep:
 
 
 def _axis_type(axis: list) -> str:
+    numbers = [v for v in axis if isinstance(v, (int, float)) and not isinstance(v, bool)]
     if all(isinstance(v, bool) for v in axis):
         return "bool_"
-    if all(isinstance(v, int) and not isinstance(v, bool) for v in axis):
-        return "int64"
-    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in axis):
-        return "float64"
-    return "string"
+    if len(numbers) < len(axis) or any(isinstance(v, int) and not -(2**63) <= v < 2**63 for v in numbers):
+        return "string"  # words, or whole numbers too long for int64: as written
+    return "int64" if all(isinstance(v, int) for v in numbers) else "float64"
 
 
 def _cell(value: Any, kind: str) -> Any:
     """A parameter's value as its column holds it (words as written, the rest as JSON)."""
+    if kind == "float64":
+        return float(value)
     if kind != "string" or isinstance(value, str):
         return value
-    return json.dumps(value)
+    return json.dumps(value, default=str)  # a TOML date as its text
 
 
 def load_sweep(path: str | Path) -> Sweep:
@@ -353,8 +395,9 @@ def load_sweep(path: str | Path) -> Sweep:
         raise ScenarioError(f"sweep {str(path)!r}: no such file")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise ScenarioError(f"sweep {str(path)!r}: not valid TOML ({error})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError, RecursionError) as error:
+        why = "nested too deeply" if isinstance(error, RecursionError) else error
+        raise ScenarioError(f"sweep {str(path)!r}: not valid TOML ({why})") from None
     try:
         sweep = Sweep(SweepFile.model_validate(data), path.resolve().parent)
     except ValidationError as error:
@@ -380,6 +423,11 @@ def _clause_of(error: Mapping[str, Any], data: Mapping[str, Any]) -> str | None:
         return str(error["ctx"]["error"]) if error["type"] == "value_error" else _clause(".".join(loc), error)
     key = loc[1]
     value = data.get("parameters", {}).get(key)
+    if "." not in key:
+        return (
+            f"parameters.{key}: not a dotted scenario key (a key written after [parameters] "
+            "belongs to that table: put the sweep's own keys before it)"
+        )
     if isinstance(value, list) or not isinstance(value, Mapping):
         if isinstance(value, list):
             return None if error["type"] != "list_type" else _clause(f"parameters.{key}", error)
@@ -414,7 +462,7 @@ def _run_chunk(sweep: Sweep, runs: range) -> tuple[list[dict[str, Any]], Any]:
     where the run is invalid, with the message) and, with kept traces, their Arrow table
     (one row per valid run: ``run``, then ``t`` and each name as lists), else None. The
     valid runs go to the batch core together (:func:`ehsa.simulation.simulate_many`)."""
-    from .simulation import simulate_many
+    from .simulation import chattering, run_failure, simulate_many
 
     types = sweep.column_types
     rows, valid = [], []
@@ -427,18 +475,25 @@ def _run_chunk(sweep: Sweep, runs: range) -> tuple[list[dict[str, Any]], Any]:
         }
         try:
             valid.append((row, sweep.base.updated(parameters)))
-        except ScenarioError as error:
-            _invalid(row, error, sweep)
+        except Exception as error:  # a row, whatever the reason
+            _invalid(row, error if isinstance(error, ScenarioError) else run_failure(error), sweep)
         rows.append(row)
     kept = sweep.spec.traces
     names, every = (kept.names, kept.every) if kept else ([], 1)
-    results = simulate_many([scenario for _, scenario in valid], names, every, errors="keep")
+    with warnings.catch_warnings():  # a warning goes in its run's message, not on the console
+        warnings.simplefilter("ignore", StabilityWarning)
+        results = simulate_many([scenario for _, scenario in valid], names, every, errors="keep")
     done = []
-    for (row, _), result in zip(valid, results):
+    for (row, scenario), result in zip(valid, results):
         if isinstance(result, ScenarioError):
             _invalid(row, result, sweep)
             continue
-        row.update(status="ok", message="", **{name: result.metrics.get(name) for name in sweep.metrics})
+        warning = chattering(scenario.effective())
+        row.update(
+            status="ok",
+            message=f"warning: {warning}" if warning else "",
+            **{name: result.metrics.get(name) for name in sweep.metrics},
+        )
         done.append((row["run"], result))
     traces = _trace_table([run for run, _ in done], [r for _, r in done], ["t", *names]) if kept else None
     return rows, traces
@@ -529,16 +584,19 @@ def run_sweep(
             f"run_sweep(sweep): expected a Sweep from ehsa.load_sweep(), got {type(sweep).__name__}"
         )
     check_options(workers, chunk, timeout)
+    if scheduler is not None:
+        check_scheduler(scheduler)
     out = Path(out)
     with _locked(out):
         fresh = _claim(out, sweep, resume)
         pending = _missing(sweep.runs, [] if fresh else finished_ranges(out, sweep))
         _check_sizes(sweep, out, pending, chunk)
-        if fresh:
-            write_text_atomically(out / MANIFEST, json.dumps(_manifest(sweep), indent=1))
         import pyarrow as pa
 
         for rows, traces in _chunk_results(sweep, pending, chunk, workers, scheduler, timeout):
+            if fresh:  # the folder is the sweep's from its first part on
+                write_text_atomically(out / MANIFEST, json.dumps(_manifest(sweep), indent=1, default=str))
+                fresh = False
             first = rows[0]["run"]
             if traces is not None:  # before the rows: a finished chunk has its traces
                 _write_part(_part_path(out, first, "trace-parts"), traces)
@@ -567,6 +625,10 @@ def _locked(out: Path) -> Iterator[None]:
     """Hold ``out/.lock`` for the block: a second writer gets a clear error, not a
     folder of interleaved runs. The lock ends with the process, however it ends."""
     created = not out.exists()
+    if out.exists() and not out.is_dir():
+        raise OSError(20, "Not a folder", str(out))
+    if str(out) in ("", "."):
+        raise argument_error("out", str(out), "must name the sweep's own folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
         handle = open(out / ".lock", "a+")  # noqa: SIM115 (held open while the sweep writes)
@@ -631,7 +693,7 @@ def _claim(out: Path, sweep: Sweep, resume: bool) -> bool:
             raise ScenarioError(
                 f"out = {str(out)!r}: its {MANIFEST} is unreadable ({error}); choose another folder", "out"
             ) from None
-        if theirs != json.loads(json.dumps(mine)):
+        if theirs != json.loads(json.dumps(mine, default=str)):
             raise ScenarioError(
                 f"out = {str(out)!r}: holds another sweep's results "
                 f"({_difference(theirs, mine)}); choose another folder",
@@ -659,11 +721,11 @@ def _claim(out: Path, sweep: Sweep, resume: bool) -> bool:
 def _difference(theirs: dict, mine: dict) -> str:
     if theirs.get("ehsa_version") != mine["ehsa_version"]:
         return f"made by ehsa {theirs.get('ehsa_version')}, this is {mine['ehsa_version']}"
-    old, new = theirs.get("sweep", {}), json.loads(json.dumps(mine["sweep"]))
+    old, new = theirs.get("sweep", {}), json.loads(json.dumps(mine["sweep"], default=str))
     differ = [key for key in new if old.get(key) != new[key]]
     if "traces" in differ and old.get("traces") is None:
         return "it kept no traces, and traces cannot be added to finished runs"
-    return f"its {', '.join(differ)} differ{'s' if len(differ) == 1 else ''}"
+    return f"not the same: {', '.join(differ)}"
 
 
 def _part_path(folder: Path, first: int, kind: str = "parts") -> Path:
@@ -815,52 +877,67 @@ def _on_cluster(
         raise ScenarioError(
             "scheduler: needs dask.distributed (pip install 'ehsa[cluster]')", "scheduler"
         ) from None
-    client = _connect(distributed, scheduler, timeout)
+    restore = _quiet_loggers("distributed", "tornado")  # its failures reach the user as one line
     try:
-        chunks = _chunks(pending, chunk, max(sum(client.nthreads().values()), 1), largest)
-        # each task carries the sweep (a few kB): a lost worker's tasks can run elsewhere
-        waiting = set(client.map(_run_task, [sweep] * len(chunks), chunks, pure=False))
-        idle_since = time.monotonic()
-        while waiting:
-            done, waiting = _wait_some(distributed, waiting, min(1.0, timeout))
-            for future in done:
-                yield _task_result(future, scheduler)
-            if done or _has_workers(client, timeout):
-                idle_since = time.monotonic()
-            elif time.monotonic() - idle_since > timeout:
-                raise ScenarioError(
-                    f"scheduler = {scheduler!r}: the cluster has had no worker for "
-                    f"{timeout:g} s; the finished chunks are kept (resume later)",
-                    "scheduler",
-                )
-    except (OSError, distributed.comm.core.CommClosedError) as error:
-        raise ScenarioError(
-            f"scheduler = {scheduler!r}: the cluster stopped answering ({error}); the "
-            "finished chunks are kept (resume later)",
-            "scheduler",
-        ) from None
+        client = _connect(distributed, scheduler, timeout)
+        try:
+            yield from _tasks(distributed, client, sweep, pending, chunk, largest, scheduler, timeout)
+        except (OSError, distributed.comm.core.CommClosedError) as error:
+            raise ScenarioError(
+                f"scheduler = {scheduler!r}: the cluster stopped answering ({error}); the "
+                "finished chunks are kept (resume later)",
+                "scheduler",
+            ) from None
+        finally:
+            _close(client)
     finally:
-        _close(client)
+        restore()
 
 
-def _connect(distributed, scheduler: str, timeout: float):
-    """A client of the scheduler at ``scheduler``, or ``ScenarioError`` within
-    ``timeout`` seconds: a malformed address, nothing listening, or something that is
-    not a Dask scheduler (which can leave a handshake hanging, hence the watch)."""
-    from distributed.comm import parse_address
+def _tasks(distributed, client, sweep, pending, chunk, largest, scheduler, timeout):
+    """The chunks' results as the cluster's workers finish them; no worker for
+    ``timeout`` seconds stops the sweep."""
+    chunks = _chunks(pending, chunk, max(sum(client.nthreads().values()), 1), largest)
+    # each task carries the sweep (a few kB): a lost worker's tasks can run elsewhere
+    waiting = set(client.map(_run_task, [sweep] * len(chunks), chunks, pure=False))
+    idle_since = time.monotonic()
+    while waiting:
+        done, waiting = _wait_some(distributed, waiting, min(1.0, timeout))
+        for future in done:
+            yield _task_result(future, scheduler)
+        if done or _has_workers(client, timeout):
+            idle_since = time.monotonic()
+        elif time.monotonic() - idle_since > timeout:
+            raise ScenarioError(
+                f"scheduler = {scheduler!r}: the cluster has had no worker for "
+                f"{timeout:g} s; the finished chunks are kept (resume later)",
+                "scheduler",
+            )
 
+
+def check_scheduler(scheduler: str) -> None:
+    """Refuse what is not a Dask scheduler address, ``tcp://HOST:PORT`` (or ``tls://``,
+    ``ws://``, ``wss://``), before any work."""
+    scheme, sep, location = str(scheduler).partition("://")
+    host, _, port = location.rpartition(":")
     try:
-        scheme, location = parse_address(scheduler, strict=True)
-        host, _, port = location.rpartition(":")
-        if scheme not in ("tcp", "tls", "ws", "wss") or not host or not 0 < int(port) < 65536:
-            raise ValueError
-    except (ValueError, TypeError):
+        valid = sep and scheme in ("tcp", "tls", "ws", "wss") and host and 0 < int(port) < 65536
+    except ValueError:
+        valid = False
+    if not valid:
         raise argument_error(
             "scheduler",
             scheduler,
             "must be a Dask scheduler address, "
             "tcp://HOST:PORT (or tls://, ws://, wss://) with a port from 1 to 65535",
-        ) from None
+        )
+
+
+def _connect(distributed, scheduler: str, timeout: float):
+    """A client of the scheduler at ``scheduler``, or ``ScenarioError`` within
+    ``timeout`` seconds: nothing listening, or something that is not a Dask scheduler
+    (which can leave a handshake hanging, hence the watch)."""
+    check_scheduler(scheduler)
     made: dict = {}
 
     def connect() -> None:
@@ -871,7 +948,7 @@ def _connect(distributed, scheduler: str, timeout: float):
 
     thread = threading.Thread(target=connect, daemon=True)
     thread.start()
-    thread.join(timeout + 5)
+    thread.join(timeout)
     if "client" in made:
         return made["client"]
     reason = made.get("error") or f"no answer within {timeout:g} s: not a Dask scheduler?"
@@ -879,6 +956,22 @@ def _connect(distributed, scheduler: str, timeout: float):
         f"scheduler = {scheduler!r}: no Dask scheduler answers ({' '.join(str(reason).split())[:160]})",
         "scheduler",
     )
+
+
+def _quiet_loggers(*names: str) -> Callable[[], None]:
+    """Silence the loggers ``names`` below CRITICAL; the function returned restores them."""
+    import logging
+
+    loggers = [logging.getLogger(name) for name in names]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL)
+
+    def restore() -> None:
+        for logger, level in zip(loggers, levels):
+            logger.setLevel(level)
+
+    return restore
 
 
 def _wait_some(distributed, futures: set, seconds: float) -> tuple[set, set]:

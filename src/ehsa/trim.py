@@ -10,6 +10,8 @@ current makes that balance. Both are one-dimensional roots (scipy's brentq). A
 compressible fluid starts with the chambers at ``(PS + PR)/2 ± P12/2``.
 """
 
+import math
+
 from .coefficients import kernel_id, servovalve_coefficients
 from .core import stepping as kernel
 from .errors import ScenarioError
@@ -75,7 +77,14 @@ def initial_state(scenario) -> kernel.InitialState:
     if residual(bracket[0]) * residual(bracket[1]) > 0:
         raise _no_trim(_why_no_equilibrium(scenario, com, fr + ka * com, integral))
     # the tolerance scaled to the unknown: the root finder never chases denormals
-    root = brentq(residual, *bracket, xtol=1e-18 * bracket[1], rtol=8.9e-16, maxiter=500)
+    root, found = brentq(
+        residual, *bracket, xtol=1e-18 * bracket[1], rtol=8.9e-16, maxiter=500, full_output=True, disp=False
+    )
+    if not found.converged or not math.isfinite(root):
+        raise _no_trim(
+            f"the equilibrium equation cannot be solved between {bracket[0]:.4g} and "
+            f"{bracket[1]:.4g} ({found.flag}): a parameter is beyond the range trim can follow"
+        )
     if integral:
         cor, integral_state = root, root
     else:

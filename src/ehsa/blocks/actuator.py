@@ -51,7 +51,7 @@ class Incompressible(Fluid):
         a = scenario.actuator
         gp, gq = scenario.blocks.characteristic.null_gains(scenario.servovalve)
         label = "AJ²·GP/(GQ + GP·CL)" if a.leakage_coefficient else "AJ²·GP/GQ"
-        return {label: a.piston_area**2 * gp / (gq + gp * a.leakage_coefficient)}
+        return {label: a.piston_area * a.piston_area * gp / (gq + gp * a.leakage_coefficient)}
 
     def step_limit(self, scenario: Any, damping: float, stiffness: float) -> float:
         return explicit_step_limit(scenario.actuator.mass, damping, stiffness)

@@ -28,7 +28,7 @@ class SpoolDynamics(Block):
             return 2 * servovalve.time_constant, "2·servovalve.time_constant"
         if self.order == 2:
             w, z = servovalve.natural_frequency, servovalve.damping_ratio
-            return 2 * (math.sqrt(1 + z**2) - z) / w, "2·(√(1 + ζS²) − ζS)/ωS"
+            return 2 / w / (math.hypot(1, z) + z), "2·(√(1 + ζS²) − ζS)/ωS"  # without cancellation
         return None
 
     def spool(self, servovalve: Any, target: Expression, derivatives: dict[str, Expression]) -> Expression:
@@ -41,7 +41,7 @@ class SpoolDynamics(Block):
             return {"xs": 1.0}
         w, z = servovalve.natural_frequency, servovalve.damping_ratio
         derivatives["xs"] = {"dxs": 1.0}
-        derivatives["dxs"] = summed(scaled(summed(target, {"xs": -1.0}), w**2), {"dxs": -2 * z * w})
+        derivatives["dxs"] = summed(scaled(summed(target, {"xs": -1.0}), w * w), {"dxs": -2 * z * w})
         return {"xs": 1.0}
 
 
@@ -138,12 +138,8 @@ class Orifice(Characteristic):
     def flow_pressure_coefficient(self, servovalve: Any) -> float:
         """Widest open, with half the supply across each edge."""
         v = servovalve
-        return (
-            v.orifice_coefficient
-            * v.spool_limit
-            / (4 * math.sqrt((v.supply_pressure - v.return_pressure) / 2))
-            + v.null_leakage
-        )
+        half_supply = math.sqrt(v.supply_pressure - v.return_pressure) / math.sqrt(2)
+        return v.orifice_coefficient * v.spool_limit / (4 * half_supply) + v.null_leakage
 
     def pressure_span(self, servovalve: Any) -> tuple[float, str]:
         return servovalve.supply_pressure - servovalve.return_pressure, "(PS − PR)"

@@ -14,15 +14,26 @@ from ..errors import ScenarioError
 
 
 def check_overrides(overrides: Any) -> Mapping[str, Any]:
-    """``overrides`` if it maps dotted keys (strings) to values, else ``TypeError``."""
+    """``overrides`` if it maps dotted keys (strings) to values, else ``TypeError``;
+    numpy scalars and arrays, and tuples, become plain values and lists."""
     if overrides is None:
         return {}
-    if not isinstance(overrides, Mapping) or not all(isinstance(k, str) for k in overrides):
-        raise TypeError(
-            "overrides: expected a mapping of dotted keys to values, e.g. "
-            f"{{'solver.dt': 5e-7}}, got {type(overrides).__name__} {overrides!r:.60}"
-        )
-    return overrides
+    if isinstance(overrides, Mapping) and all(isinstance(k, str) for k in overrides):
+        return {key: _plain(value) for key, value in overrides.items()}
+    raise TypeError(
+        "overrides: expected a mapping of dotted keys to values, e.g. "
+        f"{{'solver.dt': 5e-7}}, got {type(overrides).__name__} {overrides!r:.60}"
+    )
+
+
+def _plain(value: Any) -> Any:
+    """A value as TOML would give it: numpy scalars and arrays (anything with
+    ``tolist``) and tuples as Python numbers and lists."""
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
+        return value.tolist()
+    return value
 
 
 def validate_tables(model: type[BaseModel], tables: Mapping[str, Any]) -> dict[str, Any]:
@@ -160,6 +171,8 @@ def describe(error: Mapping[str, Any], model: type[BaseModel]) -> str:
         return message if not key or message.startswith(key.split(".")[0]) else f"{key}: {message}"
     if error["type"] == "missing":
         return f"{key}: missing (a required key here)"
+    if error["type"] in ("model_type", "model_attributes_type", "dict_type"):
+        return f"{key} = {error['input']!r}: Input should be a valid dictionary (a TOML table of keys)"
     if error["type"] == "union_tag_invalid":
         given = error["input"].get("kind") if isinstance(error["input"], Mapping) else error["ctx"]["tag"]
         return f"{key}.kind = {given!r}: Input should be {error['ctx']['expected_tags']}"

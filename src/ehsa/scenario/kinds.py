@@ -158,7 +158,12 @@ class _Scenario(Table):
 
     @model_validator(mode="after")
     def _cross_checks(self):
-        self.check()
+        try:
+            self.check()
+        except ArithmeticError as error:  # a derived quantity beyond the floats
+            raise ValueError(
+                f"the parameters are beyond what a run can compute with ({type(error).__name__}: {error})"
+            ) from None
         return self
 
     def check(self) -> None:
@@ -194,12 +199,13 @@ class _Scenario(Table):
         model = type(self)
         overrides = check_overrides(overrides)
         touched = {key.partition(".")[0] for key in overrides}
-        data = {name: getattr(self, name).model_dump() for name in touched if name in model.model_fields}
+        tables = [name for name in model.model_fields if name != "kind"]
+        data = {name: getattr(self, name).model_dump() for name in touched if name in tables}
         for key, value in overrides.items():
             set_dotted(data, key, value, model)
         copy = self.model_copy(update=validate_tables(model, data))
         try:
-            copy.check()
+            copy._cross_checks()
         except ValueError as error:
             raise ScenarioError(str(error)) from None
         return copy

@@ -91,8 +91,9 @@ def _read_source(source: str | Path) -> dict[str, Any]:
             raise ScenarioError(f"scenario {str(source)!r}: not UTF-8 text ({error})") from None
     try:
         layer = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ScenarioError(f"scenario {name!r}: not valid TOML ({error})") from None
+    except (tomllib.TOMLDecodeError, RecursionError) as error:
+        why = error if isinstance(error, tomllib.TOMLDecodeError) else "nested too deeply"
+        raise ScenarioError(f"scenario {name!r}: not valid TOML ({why})") from None
     if not (isinstance(source, str) and source in presets()):
         _anchor_files(layer, Path(source).resolve().parent)
     return layer

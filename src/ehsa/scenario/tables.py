@@ -202,7 +202,8 @@ class Actuator(Table):
         swept = self.piston_area * self.stroke_limit
         return (
             self.bulk_modulus
-            * self.piston_area**2
+            * self.piston_area
+            * self.piston_area
             * (1 / (self.chamber_volume - swept) + 1 / (self.chamber_volume + swept))
         )
 
