@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import ehsa
-from ehsa.studies import bode
+from ehsa import bode
 
 FREQUENCIES = [1.0, 5.0, 20.0, 50.0]
 

@@ -97,7 +97,7 @@ def test_contamination_lowers_the_flow(run):
 def test_degradations_are_sweepable(tmp_path):
     import pyarrow.parquet as pq
 
-    from ehsa.sweep import load_sweep, run_sweep
+    from ehsa import load_sweep, run_sweep
 
     path = tmp_path / "wear.toml"
     path.write_text(

@@ -93,8 +93,8 @@ def test_the_footer_is_clear_of_the_labels(tmp_path, run):
 
 
 def test_sweep_report_axes_carry_units_and_leave_constant_metrics_out(tmp_path):
+    from ehsa import SweepTable, load_sweep, run_sweep
     from ehsa.plotting import plot_sweep_histograms, plot_sweep_scatter
-    from ehsa.sweep import SweepTable, load_sweep, run_sweep
 
     path = tmp_path / "sweep.toml"
     path.write_text(

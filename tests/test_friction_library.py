@@ -6,10 +6,9 @@ import math
 import numpy as np
 import pytest
 
+from ehsa import friction_map, reference_scenario
 from ehsa.core import stepping as kernel
-from ehsa.scenario import reference_scenario
 from ehsa.simulation import friction_arguments
-from ehsa.studies import friction_map
 from tests.conftest import EVERY_STEP
 
 

@@ -57,3 +57,56 @@ def test_reading_scenarios_never_loads_the_compiled_core():
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+PUBLIC_FUNCTIONS = [
+    "presets",
+    "load_scenario",
+    "reference_scenario",
+    "simulate",
+    "simulate_many",
+    "linear_system",
+    "bode",
+    "compare",
+    "convergence",
+    "friction_map",
+    "valve_curves",
+    "load_sweep",
+    "run_sweep",
+    "read_traces",
+]
+
+
+def _classes(hint):
+    import typing
+
+    if isinstance(hint, type):
+        yield hint
+    for argument in typing.get_args(hint):
+        yield from _classes(argument)
+
+
+def test_every_type_a_public_function_returns_is_public():
+    import typing
+
+    import ehsa
+
+    for name in PUBLIC_FUNCTIONS:
+        returned = typing.get_type_hints(getattr(ehsa, name)).get("return")
+        for cls in _classes(returned):
+            if cls.__module__.startswith("ehsa"):
+                assert getattr(ehsa, cls.__name__, None) is cls, (name, cls)
+
+
+def test_the_public_functions_say_what_they_take_and_give():
+    import inspect
+
+    import ehsa
+
+    for name in PUBLIC_FUNCTIONS:
+        function = getattr(ehsa, name)
+        doc = inspect.getdoc(function)
+        assert "Returns\n-------" in doc, name
+        if inspect.signature(function).parameters:
+            assert "Parameters\n----------" in doc, name
+    assert "doi:10.1088/1742-6596/2716/1/012052" in inspect.getdoc(ehsa.simulate)

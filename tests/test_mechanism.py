@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import ehsa
-from ehsa.scenario import MechanismScenario
+from ehsa import MechanismScenario
 
 
 def test_bench_presets_are_mechanisms():

@@ -76,3 +76,12 @@ def test_outputs_get_the_usual_permissions(tmp_path, run):
     finally:
         os.umask(mask)
     assert path.stat().st_mode & 0o777 == 0o644
+
+
+def test_the_traces_as_a_frame(run):
+    r = run("pcomg2")
+    frame = r.to_frame()
+    assert list(frame.columns) == [name for name in r.channels if name != "t"]
+    assert np.array_equal(frame.index.to_numpy(), r.t) and frame.index.name == "t"
+    assert np.array_equal(frame["xj"].to_numpy(), r.xj)
+    assert frame.attrs["ehsa_version"] == ehsa.__version__ and frame.attrs["scenario"] == r.scenario.to_dict()

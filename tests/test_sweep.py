@@ -318,8 +318,8 @@ def test_sweep_report(study, tmp_path):
 
 
 def test_the_map_of_a_grid_is_the_mean_of_each_points_runs(study, tmp_path):
+    from ehsa import SweepTable
     from ehsa.plotting import plot_sweep_map
-    from ehsa.sweep import SweepTable
 
     out = tmp_path / "out"
     table = SweepTable.read(run_sweep(study, out).parent)
@@ -399,7 +399,7 @@ traces = {names = ["xj", "ff"], every = 3}
 
 
 def test_kept_traces_are_the_runs_decimated_traces(tmp_path):
-    from ehsa.sweep import read_traces
+    from ehsa import read_traces
 
     path = tmp_path / "traced.toml"
     path.write_text(TRACED)
@@ -421,7 +421,7 @@ def test_kept_traces_are_the_runs_decimated_traces(tmp_path):
 
 
 def test_kept_traces_survive_an_interruption(tmp_path):
-    from ehsa.sweep import read_traces
+    from ehsa import read_traces
 
     path = tmp_path / "traced.toml"
     path.write_text(TRACED)

@@ -13,7 +13,7 @@ import pyarrow.parquet as pq
 import pytest
 
 import ehsa
-from ehsa.sweep import load_sweep, read_traces, run_sweep
+from ehsa import load_sweep, read_traces, run_sweep
 
 BASE = """scenario = "pcomg2"
 seed = 4

@@ -26,7 +26,19 @@ from .blocks.base import scaled, summed
 def linear_system(scenario) -> signal.StateSpace:
     """The LTI system of a servomechanism scenario, from ``(Com, FR)`` to ``XJ``: each
     block's record gives its part (the controller's current, the spool's position, the
-    fluid's pressure, each with its states), and the jack closes the loop."""
+    fluid's pressure, each with its states), and the jack closes the loop.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Degradations folded in; friction, saturations and the digital loop left out.
+
+    Returns
+    -------
+    scipy.signal.StateSpace
+        Inputs ``Com`` [m] and ``FR`` [N], output ``XJ`` [m], states by name (``xj``,
+        ``v``, then each block's).
+    """
     scenario = scenario.effective()
     blocks, v, a = scenario.blocks, scenario.servovalve, scenario.actuator
     derivatives: dict[str, dict] = {}

@@ -150,6 +150,31 @@ class Result:
         )
         return path
 
+    def to_frame(self):
+        """The traces as a ``pandas.DataFrame``, one column per trace (SI units, as
+        :data:`TRACES`), indexed by ``t`` [s]; the metrics and the provenance in its
+        ``attrs`` (:meth:`metadata`). Needs pandas (``pip install 'ehsa[frame]'``).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        try:
+            import pandas
+        except ImportError:
+            raise ImportError("Result.to_frame needs pandas: pip install 'ehsa[frame]'") from None
+        if not self.channels:
+            raise ScenarioError(
+                "to_frame: this result keeps no traces (simulate_many keeps only those "
+                "named in its traces argument)"
+            )
+        frame = pandas.DataFrame(
+            {k: v for k, v in self.channels.items() if k != "t"},
+            index=pandas.Index(self.channels["t"], name="t"),
+        )
+        frame.attrs.update(self.metadata())
+        return frame
+
     def metadata(self) -> dict[str, Any]:
         """What an output of this result records beside its data: the ehsa version, the
         scenario's source and resolved tables, each trace's unit and meaning, and the

@@ -27,14 +27,37 @@ from .trim import initial_state
 
 
 def simulate(scenario: Scenario | MechanismScenario | str | Path) -> Result:
-    """Run ``scenario``: the reference stepping (SPEC §4), or the event-located exact
-    solution when ``solver.method = "event"`` (:mod:`ehsa.reference`).
+    """Run ``scenario``: the reference stepping (SPEC §4) of the servomechanism of [1]_
+    or of the friction bench, or the event-located exact solution when
+    ``solver.method = "event"`` (:mod:`ehsa.reference`).
 
-    ``scenario`` comes from :func:`load_scenario`, or is a preset name or TOML path to
-    load. Warns with :class:`~ehsa.errors.StabilityWarning` when the step makes the
-    hyperviscous law chatter. Raises :class:`~ehsa.errors.ScenarioError` before
-    running when the run would need more memory than the machine has, and when its
-    state becomes non-finite (naming the step and the likely cause).
+    Parameters
+    ----------
+    scenario : Scenario, MechanismScenario, str or pathlib.Path
+        From :func:`load_scenario`, or a preset name or TOML path to load.
+
+    Returns
+    -------
+    Result
+        The traces every ``solver.output_dt`` and the metrics of every step
+        (:data:`ehsa.metrics.METRICS`), SI units.
+
+    Raises
+    ------
+    ScenarioError
+        Before running, when the run would need more memory than the machine has; when
+        the state becomes non-finite (naming the step and the likely cause).
+
+    Warns
+    -----
+    StabilityWarning
+        When the step makes the hyperviscous law chatter.
+
+    References
+    ----------
+    .. [1] P. Alimhillaj, L. Lamani, M. D. L. Dalla Vedova, "Simulation of an Aerospace
+       Electrohydraulic Servomechanism, with different Coulomb Friction models",
+       J. Phys.: Conf. Ser. 2716 (2024) 012052, doi:10.1088/1742-6596/2716/1/012052
     """
     scenario = _as_scenario(scenario, "simulate(scenario)")
     acting = scenario.effective()  # degradations folded in; the result keeps the original
@@ -176,19 +199,31 @@ def trace_steps_count(steps: int, stride: int) -> int:
 def simulate_many(
     scenarios: Sequence, traces: Sequence[str] = (), every: int = 1, errors: str = "raise"
 ) -> list:
-    """Run many scenarios; one :class:`~ehsa.result.Result` each, with the metrics of
-    :func:`simulate` and only the traces named in ``traces`` that the run's kind has (and
-    ``t``; none without ``traces``), at every ``every``-th row of its
-    ``solver.output_dt`` sampling and always the last step.
+    """Run many scenarios, the fixed-step servomechanism runs through the batch core:
+    those that share their signals (by content) and their blocks go to it together,
+    many runs per compiled call, in parallel over the runs; the others (the bench, the
+    event solver, sensor noise) run one by one.
 
-    ``scenarios`` holds scenarios, preset names or TOML paths. A run that cannot be made
-    (no trim, a state that becomes non-finite) raises its
-    :class:`~ehsa.errors.ScenarioError`, or with ``errors = "keep"`` takes its place in
-    the list. Servomechanism runs at a fixed step that share their signals (by
-    content) and their blocks go to the batch core, many runs per compiled call, in
-    parallel over the runs; the others (the bench, the event solver, sensor noise) run
-    one by one.
+    Parameters
+    ----------
+    scenarios : sequence of Scenario, MechanismScenario, str or pathlib.Path
+        The runs, as for :func:`simulate`.
+    traces : sequence of str, optional
+        The traces to keep (and ``t``); none by default, only the metrics.
+    every : int, optional
+        Keep every ``every``-th row of each run's ``solver.output_dt`` sampling (and
+        always the last step).
+    errors : {"raise", "keep"}, optional
+        A run that cannot be made (no trim, a state that becomes non-finite) raises
+        its :class:`~ehsa.errors.ScenarioError`, or with ``"keep"`` takes its place
+        in the list.
+
+    Returns
+    -------
+    list of Result (or of ScenarioError, with ``errors = "keep"``)
+        One per scenario, in order, with the metrics of :func:`simulate`.
     """
+
     from .result import TRACES
 
     if isinstance(scenarios, (str, Path)) or not isinstance(scenarios, Sequence):

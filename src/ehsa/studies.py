@@ -103,8 +103,25 @@ class ConvergenceRow:
 
 
 def convergence(scenario, models: Sequence[str] | None = None, levels: int = 5) -> list[ConvergenceRow]:
-    """Run each fixed-step ``model`` at ``dt, dt/2, … dt/2^(levels−1)`` against the exact
-    reference of the physics it approximates (see ``FrictionLaw.reference``)."""
+    """Each fixed-step friction model at ``dt, dt/2, … dt/2^(levels−1)`` against the
+    exact, event-located reference of the physics it approximates
+    (:attr:`ehsa.blocks.FrictionLaw.reference`).
+
+    Parameters
+    ----------
+    scenario : Scenario or MechanismScenario
+        The case; its ``solver.dt`` is the coarsest step.
+    models : sequence of str, optional
+        Friction models with a reference (default: all of them).
+    levels : int, optional
+        Step halvings, 1 to 12.
+
+    Returns
+    -------
+    list of ConvergenceRow
+        Per model and step: the step [s], the CPU time [s] and the :class:`Deviation`
+        from the reference.
+    """
     models = check_models(models or REFERENCED_MODELS)
     lacking = [m for m in models if FRICTION_LAWS[m].reference is None]
     if lacking:
@@ -137,7 +154,20 @@ class Comparison:
 
 def compare(scenario, models: Sequence[str]) -> list[Comparison]:
     """Run ``scenario`` with each friction model; time it and, where an exact reference
-    exists, measure it against that reference."""
+    exists, measure it against that reference.
+
+    Parameters
+    ----------
+    scenario : Scenario or MechanismScenario
+    models : sequence of str
+        Friction models (:data:`ehsa.blocks.FRICTION_LAWS`).
+
+    Returns
+    -------
+    list of Comparison
+        Per model: its :class:`~ehsa.result.Result`, CPU time [s] and :class:`Deviation`
+        from its reference (None where it has none).
+    """
     models = check_models(models)
     references = References(scenario)
     simulate(scenario.updated({"solver.duration": scenario.solver.dt}))  # compile first
@@ -175,9 +205,31 @@ class FrictionMap:
 
 def friction_map(scenario, amplitudes: Sequence[float], frequency: float, periods: int = 4) -> FrictionMap:
     """The friction law of ``scenario`` alone, under prescribed motion: ``periods``
-    periods of ``x = A·sin(2π·f·t)`` for each amplitude ``A`` [m] at ``frequency`` f
-    [Hz], stepped at the scenario's ``dt`` (refused up front where that would not fit
-    in memory)."""
+    periods of ``x = A·sin(2π·f·t)`` for each amplitude ``A`` at ``frequency`` f,
+    stepped at the scenario's ``dt`` (refused up front where that would not fit in
+    memory); and its steady friction–velocity curve and static band.
+
+    Parameters
+    ----------
+    scenario : Scenario or MechanismScenario
+        Its ``[friction]`` law and its step.
+    amplitudes : sequence of float
+        Loop amplitudes [m].
+    frequency : float
+        Loop frequency [Hz].
+    periods : int, optional
+        Periods stepped; the last is the loop.
+
+    Returns
+    -------
+    FrictionMap
+
+    References
+    ----------
+    .. [1] C. Canudas de Wit, H. Olsson, K. J. Åström, P. Lischinsky, "A new model for
+       control of systems with friction", IEEE Trans. Autom. Control 40 (1995) 419-425,
+       doi:10.1109/9.376053 (friction maps and hysteresis loops of the LuGre law)
+    """
     frequency = finite_positive("frequency", frequency, "Hz")
     amplitudes = [finite_positive("amplitude", a, "m") for a in amplitudes]
     steps = periods / frequency / scenario.solver.dt
@@ -231,7 +283,22 @@ class ValveCurves:
 
 
 def valve_curves(scenario, points: int = 801) -> ValveCurves:
-    """The orifice characteristic of ``scenario``'s valve beside its linear gains."""
+    """The orifice characteristic of ``scenario``'s valve beside its linear gains (the
+    paper's Fig. 4).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its ``[servovalve]`` table.
+    points : int, optional
+        Spool positions over ``±XSM``.
+
+    Returns
+    -------
+    ValveCurves
+        Blocked-load pressure [Pa] and no-load flow [m³/s] against the spool position
+        [m], orifice and linear, and the gains at null the orifice implies.
+    """
     if scenario.kind != "ehsa":
         raise ScenarioError(
             f"scenario {scenario.source!r}: the valve curves need a servomechanism "
@@ -299,11 +366,31 @@ def bode(
     measure: int = 3,
     refine: int = 8,
 ) -> Bode:
-    """Sine sweeps of the command (``offset`` = the scenario's initial command) at each
-    frequency [Hz]: the first ``settle`` seconds (at least four periods) are discarded,
-    the first harmonic of XJ over the next ``measure`` periods is fitted by least
-    squares. Where the gain falls 3 dB below its value at the lowest frequency, up to
-    ``refine`` more sweeps locate the crossing (regula falsi on log f, to 0.1 %)."""
+    """Frequency response ``XJ/Com`` of the nonlinear model from sine sweeps of the
+    command, beside the linearised model (:func:`ehsa.linear.linear_system`).
+
+    At each frequency the first ``settle`` seconds (at least four periods) are
+    discarded and the first harmonic of XJ over the next ``measure`` periods is fitted by
+    least squares. Where the gain falls 3 dB below its value at the lowest frequency, up
+    to ``refine`` more sweeps locate the crossing (regula falsi on log f, to 0.1 %).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The servomechanism; the sine is about its initial command.
+    amplitude : float
+        Command amplitude [m].
+    frequencies : sequence of float
+        Sweep frequencies [Hz], below a tenth of the step's Nyquist frequency.
+    settle, measure, refine : optional
+        Settling time [s], measured periods, refinement sweeps.
+
+    Returns
+    -------
+    Bode
+        Gains and phases [deg] at the sweep's frequencies, the linearised model drawn
+        densely, and both −3 dB bandwidths [Hz].
+    """
     from .linear import bandwidth, frequency_response, linear_system
 
     if scenario.kind != "ehsa":

@@ -387,7 +387,24 @@ def _cell(value: Any, kind: str) -> Any:
 
 
 def load_sweep(path: str | Path) -> Sweep:
-    """Read and validate a sweep file; errors name the key, the value and what is allowed."""
+    """Read and validate a sweep file (see the module for its keys).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The sweep file (TOML); a relative scenario path starts at its folder.
+
+    Returns
+    -------
+    Sweep
+        Its runs (:meth:`Sweep.parameters_of`), base scenario and table schema.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the key, the value and what is allowed; parameter keys, traces and
+        metrics checked against the scenario before any run.
+    """
     if not isinstance(path, (str, Path)):
         raise TypeError(f"load_sweep(path): expected a sweep file path, got {type(path).__name__}")
     path = Path(path)
@@ -564,21 +581,43 @@ def run_sweep(
     scheduler: str | None = None,
     timeout: float = CLUSTER_TIMEOUT,
 ) -> Path:
-    """Run every (missing) run of ``sweep`` into the folder ``out``; return the path of
-    ``out/runs.parquet``.
+    """Run every (missing) run of ``sweep`` into the folder ``out``.
 
     Chunks of ``chunk`` runs go to this process (``workers = 1``: the batch core's
     threads), to ``workers`` local processes, or to the Dask cluster whose scheduler
-    listens at ``scheduler`` (``tcp://host:port``; a cluster that does not answer or has
-    no worker for ``timeout`` seconds stops the sweep, keeping what is done); either
-    way each finished chunk is written as it arrives and ``progress`` is called with its
-    size. By default a chunk is :data:`DEFAULT_CHUNK` runs, fewer where that would leave
-    a worker (process or Dask thread) fewer than :data:`CHUNKS_PER_WORKER` chunks, or
-    hold more kept traces than :data:`TRACE_CHUNK_BYTES`.
+    listens at ``scheduler``; either way each finished chunk is written as it arrives
+    and ``progress`` is called with its size. ``out`` belongs to this sweep: a folder
+    that holds another sweep, or this one without ``resume``, or that another process
+    is writing, is refused.
 
-    ``out`` belongs to this sweep: a folder that holds another sweep, or this one
-    without ``resume``, or that another process is writing, is refused.
+    Parameters
+    ----------
+    sweep : Sweep
+        From :func:`load_sweep`.
+    out : str or pathlib.Path
+        The sweep's folder.
+    workers : int, optional
+        Local processes of one thread each; 1: this process, all cores.
+    resume : bool, optional
+        Complete the sweep already in ``out``, without recomputing a finished chunk.
+    chunk : int, optional
+        Runs per chunk; by default :data:`DEFAULT_CHUNK`, fewer to leave each worker
+        :data:`CHUNKS_PER_WORKER` chunks or to hold at most :data:`TRACE_CHUNK_BYTES` of
+        kept traces.
+    progress : callable, optional
+        Called with the size of each finished chunk.
+    scheduler : str, optional
+        A Dask scheduler, ``tcp://host:port``.
+    timeout : float, optional
+        Seconds a cluster may not answer, or have no worker, before the sweep stops
+        (keeping what is done).
+
+    Returns
+    -------
+    pathlib.Path
+        ``out/runs.parquet`` (and, with kept traces, ``out/traces.parquet`` beside it).
     """
+
     if not isinstance(sweep, Sweep):
         raise TypeError(
             f"run_sweep(sweep): expected a Sweep from ehsa.load_sweep(), got {type(sweep).__name__}"
@@ -1052,8 +1091,20 @@ def _concatenate(parts: list[Path], path: Path) -> None:
 
 
 def read_traces(out: str | Path, runs: Iterable[int] | None = None) -> dict[int, dict[str, np.ndarray]]:
-    """The kept traces of a finished sweep in ``out``: ``{run: {"t": …, name: …}}``, for
-    every successful run or only ``runs``."""
+    """The kept traces of a finished sweep.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The sweep's folder (its ``traces.parquet``).
+    runs : iterable of int, optional
+        Only these runs (default: every successful run).
+
+    Returns
+    -------
+    dict
+        ``{run: {"t": …, name: …}}``, numpy arrays in SI units.
+    """
     import pyarrow.parquet as pq
 
     path = Path(out) / "traces.parquet"

@@ -16,10 +16,9 @@ doi:10.1109/9.376053: ``dz/dt = v − σ0·|v|·z/g(v)``, ``F = σ0·z + σ1·dz
 import numpy as np
 import pytest
 
+from ehsa import friction_map, reference_scenario
 from ehsa.core import stepping as kernel
-from ehsa.scenario import reference_scenario
 from ehsa.simulation import friction_arguments
-from ehsa.studies import friction_map
 
 BENCH = reference_scenario("mechanism", {"friction.model": "lugre"})
 KIND, _, COEFFS = friction_arguments(BENCH)

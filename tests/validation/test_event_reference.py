@@ -13,7 +13,7 @@ sliding-mode (Filippov) solution (SPEC §6), slowly.
 import numpy as np
 import pytest
 
-from ehsa.studies import Deviation
+from ehsa import Deviation
 from tests.validation.test_linear_response import exact_response
 
 

@@ -125,7 +125,7 @@ def test_library_linearisation_matches_the_stepping(run, variant):
     """ehsa.linear's LTI (controller states, compressible pressure, gains at null)
     against the fixed-step model, frictionless and unsaturated (the PID follows a ramp:
     a step would kick its derivative into saturation)."""
-    from ehsa.linear import linear_system as library
+    from ehsa import linear_system as library
 
     r = run("pcomg2", {**FRICTIONLESS, **LIBRARY_VARIANTS[variant], "solver.dt": 1e-7})
     _, xj, _ = signal.lsim(library(r.scenario), np.column_stack([r.com, np.zeros_like(r.t)]), r.t)

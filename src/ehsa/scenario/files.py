@@ -13,7 +13,14 @@ def preset_text(name: str) -> str:
 
 
 def presets() -> list[str]:
-    """Names of the built-in scenarios."""
+    """Names of the built-in scenarios: the paper's six cases and the load-sensitive one,
+    and the friction bench's.
+
+    Returns
+    -------
+    list of str
+        For :func:`ehsa.load_scenario`; ``ehsa presets`` describes each.
+    """
     return sorted(
         f.name.removesuffix(".toml")
         for f in (resources.files("ehsa") / "presets").iterdir()

@@ -20,10 +20,28 @@ def load_scenario(
 ) -> Scenario | MechanismScenario:
     """Load a scenario from a preset name or a TOML file, then apply ``overrides``.
 
-    ``overrides`` maps dotted keys to values, e.g.
-    ``{"friction.model": "hyperviscous", "solver.dt": 5e-7}``.
-    Raises :class:`~ehsa.errors.ScenarioError` naming every bad key, ``TypeError``
-    for a ``source`` or ``overrides`` of the wrong type.
+    Every key a file leaves out takes the reference set's value (SPEC §7,
+    ``presets/reference.toml``; the bench's for ``kind = "mechanism"``).
+
+    Parameters
+    ----------
+    source : str or pathlib.Path
+        A preset name (:func:`presets`) or the path of a TOML scenario file.
+    overrides : mapping of str to value, optional
+        Dotted keys and their values, applied last, e.g.
+        ``{"friction.model": "hyperviscous", "solver.dt": 5e-7}``.
+
+    Returns
+    -------
+    Scenario or MechanismScenario
+        The validated scenario (immutable; :meth:`~Scenario.updated` makes changed copies).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming every bad key, its value and what is allowed.
+    TypeError
+        For a ``source`` or ``overrides`` of the wrong type.
     """
     if not isinstance(source, (str, Path)):
         raise TypeError(
@@ -37,7 +55,19 @@ def load_scenario(
 def reference_scenario(
     kind: str = "ehsa", overrides: Mapping[str, Any] | None = None
 ) -> Scenario | MechanismScenario:
-    """The reference parameter set of a scenario ``kind`` itself, with ``overrides``."""
+    """The reference parameter set of a scenario ``kind`` itself, with ``overrides``.
+
+    Parameters
+    ----------
+    kind : {"ehsa", "mechanism"}
+        The servomechanism's set (SPEC §7) or the friction bench's.
+    overrides : mapping of str to value, optional
+        Dotted keys and their values, as for :func:`load_scenario`.
+
+    Returns
+    -------
+    Scenario or MechanismScenario
+    """
     return _resolve(kind, {}, overrides, f"reference ({kind})")
 
 
