@@ -165,6 +165,8 @@ def main() -> None:
     finally:
         shutil.rmtree(out)
     help_time = wall_time([str(EHSA), "--help"], rounds)
+    show_time = wall_time([str(EHSA), "show", "pcomg2"], rounds)
+    presets_time = wall_time([str(EHSA), "presets"], rounds)
 
     ratio = compiled / in_c
     print(
@@ -186,6 +188,8 @@ def main() -> None:
     print(
         f"{'ehsa --help (target < 0.5 s)':34s} {help_time:14.3f} s  {'met' if help_time < 0.5 else 'MISSED'}"
     )
+    for label, seconds in (("ehsa show pcomg2", show_time), ("ehsa presets", presets_time)):
+        print(f"{label + ' (target < 0.3 s)':34s} {seconds:14.3f} s  {'met' if seconds < 0.3 else 'MISSED'}")
 
 
 if __name__ == "__main__":
