@@ -5,7 +5,8 @@ import pyarrow.parquet as pq
 import pytest
 
 import ehsa
-from ehsa.sweep import CHUNKS_PER_WORKER, DEFAULT_CHUNK, _chunks, finished_runs, load_sweep, run_sweep
+from ehsa.jobs import CHUNKS_PER_WORKER, DEFAULT_CHUNK, _chunks, finished_runs
+from ehsa.sweep import load_sweep, run_sweep
 
 STUDY = """
 scenario = "pcomg2"
@@ -104,7 +105,7 @@ def test_default_chunks_are_large_and_leave_every_worker_several():
 
 
 def test_chunks_keeping_long_traces_are_smaller(tmp_path):
-    from ehsa.sweep import TRACE_CHUNK_BYTES
+    from ehsa.jobs import TRACE_CHUNK_BYTES
 
     names = [n for n in ehsa.simulate("pcomg2").channels if n != "t"]  # every trace of the servo
     path = tmp_path / "long.toml"

@@ -9,6 +9,8 @@ The public API::
     ehsa.simulate_many([scenario, ...])             # many runs, in parallel
     ehsa.run_sweep(ehsa.load_sweep("sweep.toml"), "out")   # out/runs.parquet
     ehsa.bode(scenario, 1e-5, [1, 10, 100])         # and compare, convergence, friction_map…
+    ehsa.replay(scenario, "bench.csv")              # the model on a measured record
+    ehsa.identify("fit.toml")                       # parameters, intervals, diagnosis
 
 Every name below is imported on first use (numba, pydantic and matplotlib are heavy),
 so that the command line starts fast.
@@ -46,6 +48,18 @@ _LAZY = {
     "read_traces": "ehsa.sweep",
     "Sweep": "ehsa.sweep",
     "SweepTable": "ehsa.sweep",
+    "read_measurement": "ehsa.measurement",
+    "Measurement": "ehsa.measurement",
+    "replay": "ehsa.records",
+    "Replay": "ehsa.records",
+    "identify": "ehsa.identification",
+    "load_fit": "ehsa.identification",
+    "Fit": "ehsa.identification",
+    "Identification": "ehsa.identification",
+    "Estimate": "ehsa.identification",
+    "fleet": "ehsa.identification",
+    "Fleet": "ehsa.identification",
+    "identify_fleet": "ehsa.identification",
 }
 
 __all__ = ["ScenarioError", "StabilityWarning", "__version__", *_LAZY]

@@ -27,3 +27,12 @@ def key(
     README's key tables, ``ehsa keys`` and ``ehsa show``'s comments are made from it."""
     extra = {"symbol": symbol, "unit": unit, "allowed": allowed}
     return Field(description=description, json_schema_extra=extra, **constraints)
+
+
+def clause(key: str, error: Any) -> str:
+    """One pydantic error about ``key`` in a file's words."""
+    if error["type"] == "extra_forbidden":
+        return f"{key}: unknown key"
+    if error["type"] == "missing":
+        return f"{key}: missing (a required key here)"
+    return f"{key} = {error['input']!r}: {error['msg']}"

@@ -410,7 +410,8 @@ def sweep(
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from .sweep import check_options, finished_ranges, load_sweep, run_sweep
+    from .jobs import check_options, finished_ranges
+    from .sweep import load_sweep, run_sweep
 
     check_options(workers, chunk, timeout)
     plan = load_sweep(path)
@@ -502,6 +503,163 @@ def _map_axes(table, x: str | None, y: str | None) -> tuple[str, str] | None:
     return across, up
 
 
+MeasurementColumns = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--column",
+        metavar="CHANNEL=COLUMN[*SCALE]",
+        help="read a channel from another column, e.g. xj=pos_mm*1e-3 (repeatable)",
+    ),
+]
+
+
+def _columns(assignments: list[str] | None) -> dict:
+    """``--column xj=pos_mm*1e-3`` as ``{"xj": {"name": "pos_mm", "scale": 1e-3}}``."""
+    columns = {}
+    for assignment in assignments or []:
+        channel, sep, source = assignment.partition("=")
+        if not sep or not channel or not source:
+            raise ScenarioError(f"--column {assignment!r}: expected CHANNEL=COLUMN or CHANNEL=COLUMN*SCALE")
+        name, star, scale = source.rpartition("*") if "*" in source else (source, "", "")
+        try:
+            columns[channel] = {"name": name, "scale": float(scale)} if star else name
+        except ValueError:
+            raise ScenarioError(f"--column {assignment!r}: the scale {scale!r} is not a number") from None
+    return columns
+
+
+@app.command()
+def replay(
+    scenario: ScenarioArg,
+    measurement: Annotated[Path, typer.Argument(help="measured record: .csv, .parquet or .mat")],
+    set_: SetOption = None,
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("replay"),
+    column: MeasurementColumns = None,
+    command: Annotated[str, typer.Option(help="the measured channel that drives the command")] = "com",
+    load: Annotated[
+        str | None, typer.Option(help="the measured channel that is the load (default: fr, if recorded)")
+    ] = None,
+    drop_nan: Annotated[bool, typer.Option(help="drop the rows where a channel is NaN or infinite")] = False,
+) -> None:
+    """Drive a scenario with a measured record: the error of each channel, the rest
+    times and final errors side by side, a figure and the tables (OUT/replay.png,
+    OUT/errors.csv, OUT/segments.csv, OUT/model.csv)."""
+    from ._io import check_writable_folder
+    from .measurement import read_measurement
+    from .records import replay as run_replay
+    from .scenario import load_scenario
+
+    resolved = load_scenario(scenario, _overrides(set_))
+    record = read_measurement(measurement, _columns(column), drop_nan)
+    check_writable_folder(out)
+    done = run_replay(resolved, record, command=command, load=load)
+    header, rows = done.table()
+    _print_table(header, [[name, unit, _g(float(rms)), _g(float(top))] for name, unit, rms, top in rows])
+    segments = [
+        [
+            _g(s.start, 6),
+            _g(s.end, 6),
+            _g(s.measured_rest, 6),
+            _g(s.model_rest, 6),
+            _g(s.measured_final_error * 1e6),
+            _g(s.model_final_error * 1e6),
+        ]
+        for s in done.segments
+    ]
+    segment_header = [
+        "hold from [s]",
+        "to [s]",
+        "rest, measured [s]",
+        "rest, model [s]",
+        "final error, measured [µm]",
+        "final error, model [µm]",
+    ]
+    if segments:
+        typer.echo("")
+        _print_table(segment_header, segments)
+    png = out / "replay.png"
+    done.plot(png)  # first: a figure that cannot be drawn leaves no half of the outputs
+    _write_table(out / "errors.csv", done.result.scenario, header, rows)
+    _write_table(out / "segments.csv", done.result.scenario, segment_header, segments)
+    done.result.to_csv(out / "model.csv")
+    typer.echo(f"wrote {png}, {out / 'errors.csv'}, {out / 'segments.csv'} and {out / 'model.csv'}")
+
+
+@app.command()
+def identify(
+    path: Annotated[Path, typer.Argument(help="fit file (TOML)")],
+    out: Annotated[Path, typer.Option(help="output folder (it belongs to this identification)")] = Path(
+        "identified"
+    ),
+    set_: SetOption = None,
+    measurements: Annotated[
+        str | None,
+        typer.Option(
+            help='identify each record a glob matches, e.g. "records/*.csv", into OUT/identified.parquet'
+        ),
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(help="with --measurements: local processes (default: one per core)")
+    ] = None,
+    resume: Annotated[bool, typer.Option(help="with --measurements: complete an interrupted fleet")] = False,
+    scheduler: Annotated[
+        str | None, typer.Option(help="with --measurements: a Dask scheduler, tcp://host:port")
+    ] = None,
+    timeout: Annotated[
+        float, typer.Option(help="seconds a Dask cluster may not answer, or have no worker, before it stops")
+    ] = 60.0,
+) -> None:
+    """Fit a model's parameters to a measured record (OUT/fit.json, identified.toml,
+    fit.png, report.md), or to every record of a fleet (OUT/identified.parquet)."""
+    from .identification import check_folder, fleet, identify_fleet, load_fit
+    from .identification import identify as fit_record
+
+    overrides = _overrides(set_)
+    if measurements is None:
+        for name, given in (("--workers", workers), ("--resume", resume), ("--scheduler", scheduler)):
+            if given:
+                raise ScenarioError(f"{name}: only with --measurements (a fleet)")
+        from ._io import check_writable_folder
+
+        fit = load_fit(path, overrides)
+        record = fit.read()
+        check_writable_folder(out)
+        check_folder(out, fit, record)  # before the work, not after it
+        found = fit_record(fit, measurement=record)
+        rows = [
+            [
+                key,
+                _g(e.value, 6),
+                _g(e.std, 3),
+                f"[{e.ci95[0]:.6g}, {e.ci95[1]:.6g}]",
+                "yes" if e.identifiable else "no: " + e.reason,
+            ]
+            for key, e in found.parameters.items()
+        ]
+        _print_table(["parameter", "value", "std", "95 % interval", "identifiable"], rows, numbers=False)
+        typer.echo(f"χ²/N = {found.chi2_per_point:.4g}; {found.evaluations} runs in {found.wall_time:.1f} s")
+        for key, d in found.diagnosis.items():
+            verdict = "FAULT" if d["exceeded"] else "healthy"
+            typer.echo(
+                f"{key}: {verdict} ({d['direction']} {d['threshold']:g}: probability {d['probability']:.3f})"
+            )
+        if not found.converged:
+            typer.echo(f"warning: not converged: {found.message}", err=True)
+        written = found.write(out)
+        typer.echo(f"wrote {', '.join(str(p) for p in written.values())}")
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    plan = fleet(path, measurements, overrides)
+    console = Console(stderr=True)
+    columns = (TextColumn("records"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    with Progress(*columns, transient=True, console=console, disable=not console.is_terminal) as bar:
+        task = bar.add_task("fleet", total=plan.runs)
+        table = identify_fleet(plan, out, workers, resume, lambda n: bar.advance(task, n), scheduler, timeout)
+    typer.echo(f"{plan.runs} records in {table}")
+
+
 @app.command("valve-curves")
 def valve_curves(
     scenario: Annotated[str, typer.Argument(help="preset or TOML file (its [servovalve])")] = "pcomg2",
@@ -553,6 +711,7 @@ OPTION_OF_ARGUMENT = {
         "metric",
         "x",
         "y",
+        "measurements",
     )
 }
 

@@ -3,7 +3,7 @@ phase where the friction models part ways. matplotlib is imported only here."""
 
 import math
 import warnings
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -366,6 +366,95 @@ def plot_bode(bode, title: str) -> Figure:
     return figure
 
 
+#: How a channel is drawn: its factor from SI and the unit then shown.
+CHANNEL_UNITS = {
+    "com": (MM, "mm"),
+    "xj": (MM, "mm"),
+    "xs": (MM, "mm"),
+    "dxj": (MM, "mm/s"),
+    "p12": (MPA, "MPa"),
+    "p1": (MPA, "MPa"),
+    "p2": (MPA, "MPa"),
+    "qj": (6e4, "L/min"),
+    "cor": (1e3, "mA"),
+    "fr": (1.0, "N"),
+    "fatt": (1.0, "N"),
+    "ff": (1.0, "N"),
+}
+
+
+#: How a channel's error is drawn (positions in µm, the rest as the channel).
+ERROR_UNITS = {**CHANNEL_UNITS, "com": (UM, "µm"), "xj": (UM, "µm"), "xs": (UM, "µm")}
+
+
+def plot_replay(replay) -> Figure:
+    """Each compared channel, measured and modelled (left), and the model's error
+    (right), against the record's time; the command beside the position."""
+    names = list(replay.rms)
+    t = replay.record.times
+    figure = Figure(figsize=(11, 2.4 * len(names) + 0.6), layout="constrained")
+    axes = figure.subplots(len(names), 2, squeeze=False, sharex=True)
+    for (left, right), name in zip(axes, names):
+        factor, unit = CHANNEL_UNITS[name]
+        measured = replay.measurement[name]
+        left.plot(*_drawn(t, measured * factor), color="0.55", lw=2.2, label="measured")
+        left.plot(*_drawn(t, replay.model[name] * factor), color="C0", lw=1.0, label="model")
+        if name == "xj":
+            command = replay.measurement[replay.record.command]
+            left.plot(*_drawn(t, command * factor), color="C3", lw=0.8, ls="--", label="command")
+        left.set_ylabel(f"{name} [{unit}]")
+        left.legend(fontsize=7, loc="best")
+        factor, unit = ERROR_UNITS[name]
+        right.plot(*_drawn(t, (replay.model[name] - measured) * factor), color="C1", lw=0.9)
+        right.axhline(0.0, color="0.7", lw=0.6)
+        right.set_ylabel(f"model − measured [{unit}]")
+        right.set_title(
+            f"RMS {replay.rms[name] * factor:.3g} {unit}, max {replay.max_error[name] * factor:.3g} {unit}",
+            fontsize=8,
+        )
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s] from the record's start")
+    figure.suptitle(
+        f"replay of {Path(replay.measurement.path).name} ({replay.result.scenario.source})", fontsize=10
+    )
+    return figure
+
+
+def plot_identification(fit) -> Figure:
+    """Each output, measured, from the start and fitted (left), and the fitted
+    residuals in units of the stated σ with the ±2σ band (right)."""
+    names = list(fit.fit.spec.outputs)
+    record = fit.record
+    t = record.times
+    figure = Figure(figsize=(11, 2.4 * len(names) + 0.9), layout="constrained")
+    axes = figure.subplots(len(names), 2, squeeze=False, sharex=True)
+    for (left, right), name in zip(axes, names):
+        factor, unit = CHANNEL_UNITS[name]
+        sigma = fit.fit.spec.outputs[name]
+        measured = record.measurement[name]
+        fitted = record.sampled(fit.result, [name])[name]
+        left.plot(*_drawn(t, measured * factor), color="0.55", lw=2.2, label="measured")
+        if fit.start_result is not None:
+            start = record.sampled(fit.start_result, [name])[name]
+            left.plot(*_drawn(t, start * factor), color="C3", lw=0.8, ls="--", label="start")
+        left.plot(*_drawn(t, fitted * factor), color="C0", lw=1.0, label="fitted")
+        left.set_ylabel(f"{name} [{unit}]")
+        left.legend(fontsize=7, loc="best")
+        right.plot(*_drawn(t, (fitted - measured) / sigma), color="C1", lw=0.7)
+        for level in (-2.0, 2.0):
+            right.axhline(level, color="0.6", lw=0.6, ls=":")
+        right.set_ylabel(f"{name} residual [σ = {sigma:.3g}]")
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s] from the record's start")
+    values = ", ".join(
+        f"{key.rpartition('.')[2]} = {e.value:.5g} ± {e.std:.2g}{'' if e.identifiable else ' (?)'}"
+        for key, e in fit.parameters.items()
+    )
+    verdict = "converged" if fit.converged else "NOT converged"
+    figure.suptitle(f"{values}\nχ²/N = {fit.chi2_per_point:.3g}, {verdict}", fontsize=9)
+    return figure
+
+
 def axis_label(table, name: str) -> str:
     """A swept parameter's or metric's name with its unit: ``final_error [m]``."""
     from .metrics import METRICS
@@ -519,8 +608,14 @@ def figure_format(path: str | Path) -> str:
 
 def save_figure(figure: Figure, path: str | Path, provenance: str) -> Path:
     """Save ``figure`` in the format of its suffix (:data:`FIGURE_FORMATS`), whole or
-    not at all; ``provenance`` (ehsa version and the resolved scenario) goes into the
-    file's metadata and its first line into a footer below the axes."""
+    not at all (:func:`figure_writer`)."""
+    return write_atomically(path, figure_writer(figure, provenance, path))
+
+
+def figure_writer(figure: Figure, provenance: str, path: str | Path = "figure.png") -> Callable[[Path], None]:
+    """What writes ``figure`` to a temporary file in the format of ``path``'s suffix:
+    ``provenance`` (ehsa version and the resolved scenario) goes into the file's
+    metadata and its first line into a footer below the axes."""
     kind = figure_format(path)
     first = provenance.splitlines()[0]
     footer = 0.22 / figure.get_figheight()  # a 7-point line, in figure heights
@@ -535,4 +630,4 @@ def save_figure(figure: Figure, path: str | Path, provenance: str) -> Path:
         with drawable(f"the figure {str(path)!r}"):
             figure.savefig(tmp, format=kind, dpi=110, metadata=metadata)
 
-    return write_atomically(path, draw)
+    return draw

@@ -31,22 +31,14 @@ keeps any other out. Chunks of runs are written as Arrow IPC part files under
 ``DIR/parts/`` and ``DIR/trace-parts/`` (each whole or not at all) and compacted at the
 end, a part at a time, so an interrupted sweep keeps every finished chunk and ``resume``
 runs only the missing ones. Chunks run in local processes or on an existing Dask
-cluster, with the same table either way.
+cluster, with the same table either way (:mod:`ehsa.jobs` keeps the folder).
 """
 
-import contextlib
 import json
 import math
-import multiprocessing
-import os
-import shutil
-import threading
-import time
 import tomllib
 import warnings
-from collections.abc import Callable, Iterable, Iterator, Mapping
-from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -56,10 +48,15 @@ import numpy as np
 from pydantic import Field, ValidationError, model_validator
 from scipy.special import ndtr, ndtri  # the standard normal's CDF and its inverse
 
-from ._io import write_atomically, write_text_atomically
-from ._memory import require_memory, size_text
-from ._table import Table
-from .errors import ScenarioError, StabilityWarning, argument_error
+from ._memory import require_memory
+from ._table import Table, clause
+from .errors import ScenarioError, StabilityWarning
+from .jobs import (
+    CLUSTER_TIMEOUT,
+    DEFAULT_CHUNK,
+    TRACE_CHUNK_BYTES,
+    run_job,
+)
 from .metrics import INTEGER_METRICS, KIND_METRICS, METRICS
 
 
@@ -207,12 +204,29 @@ class SweepFile(Table):
         return self
 
 
+#: The file of a sweep's folder that records the sweep.
+MANIFEST = "sweep.json"
+
+
 @dataclass(frozen=True)
 class Sweep:
-    """A validated sweep: its file's contract and where relative paths start."""
+    """A validated sweep: its file's contract and where relative paths start (a
+    :class:`ehsa.jobs.Job`)."""
 
     spec: SweepFile
     folder: Path
+
+    noun = "sweep"
+    manifest_name = MANIFEST
+    table_name = "runs.parquet"
+    fewer_runs = "lower samples or the grid, or keep fewer traces"
+
+    @property
+    def keeps_traces(self) -> bool:
+        return self.spec.traces is not None
+
+    def run_chunk(self, runs: range) -> tuple[list[dict[str, Any]], Any]:
+        return _run_chunk(self, runs)
 
     @cached_property
     def grid_axes(self) -> dict[str, list]:
@@ -281,9 +295,9 @@ class Sweep:
         kept = self.spec.traces
         if not kept:
             return DEFAULT_CHUNK
-        return max(min(DEFAULT_CHUNK, TRACE_CHUNK_BYTES // self._trace_bytes_per_run()), 1)
+        return max(min(DEFAULT_CHUNK, TRACE_CHUNK_BYTES // self.trace_bytes_per_run()), 1)
 
-    def _trace_bytes_per_run(self) -> int:
+    def trace_bytes_per_run(self) -> int:
         from .simulation import trace_steps_count
 
         solver = self.base.solver
@@ -428,16 +442,16 @@ def _describe(errors: list, data: Mapping[str, Any]) -> str:
     its alternatives), each once."""
     clauses = []
     for error in errors:
-        clause = _clause_of(error, data)
-        if clause and clause not in clauses:
-            clauses.append(clause)
+        text = _clause_of(error, data)
+        if text and text not in clauses:
+            clauses.append(text)
     return "; ".join(clauses)
 
 
 def _clause_of(error: Mapping[str, Any], data: Mapping[str, Any]) -> str | None:
     loc = [str(p) for p in error["loc"]]
     if loc[:1] != ["parameters"] or len(loc) < 3:
-        return str(error["ctx"]["error"]) if error["type"] == "value_error" else _clause(".".join(loc), error)
+        return str(error["ctx"]["error"]) if error["type"] == "value_error" else clause(".".join(loc), error)
     key = loc[1]
     value = data.get("parameters", {}).get(key)
     if "." not in key:
@@ -447,7 +461,7 @@ def _clause_of(error: Mapping[str, Any], data: Mapping[str, Any]) -> str | None:
         )
     if isinstance(value, list) or not isinstance(value, Mapping):
         if isinstance(value, list):
-            return None if error["type"] != "list_type" else _clause(f"parameters.{key}", error)
+            return None if error["type"] != "list_type" else clause(f"parameters.{key}", error)
         return (
             f"parameters.{key} = {value!r}: must be a list of values (a grid axis) or a "
             'distribution table, e.g. {distribution = "normal", mean = 1.0, std = 0.1}'
@@ -462,15 +476,7 @@ def _clause_of(error: Mapping[str, Any], data: Mapping[str, Any]) -> str | None:
     if error["type"] == "value_error":
         return f"parameters.{key}: {error['ctx']['error']}"
     inner = [p for p in loc[3:] if p != kind]  # past the union's and the shape's names
-    return _clause(".".join([f"parameters.{key}", *inner]), error)
-
-
-def _clause(key: str, error: Mapping[str, Any]) -> str:
-    if error["type"] == "extra_forbidden":
-        return f"{key}: unknown key"
-    if error["type"] == "missing":
-        return f"{key}: missing (a required key here)"
-    return f"{key} = {error['input']!r}: {error['msg']}"
+    return clause(".".join([f"parameters.{key}", *inner]), error)
 
 
 # ------------------------------------------------------------------- running
@@ -533,44 +539,6 @@ def _trace_table(runs: list[int], results: list, names: list[str]):
     return pa.table(columns)
 
 
-def _one_thread() -> None:
-    """Worker processes share the cores: one numba thread each."""
-    import numba
-
-    numba.set_num_threads(1)
-
-
-def _worker_start(parent: int) -> None:
-    """A spawned worker: one numba thread, and a watch that ends it when its parent,
-    ``parent``, dies (even by ``kill -9``), rather than leaving it waiting forever."""
-    _one_thread()
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True).start()
-
-
-def _run_task(sweep: Sweep, runs: range) -> tuple[list[dict[str, Any]], Any]:
-    """A chunk as a Dask task: the cluster's threads share the cores, so the batch core
-    runs on this one alone (numba's thread count is per calling thread)."""
-    _one_thread()
-    return _run_chunk(sweep, runs)
-
-
-#: Runs per chunk at most by default: enough for the batch core's threads and for a part
-#: file to cost little beside its runs (a run of 6·10⁴ steps takes about 2 ms).
-DEFAULT_CHUNK = 256
-#: Chunks per worker at least by default, so that workers finishing early find more.
-CHUNKS_PER_WORKER = 4
-#: The kept traces a default chunk holds at most in memory [bytes].
-TRACE_CHUNK_BYTES = 256 * 2**20
-#: How long a Dask cluster may not answer, or have no worker, before the sweep stops [s].
-CLUSTER_TIMEOUT = 60.0
-
-
 def run_sweep(
     sweep: Sweep,
     out: str | Path,
@@ -588,7 +556,7 @@ def run_sweep(
     listens at ``scheduler``; either way each finished chunk is written as it arrives
     and ``progress`` is called with its size. ``out`` belongs to this sweep: a folder
     that holds another sweep, or this one without ``resume``, or that another process
-    is writing, is refused.
+    is writing, is refused (:mod:`ehsa.jobs`).
 
     Parameters
     ----------
@@ -601,9 +569,9 @@ def run_sweep(
     resume : bool, optional
         Complete the sweep already in ``out``, without recomputing a finished chunk.
     chunk : int, optional
-        Runs per chunk; by default :data:`DEFAULT_CHUNK`, fewer to leave each worker
-        :data:`CHUNKS_PER_WORKER` chunks or to hold at most :data:`TRACE_CHUNK_BYTES` of
-        kept traces.
+        Runs per chunk; by default :data:`~ehsa.jobs.DEFAULT_CHUNK`, fewer to leave each
+        worker :data:`~ehsa.jobs.CHUNKS_PER_WORKER` chunks or to hold at most
+        :data:`~ehsa.jobs.TRACE_CHUNK_BYTES` of kept traces.
     progress : callable, optional
         Called with the size of each finished chunk.
     scheduler : str, optional
@@ -617,477 +585,11 @@ def run_sweep(
     pathlib.Path
         ``out/runs.parquet`` (and, with kept traces, ``out/traces.parquet`` beside it).
     """
-
     if not isinstance(sweep, Sweep):
         raise TypeError(
             f"run_sweep(sweep): expected a Sweep from ehsa.load_sweep(), got {type(sweep).__name__}"
         )
-    check_options(workers, chunk, timeout)
-    if scheduler is not None:
-        check_scheduler(scheduler)
-    out = Path(out)
-    with _locked(out):
-        fresh = _claim(out, sweep, resume)
-        pending = _missing(sweep.runs, [] if fresh else finished_ranges(out, sweep))
-        _check_sizes(sweep, out, pending, chunk)
-        import pyarrow as pa
-
-        for rows, traces in _chunk_results(sweep, pending, chunk, workers, scheduler, timeout):
-            if fresh:  # the folder is the sweep's from its first part on
-                write_text_atomically(out / MANIFEST, json.dumps(_manifest(sweep), indent=1, default=str))
-                fresh = False
-            first = rows[0]["run"]
-            if traces is not None:  # before the rows: a finished chunk has its traces
-                _write_part(_part_path(out, first, "trace-parts"), traces)
-            _write_part(_part_path(out, first), pa.Table.from_pylist(rows, schema=sweep.schema))
-            if progress:
-                progress(len(rows))
-        return compact(out, sweep)
-
-
-def check_options(workers: int = 1, chunk: int | None = None, timeout: float = CLUSTER_TIMEOUT) -> None:
-    """Refuse :func:`run_sweep`'s options where they are not what it takes."""
-    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
-        raise argument_error("chunk", chunk, "must be a whole number ≥ 1 (runs per chunk)")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise argument_error("workers", workers, "must be a whole number ≥ 1")
-    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not 0 < timeout < math.inf:
-        raise argument_error("timeout", timeout, "must be a finite number > 0 [s]")
-
-
-# ----------------------------------------------------- the folder of a sweep
-MANIFEST = "sweep.json"
-
-
-@contextmanager
-def _locked(out: Path) -> Iterator[None]:
-    """Hold ``out/.lock`` for the block: a second writer gets a clear error, not a
-    folder of interleaved runs. The lock ends with the process, however it ends."""
-    created = not out.exists()
-    if out.exists() and not out.is_dir():
-        raise OSError(20, "Not a folder", str(out))
-    if str(out) in ("", "."):
-        raise argument_error("out", str(out), "must name the sweep's own folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        handle = open(out / ".lock", "a+")  # noqa: SIM115 (held open while the sweep writes)
-    except OSError as error:
-        raise OSError(error.errno, error.strerror, str(out)) from None
-    with handle:
-        if not _try_lock(handle):
-            handle.seek(0)
-            holder = handle.read().strip() or "another process"
-            raise ScenarioError(
-                f"out = {str(out)!r}: in use by another ehsa sweep ({holder}); "
-                "wait for it to end or choose another folder",
-                "out",
-            )
-        handle.seek(0)
-        handle.truncate()
-        handle.write(f"pid {os.getpid()}\n")
-        handle.flush()
-        try:
-            yield
-        except BaseException:
-            if created and [p.name for p in out.iterdir()] == [".lock"]:  # refused before any work
-                (out / ".lock").unlink()
-                out.rmdir()
-            raise
-
-
-def _try_lock(handle) -> bool:
-    try:
-        import fcntl
-    except ImportError:  # Windows
-        import msvcrt
-
-        try:
-            msvcrt.locking(handle.fileno(), msvcrt.LK_NBLCK, 1)
-            return True
-        except OSError:
-            return False
-    try:
-        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        return True
-    except OSError:
-        return False
-
-
-def _manifest(sweep: Sweep) -> dict[str, Any]:
-    from . import __version__
-
-    return {"ehsa_version": __version__, "sweep": sweep.resolved()}
-
-
-def _claim(out: Path, sweep: Sweep, resume: bool) -> bool:
-    """Whether ``out`` is free for this sweep (True), or is this sweep's to resume
-    (False); refuse another sweep's results, a folder of something else, or this sweep
-    again without ``resume``."""
-    manifest = out / MANIFEST
-    mine = _manifest(sweep)
-    if manifest.exists():
-        try:
-            theirs = json.loads(manifest.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as error:
-            raise ScenarioError(
-                f"out = {str(out)!r}: its {MANIFEST} is unreadable ({error}); choose another folder", "out"
-            ) from None
-        if theirs != json.loads(json.dumps(mine, default=str)):
-            raise ScenarioError(
-                f"out = {str(out)!r}: holds another sweep's results "
-                f"({_difference(theirs, mine)}); choose another folder",
-                "out",
-            )
-        if not resume:
-            raise ScenarioError(
-                f"out = {str(out)!r}: holds this sweep already; resume it or choose another folder", "out"
-            )
-        for folder in (out / "parts", out / "trace-parts"):  # a kill may leave a part being written
-            for unfinished in folder.glob(".part-*.tmp"):
-                unfinished.unlink()
-        return False
-    others = [p.name for p in out.iterdir() if p.name != ".lock"]
-    if others:
-        raise ScenarioError(
-            f"out = {str(out)!r}: not empty and not a sweep's folder (it holds "
-            f"{', '.join(sorted(others)[:3])}{'…' if len(others) > 3 else ''}); "
-            "choose an empty or new folder",
-            "out",
-        )
-    return True
-
-
-def _difference(theirs: dict, mine: dict) -> str:
-    if theirs.get("ehsa_version") != mine["ehsa_version"]:
-        return f"made by ehsa {theirs.get('ehsa_version')}, this is {mine['ehsa_version']}"
-    old, new = theirs.get("sweep", {}), json.loads(json.dumps(mine["sweep"], default=str))
-    differ = [key for key in new if old.get(key) != new[key]]
-    if "traces" in differ and old.get("traces") is None:
-        return "it kept no traces, and traces cannot be added to finished runs"
-    return f"not the same: {', '.join(differ)}"
-
-
-def _part_path(folder: Path, first: int, kind: str = "parts") -> Path:
-    return folder / kind / f"part-{first:012d}.arrow"
-
-
-def _parts(out: Path, kind: str = "parts") -> list[Path]:
-    return sorted((out / kind).glob("part-*.arrow"))
-
-
-def _write_part(path: Path, table) -> None:
-    """A chunk's table as an Arrow IPC file: several times cheaper to write and read
-    back than Parquet, which only the compacted tables need."""
-    import pyarrow.feather as feather
-
-    write_atomically(path, lambda tmp: feather.write_feather(table, tmp, compression="uncompressed"))
-
-
-def _read_part(path: Path, schema=None, columns=None):
-    """A part file's table; ``ScenarioError`` naming the file where it is damaged or
-    not of this sweep (its columns differ from ``schema``)."""
-    import pyarrow as pa
-    import pyarrow.feather as feather
-
-    try:
-        table = feather.read_table(path, columns=columns, memory_map=True)
-    except (pa.ArrowException, OSError, ValueError) as error:
-        raise ScenarioError(
-            f"part file {str(path)!r} is damaged ({' '.join(str(error).split())[:120]}); "
-            "delete it and resume to run its chunk again"
-        ) from None
-    if schema is not None and columns is None and not table.schema.equals(schema):
-        raise ScenarioError(
-            f"part file {str(path)!r} does not belong to this sweep (its columns "
-            "differ); delete it and resume to run its chunk again"
-        )
-    return table
-
-
-def finished_ranges(out: Path, sweep: Sweep | None = None) -> list[range]:
-    """The runs written in ``out``'s part files, as ascending ranges (a part holds
-    the consecutive runs of one chunk). With ``sweep``, each part is checked against
-    its schema and, where traces are kept, its trace part must be there."""
-    ranges = []
-    for part in _parts(out):
-        runs = _read_part(part, sweep.schema if sweep else None).column("run").to_numpy()
-        if not runs.size or not np.array_equal(runs, np.arange(runs[0], runs[0] + runs.size)):
-            raise ScenarioError(
-                f"part file {str(part)!r} does not hold one chunk of consecutive "
-                "runs; delete it and resume to run its chunk again"
-            )
-        if ranges and runs[0] < ranges[-1].stop:
-            raise ScenarioError(
-                f"part file {str(part)!r} repeats runs of the part before it; delete it and resume"
-            )
-        traced = _part_path(out, int(runs[0]), "trace-parts")
-        if sweep is not None and sweep.spec.traces and not traced.exists():
-            raise ScenarioError(
-                f"trace part {str(traced)!r} is missing for runs {runs[0]}–{runs[-1]}; "
-                f"delete {str(part)!r} and resume to run them again"
-            )
-        ranges.append(range(int(runs[0]), int(runs[-1]) + 1))
-    return ranges
-
-
-def finished_runs(out: str | Path) -> set[int]:
-    """The run ids already written in ``out``'s part files (for a small sweep)."""
-    return {run for block in finished_ranges(Path(out)) for run in block}
-
-
-def _missing(runs: int, done: list[range]) -> list[range]:
-    """The runs of ``range(runs)`` not in the ascending ranges ``done``."""
-    missing, start = [], 0
-    for block in done:
-        if block.start > start:
-            missing.append(range(start, block.start))
-        start = max(start, block.stop)
-    if start < runs:
-        missing.append(range(start, runs))
-    return missing
-
-
-def _check_sizes(sweep: Sweep, out: Path, pending: list[range], chunk: int | None) -> None:
-    """Refuse up front a sweep whose chunks would not fit in memory or whose tables would
-    not fit on the disk: the run table (each column's bytes, messages counted long)
-    written twice (parts, then Parquet), and the kept traces likewise."""
-    runs = sum(len(block) for block in pending)
-    per_row = 8 * len(sweep.column_types) + 200
-    per_run = per_row + (sweep._trace_bytes_per_run() if sweep.spec.traces else 0)
-    needed = 2 * runs * per_run
-    free = shutil.disk_usage(out).free
-    if needed > free:
-        raise ScenarioError(
-            f"the sweep's {runs} runs would need about {size_text(needed)} on disk in "
-            f"{str(out)!r}, more than the {size_text(free)} free; lower samples or "
-            "the grid, or keep fewer traces"
-        )
-    if sweep.spec.traces:
-        largest = min(chunk or sweep.largest_chunk, runs) or 1
-        require_memory(
-            largest * 2 * sweep._trace_bytes_per_run(),
-            f"a chunk of {largest} runs keeping traces",
-            "keep fewer traces (traces.every, traces.names) or lower chunk",
-        )
-
-
-def _chunks(
-    pending: list[range], chunk: int | None, workers: int, largest: int = DEFAULT_CHUNK
-) -> list[range]:
-    """The ascending ``pending`` ranges in chunks of ``chunk`` runs, or by default of at
-    most ``largest``, fewer to give each of ``workers`` several; a chunk never spans a
-    gap (finished runs), so that every part file holds a range of runs and the parts in
-    order hold the runs in order."""
-    if chunk is None:
-        total = sum(len(block) for block in pending)
-        balanced = total // (CHUNKS_PER_WORKER * workers) if workers > 1 else largest
-        chunk = max(min(largest, balanced), 1)
-    return [block[i : i + chunk] for block in pending for i in range(0, len(block), chunk)]
-
-
-def _chunk_results(
-    sweep: Sweep, pending: list[range], chunk: int | None, workers: int, scheduler: str | None, timeout: float
-) -> Iterable[tuple[list[dict[str, Any]], Any]]:
-    """The rows and traces of each chunk, as they finish."""
-    largest = sweep.largest_chunk
-    if scheduler:
-        yield from _on_cluster(sweep, pending, chunk, largest, scheduler, timeout)
-    elif workers <= 1:
-        yield from (_run_chunk(sweep, c) for c in _chunks(pending, chunk, 1, largest))
-    else:
-        # spawned, not forked: a fork would copy numba's running thread pool
-        spawn = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(
-            max_workers=workers, mp_context=spawn, initializer=_worker_start, initargs=(os.getpid(),)
-        ) as pool:
-            chunks = _chunks(pending, chunk, workers, largest)
-            yield from pool.map(_run_chunk, [sweep] * len(chunks), chunks)
-
-
-def _on_cluster(
-    sweep: Sweep, pending: list[range], chunk: int | None, largest: int, scheduler: str, timeout: float
-) -> Iterable[tuple[list[dict[str, Any]], Any]]:
-    """The chunks as tasks of the Dask cluster at ``scheduler``, as they finish; a
-    cluster that does not answer, loses every worker or fails a task stops the sweep
-    with one clear error within ``timeout`` seconds."""
-    try:
-        import distributed
-    except ImportError:
-        raise ScenarioError(
-            "scheduler: needs dask.distributed (pip install 'ehsa[cluster]')", "scheduler"
-        ) from None
-    restore = _quiet_loggers("distributed", "tornado")  # its failures reach the user as one line
-    try:
-        client = _connect(distributed, scheduler, timeout)
-        try:
-            yield from _tasks(distributed, client, sweep, pending, chunk, largest, scheduler, timeout)
-        except (OSError, distributed.comm.core.CommClosedError) as error:
-            raise ScenarioError(
-                f"scheduler = {scheduler!r}: the cluster stopped answering ({error}); the "
-                "finished chunks are kept (resume later)",
-                "scheduler",
-            ) from None
-        finally:
-            _close(client)
-    finally:
-        restore()
-
-
-def _tasks(distributed, client, sweep, pending, chunk, largest, scheduler, timeout):
-    """The chunks' results as the cluster's workers finish them; no worker for
-    ``timeout`` seconds stops the sweep."""
-    chunks = _chunks(pending, chunk, max(sum(client.nthreads().values()), 1), largest)
-    # each task carries the sweep (a few kB): a lost worker's tasks can run elsewhere
-    waiting = set(client.map(_run_task, [sweep] * len(chunks), chunks, pure=False))
-    idle_since = time.monotonic()
-    while waiting:
-        done, waiting = _wait_some(distributed, waiting, min(1.0, timeout))
-        for future in done:
-            yield _task_result(future, scheduler)
-        if done or _has_workers(client, timeout):
-            idle_since = time.monotonic()
-        elif time.monotonic() - idle_since > timeout:
-            raise ScenarioError(
-                f"scheduler = {scheduler!r}: the cluster has had no worker for "
-                f"{timeout:g} s; the finished chunks are kept (resume later)",
-                "scheduler",
-            )
-
-
-def check_scheduler(scheduler: str) -> None:
-    """Refuse what is not a Dask scheduler address, ``tcp://HOST:PORT`` (or ``tls://``,
-    ``ws://``, ``wss://``), before any work."""
-    scheme, sep, location = str(scheduler).partition("://")
-    host, _, port = location.rpartition(":")
-    try:
-        valid = sep and scheme in ("tcp", "tls", "ws", "wss") and host and 0 < int(port) < 65536
-    except ValueError:
-        valid = False
-    if not valid:
-        raise argument_error(
-            "scheduler",
-            scheduler,
-            "must be a Dask scheduler address, "
-            "tcp://HOST:PORT (or tls://, ws://, wss://) with a port from 1 to 65535",
-        )
-
-
-def _connect(distributed, scheduler: str, timeout: float):
-    """A client of the scheduler at ``scheduler``, or ``ScenarioError`` within
-    ``timeout`` seconds: nothing listening, or something that is not a Dask scheduler
-    (which can leave a handshake hanging, hence the watch)."""
-    check_scheduler(scheduler)
-    made: dict = {}
-
-    def connect() -> None:
-        try:
-            made["client"] = distributed.Client(scheduler, timeout=f"{timeout}s")
-        except Exception as error:  # reported below, in one line
-            made["error"] = error
-
-    thread = threading.Thread(target=connect, daemon=True)
-    thread.start()
-    thread.join(timeout)
-    if "client" in made:
-        return made["client"]
-    reason = made.get("error") or f"no answer within {timeout:g} s: not a Dask scheduler?"
-    raise ScenarioError(
-        f"scheduler = {scheduler!r}: no Dask scheduler answers ({' '.join(str(reason).split())[:160]})",
-        "scheduler",
-    )
-
-
-def _quiet_loggers(*names: str) -> Callable[[], None]:
-    """Silence the loggers ``names`` below CRITICAL; the function returned restores them."""
-    import logging
-
-    loggers = [logging.getLogger(name) for name in names]
-    levels = [logger.level for logger in loggers]
-    for logger in loggers:
-        logger.setLevel(logging.CRITICAL)
-
-    def restore() -> None:
-        for logger, level in zip(loggers, levels):
-            logger.setLevel(level)
-
-    return restore
-
-
-def _wait_some(distributed, futures: set, seconds: float) -> tuple[set, set]:
-    """The futures done within ``seconds`` (at least one, unless the time runs out);
-    a future the cluster lost or cancelled counts as done (its result says why)."""
-    try:
-        done, waiting = distributed.wait(futures, timeout=seconds, return_when="FIRST_COMPLETED")
-    except TimeoutError:
-        return set(), futures
-    except Exception:  # cancelled futures: report the first as failed
-        lost = {f for f in futures if f.cancelled() or f.status in ("error", "lost")}
-        return lost or set(list(futures)[:1]), futures - lost
-    return set(done), set(waiting)
-
-
-def _has_workers(client, timeout: float) -> bool:
-    try:
-        return bool(client.nthreads())
-    except Exception:  # an unreachable scheduler has no worker for us
-        return False
-
-
-def _task_result(future, scheduler: str):
-    """A finished chunk's rows and traces, or the error of a chunk the cluster lost."""
-    try:
-        result = future.result()
-    except ScenarioError:
-        raise
-    except Exception as error:  # a worker killed, a task lost
-        why = f"{type(error).__name__}: {' '.join(str(error).split())[:160]}"
-    else:
-        if isinstance(result, tuple):
-            return result
-        why = f"the task ended {future.status}"
-    raise ScenarioError(
-        f"scheduler = {scheduler!r}: a chunk failed on the cluster ({why}); the "
-        "finished chunks are kept (resume later)",
-        "scheduler",
-    )
-
-
-def _close(client) -> None:
-    with contextlib.suppress(Exception):  # a cluster that is gone needs no goodbye
-        client.close(timeout=5)
-
-
-def compact(out: Path, sweep: Sweep | None = None) -> Path:
-    """Gather the part files into ``runs.parquet``, sorted by run, and the trace parts
-    of finished chunks into ``traces.parquet``, one row group per chunk, a part at a
-    time (each file whole or not at all)."""
-    import pyarrow.parquet as pq
-
-    finished_ranges(out, sweep)  # every part whole, of this sweep, in order
-    parts = _parts(out)
-    schema = sweep.schema if sweep else _read_part(parts[0]).schema
-
-    def write_rows(tmp: Path) -> None:
-        with pq.ParquetWriter(tmp, schema) as writer:
-            for part in parts:
-                writer.write_table(_read_part(part, schema))
-
-    path = out / "runs.parquet"
-    write_atomically(path, write_rows)
-    if sweep is not None and sweep.spec.traces:
-        traced = [out / "trace-parts" / p.name for p in parts]
-        write_atomically(out / "traces.parquet", lambda tmp: _concatenate(traced, tmp))
-    return path
-
-
-def _concatenate(parts: list[Path], path: Path) -> None:
-    """Stream the Arrow IPC ``parts`` into one Parquet file, a part at a time."""
-    import pyarrow.parquet as pq
-
-    schema = _read_part(parts[0]).schema  # floats: dictionaries would only cost time
-    with pq.ParquetWriter(path, schema, use_dictionary=False) as writer:
-        for part in parts:
-            writer.write_table(_read_part(part, schema))
+    return run_job(sweep, Path(out), workers, resume, chunk, progress, scheduler, timeout)
 
 
 def read_traces(out: str | Path, runs: Iterable[int] | None = None) -> dict[int, dict[str, np.ndarray]]:

@@ -183,6 +183,7 @@ COEFFICIENT_KEYS = {
     "V0": "chamber_volume",
     "KS": "stop_stiffness",
     "CS": "stop_damping",
+    "BL": "transducer_play",
 }
 
 

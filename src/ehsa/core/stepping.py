@@ -135,7 +135,8 @@ class ActuatorCoeffs(NamedTuple):
     stiffness ``KA`` [N/m] (the load grows by ``KA·XJ``), end-stop position ``XJM`` [m],
     fluid bulk modulus ``BETA`` [Pa] and chamber volume ``V0`` [m³] (jack centred,
     lines included; compressible fluid), end-stop stiffness ``KS`` [N/m] and damping
-    ``CS`` [N·s/m] (elastic stops)."""
+    ``CS`` [N·s/m] (elastic stops), play ``BL`` [m] of the linkage from the jack to its
+    position transducer."""
 
     AJ: float
     MJ: float
@@ -147,6 +148,7 @@ class ActuatorCoeffs(NamedTuple):
     V0: float
     KS: float
     CS: float
+    BL: float
 
 
 class DigitalCoeffs(NamedTuple):
@@ -256,6 +258,19 @@ def controller_current(kind, err, err_prev, dxj, integral, derivative, dt, c):
     if (kind == CONTROLLER_PI or kind == CONTROLLER_PID) and (cor == u or err * u < 0.0):
         integral += dt * c.GI * err
     return cor, integral, derivative
+
+
+# ---------------------------------------------------------- position transducer
+@njit(cache=True)
+def transducer_position(xj, xf, half_play):
+    """The position the transducer reads [m] through a linkage with a play of
+    ``2·half_play`` [m] (a backlash operator): it holds at ``xf`` while the jack ``xj``
+    moves within the play and follows it at either end, ``xf = xj ∓ half_play``."""
+    if xj - xf > half_play:
+        return xj - half_play
+    if xj - xf < -half_play:
+        return xj + half_play
+    return xf
 
 
 # ---------------------------------------------------- position sensor (digital loop)
@@ -646,7 +661,8 @@ def run_steps(
     jack on a velocity reversal (SPEC §3, Eq. 5). Each step, from the state
     ``(XS[i], XJ[i], V[i])`` and the controller's:
 
-    1. ``Err = Com - XJ``; the controller sees the sensed position (delayed, noisy,
+    1. ``Err = Com - XF``, the position ``XF`` the transducer reads through the play of
+       its linkage (``XF = XJ`` without play); the controller sees it (delayed, noisy,
        quantised) at its sample instants; its held, delayed ``Cor`` goes through the
        torque motor's hysteresis and threshold; ``FR = FR_signal + KA·XJ``;
     2. ``XS[i+1]`` from the spool dynamics and the spool end stops;
@@ -671,6 +687,7 @@ def run_steps(
     AJ, MJ, CJ, CL, KA, XJM = jack.AJ, jack.MJ, jack.CJ, jack.CL, jack.KA, jack.XJM
 
     xs, dxs, xj, v, integral, p1, p2 = initial
+    xf, half_play = xj, 0.5 * jack.BL  # the transducer starts centred in the play
     z, derivative, err_prev = 0.0, 0.0, com[0] - xj
     sensed = np.full(1 if digital is None else digital.sensor_delay + 1, xj)
     outputs = np.empty(1 if digital is None else digital.delay + 1)
@@ -701,14 +718,15 @@ def run_steps(
             settled = i + 1
         peak_speed = max(peak_speed, abs(v))
 
+        xf = transducer_position(xj, xf, half_play)
         # ring buffers: write at the slot, read the oldest value, which comes next
         if digital is None:  # the ideal loop: numba prunes the other branch
             cor, integral, derivative = controller_current(
-                controller, com[i] - xj, err_prev, v, integral, derivative, dt, ctrl
+                controller, com[i] - xf, err_prev, v, integral, derivative, dt, ctrl
             )
-            err_prev = com[i] - xj
+            err_prev = com[i] - xf
         else:
-            measured, sensor_slot = sensed_position(xj, i, sensed, sensor_slot, noise, digital)
+            measured, sensor_slot = sensed_position(xf, i, sensed, sensor_slot, noise, digital)
             if countdown == 0:
                 held, integral, derivative = controller_current(
                     controller,

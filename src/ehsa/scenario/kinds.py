@@ -250,7 +250,8 @@ class Scenario(_Scenario):
     def effective(self) -> "Scenario":
         """The scenario with its degradations folded into the parameters they act on
         (and the degradation table back at 0): ``FSJ, FDJ × (1 + growth)``,
-        ``GM × (1 − loss)``, the supply ``PS × (1 − drop)``, and what the flow loss, the
+        ``GM × (1 − loss)``, the supply ``PS × (1 − drop)``, the transducer's play ``BL +
+        backlash``, and what the flow loss, the
         supply drop and the spool–sleeve leakage do to the valve, which its
         characteristic says (:meth:`~ehsa.blocks.Characteristic.degraded`)."""
         d = self.degradation
@@ -263,6 +264,7 @@ class Scenario(_Scenario):
                 "friction.dynamic_force": f.dynamic_force * (1 + d.friction_growth),
                 "servovalve.torque_motor_gain": v.torque_motor_gain * (1 - d.torque_motor_loss),
                 "servovalve.supply_pressure": v.supply_pressure * (1 - d.supply_pressure_drop),
+                "actuator.transducer_play": self.actuator.transducer_play + d.backlash,
                 **self.blocks.characteristic.degraded(v, d),
                 **{f"degradation.{key}": 0.0 for key in Degradation.model_fields},
             }
@@ -438,6 +440,8 @@ class Scenario(_Scenario):
             "sensor.noise": self.sensor.noise,
             "sensor.quantum": self.sensor.quantum,
             "sensor.delay": self.sensor.delay,
+            "actuator.transducer_play": self.actuator.transducer_play,
+            "degradation.backlash": self.degradation.backlash,
         }
         for key, value in imperfect.items():
             if value:

@@ -115,6 +115,7 @@ class Degradation(Table):
     supply_pressure_drop: float = key(
         "PS falls by this fraction; the valve's gains follow √PS", unit="-", ge=0, lt=1
     )
+    backlash: float = key("play added to the transducer's linkage (wear)", unit="m", ge=0)
 
 
 class Servovalve(Table):
@@ -180,6 +181,9 @@ class Actuator(Table):
     end_stops: EndStopsKind = key("end-stop model")
     stop_stiffness: float = key("end-stop stiffness (elastic)", "KS", "N/m", gt=0)
     stop_damping: float = key("end-stop damping (elastic)", "CS", "N·s/m", ge=0)
+    transducer_play: float = key(
+        "play of the linkage from the jack to its position transducer (backlash)", "BL", "m", ge=0
+    )
     fluid: Fluid = key("rigid fluid, or compressible chambers")
     bulk_modulus: float = key("bulk modulus (compressible)", "β", "Pa", gt=0)
     chamber_volume: float = key(
