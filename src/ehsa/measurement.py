@@ -214,7 +214,7 @@ def _finite(values: dict, found: dict, name: str, drop_nan: bool) -> dict:
         elif not finite.all():
             row = int(np.argmin(finite))
             raise ScenarioError(
-                f"{name}: column {found[channel][0]!r} ({channel}) is {column[row]!r} at row "
+                f"{name}: column {found[channel][0]!r} ({channel}) is {float(column[row])!r} at row "
                 f"{row + 1} (drop_nan = true drops such rows)"
             )
     return {channel: column[~bad] for channel, column in values.items()} if bad.any() else values
@@ -277,7 +277,9 @@ def _mat_columns(path: Path, name: str) -> dict[str, Any]:
         content = scipy.io.loadmat(path, squeeze_me=True, struct_as_record=False)
     except NotImplementedError:  # v7.3: an HDF5 file
         return _mat73_columns(path, name)
-    except (ValueError, OSError, TypeError) as error:
+    except MemoryError:
+        raise
+    except Exception as error:  # scipy's parser fails on damaged files in many ways
         raise ScenarioError(
             f"{name}: not a readable MAT file ({' '.join(str(error).split())[:160]})"
         ) from None

@@ -1,0 +1,65 @@
+"""Synthetic records for the identification tests: ehsa's own runs of a rich test profile
+(steps of both signs, a slow ramp, a load step), sampled every 0.1 ms, with seeded noise."""
+
+import numpy as np
+
+import ehsa
+from ehsa.measurement import Measurement
+
+DURATION = 0.12
+SAMPLE = 1e-4
+#: The record's times: whole multiples of the model's step (dt = 1 µs).
+TIMES = np.arange(round(DURATION / SAMPLE) + 1) * 100 * 1e-6
+
+#: The noise σ of the outputs [SI] and the fit file's [outputs] table.
+SIGMA = {"xj": 2e-7, "p12": 5e4}
+
+
+def profile(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Command [m] (+1 mm, −0.5 mm, a 30 ms ramp to +0.3 mm) and load [N] (a 5 kN step)."""
+    command = np.where(t >= 0.002, 1e-3, 0.0)
+    command = np.where(t >= 0.04, -0.5e-3, command)
+    ramp = np.clip((t - 0.07) / 0.03, 0.0, 1.0)
+    command = np.where(t >= 0.07, -0.5e-3 + 0.8e-3 * ramp, command)
+    return command, np.where(t >= 0.105, 5e3, 0.0)
+
+
+def driven(overrides: dict | None = None, preset: str = "pcomg2") -> ehsa.Scenario:
+    """The preset driven by the profile, as a tabulated command and load."""
+    command, load = profile(TIMES)
+    times = TIMES.tolist()
+    return ehsa.load_scenario(
+        preset,
+        {
+            "solver.duration": float(TIMES[-1]),
+            "solver.output_dt": 100e-6,
+            **{"command.kind": "table", "command.times": times, "command.values": command.tolist()},
+            **{"load.kind": "table", "load.times": times, "load.values": load.tolist()},
+            **(overrides or {}),
+        },
+    )
+
+
+def record(
+    truth: dict | None = None, noise: float = 0.0, seed: int = 0, preset: str = "pcomg2"
+) -> Measurement:
+    """A record of the servo with the parameters ``truth``: com, fr, and xj and p12
+    with ``noise`` times :data:`SIGMA` of white noise."""
+    result = ehsa.simulate(driven(truth, preset))
+    rng = np.random.default_rng(seed)
+    channels = {"com": result.com, "fr": result.fr}
+    for name, sigma in SIGMA.items():
+        channels[name] = result.channels[name] + noise * sigma * rng.standard_normal(result.t.size)
+    return Measurement("synthetic", result.t, channels, {name: name for name in channels})
+
+
+def fit_file(parameters: dict, method: str = "global", **tables) -> dict:
+    """A fit file's tables for the profile's records."""
+    return {
+        "scenario": "pcomg2",
+        "inputs": {"command": "com", "load": "fr"},
+        "outputs": dict(SIGMA),
+        "parameters": parameters,
+        "optimizer": {"method": method, "seed": 1},
+        **tables,
+    }

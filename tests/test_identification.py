@@ -1,0 +1,248 @@
+"""Identification on records ehsa makes itself with known parameters (tests/synthetic.py):
+recovery of the truth, honest intervals, identifiability, the verdict, the diagnosis, the
+outputs and the batch core."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import ehsa
+from tests import synthetic
+
+TRUTH = {
+    "friction.dynamic_force": 1400.0,
+    "servovalve.torque_motor_gain": 50.0,
+    "actuator.viscous_coefficient": 1000.0,
+}
+BOUNDS = {
+    "friction.dynamic_force": (300.0, 1990.0),
+    "servovalve.torque_motor_gain": (20.0, 80.0),
+    "actuator.viscous_coefficient": (200.0, 5000.0),
+}
+#: The local method's start: 10 % from the truth, each in the direction away from it.
+LOCAL_START = {
+    "friction.dynamic_force": 1.1,
+    "servovalve.torque_motor_gain": 0.9,
+    "actuator.viscous_coefficient": 1.1,
+}
+
+
+def parameters(start: dict | None = None) -> dict:
+    return {
+        key: {"min": low, "max": high, **({"start": TRUTH[key] * start[key]} if start else {})}
+        for key, (low, high) in BOUNDS.items()
+    }
+
+
+@pytest.fixture(scope="module")
+def clean():
+    return synthetic.record(TRUTH)
+
+
+def test_global_recovers_the_truth_from_the_bounds(clean):
+    found = ehsa.identify(synthetic.fit_file(parameters()), measurement=clean)
+    for key, value in TRUTH.items():
+        assert found.parameters[key].value == pytest.approx(value, rel=1e-4), key
+        assert found.parameters[key].identifiable, found.parameters[key].reason
+    assert found.converged and found.message == ""
+    assert found.chi2_per_point < 1e-6
+
+
+def test_local_recovers_the_truth_from_ten_percent_away(clean):
+    found = ehsa.identify(synthetic.fit_file(parameters(LOCAL_START), "local"), measurement=clean)
+    for key, value in TRUTH.items():
+        assert found.parameters[key].start == pytest.approx(value * LOCAL_START[key])
+        assert found.parameters[key].value == pytest.approx(value, rel=1e-4), key
+    assert found.converged
+
+
+def static_force_fit(start: float) -> dict:
+    return synthetic.fit_file(
+        {
+            "friction.static_force": {"min": 1410.0, "max": 4000.0, "start": start},
+            "servovalve.torque_motor_gain": {"min": 20.0, "max": 80.0, "start": 45.0},
+            "friction.dynamic_force": {"min": 300.0, "max": 1405.0, "start": 1300.0},
+        },
+        "local",
+    )
+
+
+STARTS = (1600.0, 2050.0, 2400.0, 3000.0)
+
+
+def test_a_stalled_local_fit_is_said_not_a_fit(clean, monkeypatch):
+    """The static force moves the breakaways by whole steps: the cost is a staircase,
+    and least squares with coarse differences (1 % of the bounds) stalls on it a little
+    away from the truth. A fit reported converged is then the truth in every parameter it
+    calls identifiable; a stall is reported as not converged, naming the Jacobian."""
+    import ehsa.identification as identification
+
+    monkeypatch.setattr(identification, "JACOBIAN_STEP", 1e-2)
+    stalls = 0
+    for start in STARTS:
+        found = ehsa.identify(static_force_fit(start), measurement=clean)
+        errors = {
+            key: abs(e.value / {**TRUTH, "friction.static_force": 2000.0}[key] - 1)
+            for key, e in found.parameters.items()
+        }
+        if found.converged:
+            assert all(errors[key] < 1e-4 for key, e in found.parameters.items() if e.identifiable), start
+        else:
+            assert "Jacobian jumps" in found.message and "global" in found.message
+            stalls += max(errors.values()) > 1e-4
+    assert stalls >= 2  # the staircase is met, and said
+
+
+def test_the_default_differences_step_below_the_staircase(clean):
+    """The Jacobian's step (10⁻⁶ of the bounds) is finer than the staircase's treads."""
+    for start in STARTS:
+        found = ehsa.identify(static_force_fit(start), measurement=clean)
+        assert found.converged, start
+        assert found.parameters["friction.static_force"].value == pytest.approx(2000.0, rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def noisy_fits():
+    """Fifty seeded records with the stated noise, each fitted locally from 5 % away."""
+    start = {key: 1.05 for key in TRUTH}
+    fit = ehsa.load_fit(synthetic.fit_file(parameters(start), "local"))
+    return [
+        ehsa.identify(fit, measurement=synthetic.record(TRUTH, noise=1.0, seed=100 + s)) for s in range(50)
+    ]
+
+
+def test_the_95_percent_interval_covers_the_truth_85_to_99_percent_of_the_time(noisy_fits):
+    inside = [
+        fit.parameters[key].ci95[0] <= value <= fit.parameters[key].ci95[1]
+        for fit in noisy_fits
+        for key, value in TRUTH.items()
+    ]
+    assert 0.85 <= np.mean(inside) <= 0.99
+    assert all(fit.converged for fit in noisy_fits)
+    assert np.mean([fit.chi2_per_point for fit in noisy_fits]) == pytest.approx(1.0, abs=0.05)
+
+
+def test_the_stated_noise_too_small_is_a_chi2_far_above_one(clean):
+    noisy = synthetic.record(TRUTH, noise=1.0, seed=7)
+    fit = synthetic.fit_file(parameters(LOCAL_START), "local", outputs={"xj": 2e-8, "p12": 5e3})
+    found = ehsa.identify(fit, measurement=noisy)
+    assert found.chi2_per_point == pytest.approx(100, rel=0.1)
+    assert not found.converged and "far above 1" in found.message
+    assert "far above 1" in found.report()
+
+
+def test_a_pair_that_acts_only_as_a_ratio_is_not_identifiable():
+    """XS∞ = GM/KFS·Cor: the torque-motor gain and the feedback spring act together."""
+    fit = synthetic.fit_file(
+        {
+            "servovalve.torque_motor_gain": {"min": 20.0, "max": 80.0, "start": 45.0},
+            "servovalve.feedback_spring": {"min": 500.0, "max": 2000.0, "start": 1000.0},
+        },
+        "local",
+    )
+    found = ehsa.identify(fit, measurement=synthetic.record(noise=1.0, seed=1))
+    for key, other in (
+        ("servovalve.torque_motor_gain", "feedback_spring"),
+        ("servovalve.feedback_spring", "torque_motor_gain"),
+    ):
+        assert not found.parameters[key].identifiable
+        assert "correlated" in found.parameters[key].reason and other in found.parameters[key].reason
+    assert abs(found.correlation[0, 1]) > 0.99
+    ratio = (
+        found.parameters["servovalve.torque_motor_gain"].value
+        / found.parameters["servovalve.feedback_spring"].value
+    )
+    assert ratio == pytest.approx(50.0 / 1000.0, rel=1e-3)  # what the record does determine
+
+
+def test_a_parameter_the_record_does_not_see_is_not_identifiable(clean):
+    """The speed-loop gain acts only with controller.kind = "p-speed"."""
+    fit = synthetic.fit_file(
+        {
+            "servovalve.torque_motor_gain": {"min": 20.0, "max": 80.0, "start": 45.0},
+            "controller.speed_gain": {"min": 0.0, "max": 0.1, "start": 0.02},
+        },
+        "local",
+    )
+    found = ehsa.identify(fit, measurement=clean)
+    blind = found.parameters["controller.speed_gain"]
+    assert not blind.identifiable and "do not depend on it" in blind.reason
+    assert found.parameters["servovalve.torque_motor_gain"].value == pytest.approx(50.0, rel=1e-6)
+
+
+def test_the_diagnosis_gives_the_probability_beyond_each_threshold():
+    faulty = synthetic.record({"degradation.torque_motor_loss": 0.2}, noise=1.0, seed=3)
+    fit = synthetic.fit_file(
+        {
+            "degradation.torque_motor_loss": {"min": 0.0, "max": 0.6, "start": 0.0},
+            "degradation.friction_growth": {"min": -0.5, "max": 1.0, "start": 0.0},
+        },
+        "local",
+        thresholds={"degradation.torque_motor_loss": 0.15, "degradation.friction_growth": {"above": 0.2}},
+    )
+    found = ehsa.identify(fit, measurement=faulty)
+    loss, growth = (
+        found.diagnosis["degradation.torque_motor_loss"],
+        found.diagnosis["degradation.friction_growth"],
+    )
+    assert loss["exceeded"] and loss["probability"] > 0.999 and loss["direction"] == "above"
+    assert not growth["exceeded"] and growth["probability"] < 0.001
+    e = found.parameters["degradation.torque_motor_loss"]
+    assert e.value == pytest.approx(0.2, abs=4 * e.std)
+    assert loss["probability"] == pytest.approx(0.5 * math.erfc(-(e.value - 0.15) / e.std / math.sqrt(2)))
+    lower = synthetic.fit_file(
+        {"servovalve.torque_motor_gain": {"min": 20.0, "max": 80.0, "start": 45.0}},
+        "local",
+        thresholds={"servovalve.torque_motor_gain": {"below": 45.0}},
+    )
+    below = ehsa.identify(lower, measurement=faulty).diagnosis["servovalve.torque_motor_gain"]
+    assert below["exceeded"] and below["direction"] == "below"  # 50·(1 − 0.2) = 40 < 45
+
+
+def test_the_outputs_and_the_identified_scenario_reproduce_the_fit(clean, tmp_path):
+    found = ehsa.identify(synthetic.fit_file(parameters(LOCAL_START), "local"), measurement=clean)
+    written = found.write(tmp_path)
+    assert set(written) == {"fit.json", "identified.toml", "command.csv", "load.csv", "fit.png", "report.md"}
+    content = json.loads((tmp_path / "fit.json").read_text())
+    for key in TRUTH:
+        entry = content["parameters"][key]
+        assert set(entry) >= {"value", "std", "ci95", "start", "min", "max", "identifiable"}
+        assert entry["ci95"][0] <= entry["value"] <= entry["ci95"][1]
+    assert set(content) >= {
+        "correlation",
+        "cost",
+        "rms",
+        "evaluations",
+        "wall_time",
+        "converged",
+        "diagnosis",
+        "ehsa_version",
+        "fit",
+    }
+    assert np.array(content["correlation"]).shape == (3, 3)
+    again = ehsa.simulate(ehsa.load_scenario(tmp_path / "identified.toml"))
+    for name in ("xj", "p12"):
+        assert np.array_equal(again.channels[name], found.result.channels[name])
+    assert (tmp_path / "fit.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "χ²/N" in (tmp_path / "report.md").read_text()
+
+
+def test_each_generation_and_each_jacobian_is_one_batch_call(clean, monkeypatch):
+    import ehsa.simulation as simulation
+
+    calls = []
+    original = simulation.simulate_many
+
+    def counting(scenarios, *args, **kwargs):
+        calls.append(len(scenarios))
+        return original(scenarios, *args, **kwargs)
+
+    monkeypatch.setattr(simulation, "simulate_many", counting)
+    fit = synthetic.fit_file(parameters(), optimizer={"method": "global", "seed": 1, "max_evaluations": 300})
+    found = ehsa.identify(fit, measurement=clean)
+    population = 8 * len(TRUTH)
+    assert calls[0] == population and calls.count(population) >= 2  # the first generations
+    assert 2 * len(TRUTH) in calls  # a Jacobian's perturbed runs
+    assert found.evaluations == sum(calls)
