@@ -110,6 +110,73 @@ def test_degradations_are_sweepable(tmp_path):
     assert all(r["status"] == "ok" for r in table)
 
 
+# ------------------------------------------------------------------- backlash
+def test_the_transducer_holds_after_a_reversal_until_the_jack_has_crossed_the_play():
+    """The backlash operator on a triangle motion (the kernel's, on purpose): after each
+    reversal the reading holds while the jack travels the play, then follows it."""
+    from ehsa.core.stepping import transducer_position
+
+    play = 1e-4
+    xj = np.r_[
+        np.linspace(0.0, 1e-3, 1001), np.linspace(1e-3, 2e-4, 801)[1:], np.linspace(2e-4, 6e-4, 401)[1:]
+    ]
+    reading, xf = [], 0.0
+    for x in xj:
+        xf = transducer_position(x, xf, 0.5 * play)
+        reading.append(xf)
+    reading = np.array(reading)
+    assert np.all(np.abs(xj - reading) <= 0.5 * play + 1e-18)
+    for turn in (1000, 1800):  # the two reversals
+        travelled = np.abs(xj[turn:] - xj[turn])
+        held = reading[turn:] == reading[turn]
+        assert np.all(held[travelled < play - 1e-12]) and not np.any(held[travelled > play + 1e-12])
+    assert reading[999] == pytest.approx(xj[999] - 0.5 * play)  # dragged behind while it moves up
+
+
+@pytest.mark.parametrize("amplitude", [1e-3, -1e-3])
+def test_backlash_leaves_the_jack_at_rest_half_the_play_from_the_command(amplitude):
+    """With a P controller and no friction the loop nulls the transducer's reading, which
+    rests at one end of the play: the jack stops BL/2 from the command (here after its
+    overshoot, from the far side), where without play it stops on it."""
+    play = 2e-5
+    ramp = {
+        "friction.model": "none",
+        "command.kind": "ramp",
+        "command.initial": 0.0,
+        "command.time": 0.0,
+        "command.duration": 0.1,
+        "command.amplitude": amplitude,
+        "solver.duration": 0.3,
+    }
+    s = ehsa.load_scenario("pcomg2", {**ramp, "degradation.backlash": play})
+    assert s.effective().actuator.transducer_play == play
+    worn, tight = ehsa.simulate(s), ehsa.simulate(ehsa.load_scenario("pcomg2", ramp))
+    assert abs(worn.xj[-1] - amplitude) == pytest.approx(0.5 * play, rel=0.02)
+    assert worn.metrics["final_error"] == pytest.approx(math.copysign(0.5 * play, amplitude), rel=0.02)
+    assert abs(tight.xj[-1] - amplitude) < 1e-9
+
+
+def test_backlash_is_sweepable_and_refused_by_the_event_solver(tmp_path):
+    import pyarrow.parquet as pq
+
+    from ehsa import load_sweep, run_sweep
+
+    path = tmp_path / "play.toml"
+    path.write_text(
+        'scenario = "pcomg2"\nmetrics = ["final_error"]\n[overrides]\n"friction.model" = "none"\n'
+        '"solver.duration" = 0.3\n"command.kind" = "ramp"\n"command.initial" = 0.0\n"command.time" = 0.0\n'
+        '"command.duration" = 0.1\n"command.amplitude" = 1e-3\n'
+        '[parameters]\n"degradation.backlash" = [0.0, 1e-5, 2e-5]\n'
+    )
+    table = pq.read_table(run_sweep(load_sweep(path), tmp_path / "out", workers=1)).to_pylist()
+    errors = [r["final_error"] for r in table]
+    assert abs(errors[0]) < 1e-9 and errors[1:] == pytest.approx([5e-6, 1e-5], rel=0.1)  # still creeping
+    with pytest.raises(
+        ehsa.ScenarioError, match=r"degradation\.backlash = 1e-05: solver\.method = 'event' needs it 0"
+    ):
+        ehsa.load_scenario("pcomg2", {"degradation.backlash": 1e-5, "solver.method": "event"})
+
+
 @pytest.mark.parametrize(
     "overrides, message",
     [

@@ -72,27 +72,59 @@ def static_force_fit(start: float) -> dict:
 STARTS = (1600.0, 2050.0, 2400.0, 3000.0)
 
 
-def test_a_stalled_local_fit_is_said_not_a_fit(clean, monkeypatch):
-    """The static force moves the breakaways by whole steps: the cost is a staircase,
-    and least squares with coarse differences (1 % of the bounds) stalls on it a little
-    away from the truth. A fit reported converged is then the truth in every parameter it
-    calls identifiable; a stall is reported as not converged, naming the Jacobian."""
+def test_coarse_differences_find_the_truth_or_say_they_did_not(clean, monkeypatch):
+    """With differences of 1 % of the bounds (coarser than the staircase of the static
+    force, whose breakaways move by whole steps), a fit reported converged is the truth
+    in every parameter it calls identifiable."""
     import ehsa.identification as identification
 
     monkeypatch.setattr(identification, "JACOBIAN_STEP", 1e-2)
-    stalls = 0
+    truth = {**TRUTH, "friction.static_force": 2000.0}
     for start in STARTS:
         found = ehsa.identify(static_force_fit(start), measurement=clean)
-        errors = {
-            key: abs(e.value / {**TRUTH, "friction.static_force": 2000.0}[key] - 1)
-            for key, e in found.parameters.items()
-        }
         if found.converged:
-            assert all(errors[key] < 1e-4 for key, e in found.parameters.items() if e.identifiable), start
+            for key, e in found.parameters.items():
+                assert not e.identifiable or e.value == pytest.approx(truth[key], rel=1e-4), (start, key)
         else:
             assert "Jacobian jumps" in found.message and "global" in found.message
-            stalls += max(errors.values()) > 1e-4
-    assert stalls >= 2  # the staircase is met, and said
+
+
+def test_a_stall_where_the_jacobian_jumps_is_reported_not_fitted(clean, monkeypatch):
+    """Least squares stopped 1 % (17 std) from the truth in the dynamic friction force,
+    where the Jacobian jumps: the probe along it finds the lower cost, and the fit says
+    so."""
+    import ehsa.identification as identification
+
+    stalled = np.array([TRUTH[key] * (1.01 if key.startswith("friction") else 1.0) for key in TRUTH])
+
+    def stop_there(objective, start, lower, upper, budget):
+        return identification._Optimum(
+            stalled, float(objective.costs(stalled[None])[0]), True, "least squares: stopped"
+        )
+
+    def jumping(objective, x, r0, lower, upper):
+        J, jumps = original(objective, x, r0, lower, upper)
+        return J, np.where(np.arange(jumps.size) == 0, 1.0, jumps)
+
+    original = identification.jacobian
+    monkeypatch.setattr(identification, "_local", stop_there)
+    monkeypatch.setattr(identification, "jacobian", jumping)
+    found = ehsa.identify(synthetic.fit_file(parameters(LOCAL_START), "local"), measurement=clean)
+    assert not found.converged
+    assert (
+        "the Jacobian jumps for friction.dynamic_force" in found.message
+        and "use method = 'global'" in found.message
+    )
+    assert found.parameters["friction.dynamic_force"].reason.startswith("its derivative jumps")
+
+
+def test_a_fit_stopped_by_its_budget_is_not_converged(clean):
+    fit = synthetic.fit_file(
+        parameters(LOCAL_START), "local", optimizer={"method": "local", "max_evaluations": 10}
+    )
+    found = ehsa.identify(fit, measurement=clean)
+    assert not found.converged and "far above 1" in found.message
+    assert found.evaluations <= 10 + 2 * len(TRUTH) + 3  # the budget, the final Jacobian and runs
 
 
 def test_the_default_differences_step_below_the_staircase(clean):

@@ -61,6 +61,9 @@ JACOBIAN_STEP = 1e-6
 #: Beyond this relative difference between the forward and backward differences, a
 #: Jacobian column jumps (the cost is a staircase there).
 JUMP_LIMIT = 0.5
+#: Where the Jacobian jumps, the local method probes the cost this far from its
+#: optimum along the parameter (fractions of the bounds, both ways).
+PROBE_STEPS = (1e-4, 1e-3, 1e-2, 3e-2)
 #: χ²/N above this: the model does not follow the record, or the minimum is false.
 CHI2_LIMIT = 2.0
 #: A parameter is not identifiable above this std relative to its value (or, near 0,
@@ -116,6 +119,9 @@ class Inputs(Table):
 
 
 class Optimizer(Table):
+    """The method, the global method's seed, and the most runs the optimizer makes (the
+    final Jacobian and the reported runs come on top)."""
+
     method: Literal["global", "local"] = "global"
     seed: int = Field(default=0, ge=0, lt=2**63)
     max_evaluations: int = Field(default=20000, ge=1)
@@ -505,7 +511,7 @@ def _local(
             xtol=1e-12,
             ftol=1e-12,
             gtol=1e-12,
-            max_nfev=max(budget // (2 * p + 1), 2),
+            max_nfev=max(budget // (2 * p + 1), 1),
         )
     except ValueError as error:  # a start the runs cannot follow
         return _Optimum(start, FAILED_COST, False, f"least squares failed ({error})")
@@ -534,12 +540,34 @@ def jacobian(
     J = ((R[:p] - R[p:]) / (ahead - behind)[:, None]).T
     jumps = np.zeros(p)
     for k in range(p):
-        if ahead[k] > x[k] and behind[k] < x[k]:
+        if ahead[k] - x[k] >= 0.5 * steps[k] and x[k] - behind[k] >= 0.5 * steps[k]:
             forward = (R[k] - r0) / (ahead[k] - x[k])
             backward = (r0 - R[p + k]) / (x[k] - behind[k])
             size = max(np.linalg.norm(forward), np.linalg.norm(backward))
             jumps[k] = np.linalg.norm(forward - backward) / size if size > 0 else 0.0
     return J, jumps
+
+
+def probe(
+    objective: Objective, x: np.ndarray, cost: float, jumping: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> tuple[int, float, float] | None:
+    """Where least squares stopped on a jumping Jacobian, the cost along each jumping
+    parameter at :data:`PROBE_STEPS` of its bounds either way (one batch-core call): the
+    parameter, value and cost of a point lower by more than 1 in χ² (significant at the
+    stated noise: a stall), or None."""
+    points = []
+    for k in jumping:
+        for step in PROBE_STEPS:
+            for sign in (-1.0, 1.0):
+                point = x.copy()
+                point[k] = np.clip(x[k] + sign * step * (upper[k] - lower[k]), lower[k], upper[k])
+                points.append((k, point))
+    costs = objective.costs(np.array([point for _, point in points]))
+    best = int(np.argmin(costs))
+    if costs[best] < cost - 1.0:
+        k, point = points[best]
+        return int(k), float(point[k]), float(costs[best])
+    return None
 
 
 # ---------------------------------------------------------------- uncertainty
@@ -890,11 +918,14 @@ def identify(
             "parameters, or the minimum is false"
         )
     if spec.optimizer.method == "local" and np.any(jumps > JUMP_LIMIT):
-        jumping = ", ".join(k for k, j in zip(fit.keys, jumps) if j > JUMP_LIMIT)
-        problems.append(
-            f"the Jacobian jumps for {jumping} (a staircase cost: friction events move by whole "
-            "steps); least squares can stall there, use method = 'global'"
-        )
+        stalled = probe(objective, optimum.x, cost, np.flatnonzero(jumps > JUMP_LIMIT), lower, upper)
+        if stalled is not None:
+            key, value, lower_cost = fit.keys[stalled[0]], stalled[1], stalled[2]
+            problems.append(
+                f"the Jacobian jumps for {key} (a staircase cost: friction events move by whole "
+                f"steps) and least squares stalled there: {key} = {value:.6g} has χ² = "
+                f"{lower_cost:.6g}, below the {cost:.6g} found; use method = 'global'"
+            )
     scenario = objective.scenario(optimum.x)
     fitted, started = objective.results(np.array([optimum.x, start]))
     residual = {name: record.sampled(fitted, [name])[name] - measurement[name] for name in spec.outputs}
