@@ -33,8 +33,12 @@ def driven(overrides: dict | None = None, preset: str = "pcomg2") -> ehsa.Scenar
         {
             "solver.duration": float(TIMES[-1]),
             "solver.output_dt": 100e-6,
-            **{"command.kind": "table", "command.times": times, "command.values": command.tolist()},
-            **{"load.kind": "table", "load.times": times, "load.values": load.tolist()},
+            "command.kind": "table",
+            "command.times": times,
+            "command.values": command.tolist(),
+            "load.kind": "table",
+            "load.times": times,
+            "load.values": load.tolist(),
             **(overrides or {}),
         },
     )

@@ -138,7 +138,7 @@ def test_the_default_differences_step_below_the_staircase(clean):
 @pytest.fixture(scope="module")
 def noisy_fits():
     """Fifty seeded records with the stated noise, each fitted locally from 5 % away."""
-    start = {key: 1.05 for key in TRUTH}
+    start = dict.fromkeys(TRUTH, 1.05)
     fit = ehsa.load_fit(synthetic.fit_file(parameters(start), "local"))
     return [
         ehsa.identify(fit, measurement=synthetic.record(TRUTH, noise=1.0, seed=100 + s)) for s in range(50)

@@ -549,7 +549,12 @@ def jacobian(
 
 
 def probe(
-    objective: Objective, x: np.ndarray, cost: float, jumping: np.ndarray, lower: np.ndarray, upper: np.ndarray
+    objective: Objective,
+    x: np.ndarray,
+    cost: float,
+    jumping: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
 ) -> tuple[int, float, float] | None:
     """Where least squares stopped on a jumping Jacobian, the cost along each jumping
     parameter at :data:`PROBE_STEPS` of its bounds either way (one batch-core call): the
