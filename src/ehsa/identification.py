@@ -508,9 +508,9 @@ def _local(
             bounds=(lower, upper),
             x_scale=upper - lower,
             method="trf",
-            xtol=1e-12,
-            ftol=1e-12,
-            gtol=1e-12,
+            xtol=1e-10,
+            ftol=1e-10,
+            gtol=1e-10,
             max_nfev=max(budget // (2 * p + 1), 1),
         )
     except ValueError as error:  # a start the runs cannot follow
