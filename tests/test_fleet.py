@@ -185,3 +185,20 @@ def test_fleet_options_need_a_fleet(fleet_files, tmp_path):
         and "--measurements = " in nothing.stderr
         and "no file matches" in nothing.stderr
     )
+
+
+def test_the_worked_example_finds_what_made_its_record(tmp_path):
+    """examples/identify/: the record of make_record.py's servo, in the bench's units."""
+    example = Path(__file__).resolve().parents[1] / "examples" / "identify"
+    found = ehsa.identify(example / "fit.toml")
+    truth = {
+        "friction.dynamic_force": 1650.0,
+        "degradation.torque_motor_loss": 0.12,
+        "actuator.viscous_coefficient": 1000.0,
+    }
+    for key, value in truth.items():
+        low, high = found.parameters[key].ci95
+        assert low <= value <= high and found.parameters[key].identifiable, key
+    assert found.converged and found.chi2_per_point == pytest.approx(1.0, abs=0.1)
+    assert found.diagnosis["degradation.torque_motor_loss"]["exceeded"]
+    assert not found.diagnosis["friction.dynamic_force"]["exceeded"]
