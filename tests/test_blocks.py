@@ -30,18 +30,25 @@ LINEAR, INCOMPRESSIBLE = kernel.VALVE_LINEAR, kernel.FLUID_INCOMPRESSIBLE
 #: Each family's dispatching kernel functions, called with a family id.
 DISPATCHERS = {
     "controller": {
-        "controller_current": lambda k: kernel.controller_current(k, 1e-5, 0.0, 0.0, 0.0, 0.0, 1e-6, CTRL)
+        "controller_current": lambda k: kernel.controller_current(k, 1e-5, 0.0, 0.0, 0.0, 0.0, 1e-6, CTRL),
+        "controller_law": lambda k: kernel.controller_law(k, 1e-5, 0.0, 0.0, 0.0, CTRL),
     },
-    "spool": {"spool_position": lambda k: kernel.spool_position(k, 0.0, 0.0, 1e-3, 1e-6, VALVE)},
+    "spool": {
+        "spool_position": lambda k: kernel.spool_position(k, 0.0, 0.0, 1e-3, 1e-6, VALVE),
+        "spool_rates": lambda k: kernel.spool_rates(k, 0.0, 0.0, 1e-3, VALVE),
+    },
     "characteristic": {
         "differential_pressure": lambda k: kernel.differential_pressure(k, 1e-5, 0.0, 1e-3, 0.0, VALVE),
         "chamber_flows": lambda k: kernel.chamber_flows(k, 1e-5, 1.1e7, 1e7, VALVE),
+        "valve_damping_rate": lambda k: kernel.valve_damping_rate(INCOMPRESSIBLE, k, 1e-5, 1e6, VALVE, JACK),
     },
     "fluid": {
         "load_pressure": lambda k: kernel.load_pressure(k, LINEAR, 1e-5, 0.0, 1.1e7, 1e7, 1e-3, 0.0, VALVE),
+        "valve_damping_rate": lambda k: kernel.valve_damping_rate(k, LINEAR, 1e-5, 1e6, VALVE, JACK),
         "chamber_pressures": lambda k: kernel.chamber_pressures(
             k, 1.1e7, 1e7, 1e-6, 1e-6, 1e6, 0.0, 0.0, 1e-6, JACK, VALVE
         ),
+        "chamber_rates": lambda k: kernel.chamber_rates(k, 1e-6, 1e-6, 1e6, 0.0, 0.0, JACK),
     },
     "stops": {
         "stop_contact": lambda k: kernel.stop_contact(k, 0.0, 0.0, 10.0, JACK),
@@ -124,7 +131,8 @@ def test_the_named_kernel_arguments_are_the_kernels_parameters():
     assert steps[-len(BlockArguments._fields) :] == list(BlockArguments._fields)
     assert set(SHARED_BLOCKS) | set(PER_RUN_BLOCKS) | {"noise"} == set(BlockArguments._fields)
     batch = list(inspect.signature(kernel.run_batch.py_func).parameters)
-    assert batch == [*steps[:5], "channels", *(BATCH_NAMES.get(n, n) for n in BlockArguments._fields)]
+    leading = len(steps) - len(BlockArguments._fields)  # the signals, the grid, the sampling
+    assert batch == [*steps[:leading], "channels", *(BATCH_NAMES.get(n, n) for n in BlockArguments._fields)]
 
 
 @pytest.mark.parametrize(

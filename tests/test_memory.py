@@ -29,8 +29,10 @@ def test_require_memory_names_the_size_and_the_remedy():
     "overrides, remedy",
     [
         ({"solver.duration": 1000.0, "solver.output_dt": 1e-6}, "lower solver.output_dt"),
-        ({"solver.duration": 1e5, "solver.output_dt": 1e5}, "lower solver.duration"),
-        ({"solver.duration": 1e5, "solver.output_dt": 1e5, "sensor.noise": 1e-7}, "lower solver.duration"),
+        (
+            {"solver.duration": 1000.0, "solver.output_dt": 1e-6, "sensor.noise": 1e-7},
+            "lower solver.output_dt",
+        ),
     ],
 )
 def test_a_run_that_would_not_fit_is_refused_up_front(overrides, remedy):
@@ -42,6 +44,36 @@ def test_a_run_that_would_not_fit_is_refused_up_front(overrides, remedy):
         ehsa.simulate(scenario)
     with pytest.raises(ehsa.ScenarioError, match=rf"would need .* of memory.*; {remedy}"):
         ehsa.simulate_many([scenario, scenario], traces=["xj"])
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [{}, {"sensor.noise": 1e-7}, {"load.kind": "table", "load.times": [0.0, 1.0], "load.values": [0.0, 1.0]}],
+)
+def test_the_memory_a_run_needs_is_its_kept_traces_not_its_steps(extra):
+    from ehsa.simulation import run_memory
+
+    short = ehsa.load_scenario("pcomg2", {"solver.duration": 1.0, "solver.output_dt": 0.5, **extra})
+    long = ehsa.load_scenario("pcomg2", {"solver.duration": 1e5, "solver.output_dt": 5e4, **extra})
+    assert run_memory(long)[0] == run_memory(short)[0] < 2**20
+
+
+PEAK_MEMORY = """
+import resource, sys, ehsa
+scenario = ehsa.load_scenario("pcomg2", {"solver.duration": float(sys.argv[1]), "solver.output_dt": 1e-2})
+ehsa.simulate(scenario.updated({"solver.duration": 1e-3}))  # the core compiled or loaded
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+ehsa.simulate(scenario)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before)
+"""
+
+
+def test_a_long_run_allocates_no_per_step_arrays():
+    # 2·10⁷ steps: the signals sampled into arrays alone would be 320 MB
+    grown_kib = subprocess.run(
+        [sys.executable, "-c", PEAK_MEMORY, "20.0"], capture_output=True, text=True, check=True, timeout=600
+    ).stdout
+    assert int(grown_kib) < 16 * 1024
 
 
 def test_a_bench_run_that_would_not_fit_is_refused_up_front():

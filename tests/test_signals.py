@@ -302,3 +302,33 @@ def test_runs_group_by_the_tables_content_not_by_its_file(tmp_path):
     for scenario, result in zip((before, after), batch):
         assert np.array_equal(result.xj, ehsa.simulate(scenario).xj)
     assert not np.array_equal(batch[0].xj, batch[1].xj)
+
+
+EVALUATED_SHAPES = [
+    {"kind": "step", "initial": 1.0, "amplitude": 3.0, "time": 0.0013},
+    {"kind": "ramp", "initial": 1.0, "amplitude": 3.0, "time": 0.001, "duration": 0.002},
+    {"kind": "sine", "offset": 0.1, "amplitude": 2.0, "frequency": 50.0, "phase": 0.3, "time": 0.0005},
+    {"kind": "chirp", "offset": 0.1, "amplitude": 2.0, "start_frequency": 5.0, "end_frequency": 300.0,
+     "duration": 0.003, "time": 0.0005},
+    {"kind": "square", "offset": 0.1, "amplitude": 2.0, "frequency": 700.0, "duty": 0.3, "time": 0.0002},
+    {"kind": "table", "times": [0.0003, 0.001, 0.0021, 0.003], "values": [1.0, 5.0, -2.0, 4.0]},
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("shape", EVALUATED_SHAPES, ids=[s["kind"] for s in EVALUATED_SHAPES])
+@pytest.mark.parametrize("steps, dt, method", [(4000, 1e-6, "fixed-step"), (37, 1.1e-4, "trapezoidal")])
+def test_the_loops_evaluate_each_signal_as_its_sampling_does(shape, steps, dt, method):
+    """The compiled loops evaluate the signals step by step (no array of every step);
+    their values are the sampled ones, bit for bit, as the command trace shows."""
+    from pydantic import TypeAdapter
+
+    from ehsa.signals import Signal
+
+    signal = TypeAdapter(Signal).validate_python(shape)
+    overrides = {f"command.{key}": value for key, value in shape.items()}
+    scenario = ehsa.load_scenario(
+        "pcomg2",
+        {**overrides, "solver.dt": dt, "solver.duration": steps * dt, "solver.output_dt": dt, "solver.method": method},
+    )
+    result = ehsa.simulate(scenario)
+    assert np.array_equal(result.com, signal.sample(scenario.solver.steps, dt))

@@ -190,7 +190,8 @@ def convergence(
     levels: Annotated[int, typer.Option(help="step halvings, from solver.dt down")] = 5,
     out: OutOption = Path("results"),
 ) -> None:
-    """Fixed-step models at a ladder of dt against the event-located exact reference."""
+    """Fixed-step models at a ladder of dt against the event-located exact reference,
+    by the reference stepping and the second-order trapezoidal method."""
     from ._io import check_writable_folder
     from .plotting import plot_convergence, save_figure
     from .result import provenance
@@ -207,6 +208,7 @@ def convergence(
         "rest_time error [s]",
         "final error [m]",
         "CPU [s]",
+        "method",
     ]
     table = [
         [
@@ -216,6 +218,7 @@ def convergence(
             _g(r.deviation.rest_time),
             _g(r.deviation.final),
             f"{r.cpu_time:.3g}",
+            r.method,
         ]
         for r in rows
     ]

@@ -1,6 +1,8 @@
 """The compiled core's block ids and coefficient tuples of a scenario: each record's
 id (:mod:`ehsa.blocks` names it), each family's coefficients from its table."""
 
+import numpy as np
+
 from .blocks import Block, actuator, control, friction, servovalve
 from .core import stepping as kernel
 
@@ -26,6 +28,38 @@ def actuator_coefficients(jack) -> kernel.ActuatorCoeffs:
 
 
 def friction_arguments(scenario) -> tuple[int, bool, kernel.FrictionCoeffs]:
-    """The friction law's kernel id, its stop-on-reversal flag and its coefficients."""
+    """The friction law's kernel id, its stop-on-reversal flag and its coefficients;
+    for ``solver.method = "trapezoidal"``, those of its event form (the exact
+    reference's): no friction, or stick-slip with the thresholds its record names,
+    load-sensitive where it is."""
     law = scenario.blocks.friction
-    return kernel_id(law), law.stops_on_reversal, kernel.FrictionCoeffs(**friction.coefficients(scenario))
+    coefficients = friction.coefficients(scenario)
+    if scenario.solver.method != "trapezoidal":
+        return kernel_id(law), law.stops_on_reversal, kernel.FrictionCoeffs(**coefficients)
+    if law.event_thresholds is None:
+        return kernel.FRICTION_NONE, False, kernel.FrictionCoeffs(**coefficients)
+    static, dynamic = (getattr(scenario.friction, key) for key in law.event_thresholds)
+    form = kernel.FRICTION_LOAD_SENSITIVE if law.load_sensitive else kernel.FRICTION_STICK_SLIP
+    return form, True, kernel.FrictionCoeffs(**{**coefficients, "FSJ": static, "FDJ": dynamic})
+
+
+_NO_SAMPLES = np.empty(0)
+
+
+def signal_coefficients(signal, steps: int, dt: float) -> kernel.SignalCoeffs:
+    """The kernel's form of a command, load or force signal on the grid ``i·dt``,
+    ``i = 0 … steps``: the shape's id and numbers (a table's samples as arrays)."""
+    shape = {"kind": getattr(kernel, f"SIGNAL_{signal.kind.upper()}")}
+    fields = kernel.SignalCoeffs._fields
+    values = {name: 0.0 for name in fields if name not in ("kind", "switch_step", "times", "values")}
+    values.update(switch_step=0, times=_NO_SAMPLES, values=_NO_SAMPLES)
+    if signal.kind == "table":
+        times, samples = signal.data()
+        values.update(times=times, values=samples)
+    else:
+        own = signal.model_dump()
+        renamed = {"initial": "offset", "time": "start", "start_frequency": "frequency"}
+        values.update({renamed.get(k, k): float(v) for k, v in own.items() if k != "kind"})
+    if signal.kind == "step":
+        values["switch_step"] = round(min(signal.time / dt, steps + 1))
+    return kernel.SignalCoeffs(**shape, **values)

@@ -241,24 +241,26 @@ def _bench_comparison(row, results) -> None:
 
 def plot_convergence(rows, title: str) -> Figure:
     """Errors against the exact reference versus the step and versus CPU time, per
-    model (log-log), with a first-order guide."""
+    model and method (log-log), with first- and second-order guides."""
     figure = Figure(figsize=(14, 4.5), layout="constrained")
     axes = figure.subplots(1, 3)
-    models = list(dict.fromkeys(r.model for r in rows))
-    for model in models:
-        mine = [r for r in rows if r.model == model]
+    for model, method in dict.fromkeys((r.model, r.method) for r in rows):
+        mine = [r for r in rows if (r.model, r.method) == (model, method)]
         dt = np.array([r.dt for r in mine])
         position = np.array([r.deviation.position for r in mine])
         rest = np.array(
             [np.nan if r.deviation.rest_time in (None, np.inf) else r.deviation.rest_time for r in mine]
         )
         cpu = np.array([r.cpu_time for r in mine])
-        (line,) = axes[0].loglog(dt, position, "o-", label=model)
-        axes[1].loglog(dt, rest, "o-", color=line.get_color(), label=model)
-        axes[2].loglog(np.maximum(cpu, 1e-6), position, "o-", color=line.get_color(), label=model)
+        label, style = f"{model}, {method}", "o-" if method == "fixed-step" else "s--"
+        (line,) = axes[0].loglog(dt, position, style, label=label)
+        axes[1].loglog(dt, rest, style, color=line.get_color(), label=label)
+        axes[2].loglog(np.maximum(cpu, 1e-6), position, style, color=line.get_color(), label=label)
     dt_all = np.array(sorted({r.dt for r in rows}))
-    best = min(r.deviation.position for r in rows if r.dt == dt_all[0])
-    axes[0].loglog(dt_all, best * dt_all / dt_all[0], "k:", label="first order")
+    worst = max(r.deviation.position for r in rows if r.dt == dt_all[-1])
+    for order, style in ((1, "k:"), (2, "k-.")):
+        guide = worst * (dt_all / dt_all[-1]) ** order
+        axes[0].loglog(dt_all, guide, style, label=("first" if order == 1 else "second") + " order")
     axes[2].xaxis.set_minor_formatter(NullFormatter())
     axes[0].set_xlabel("dt [s]")
     axes[0].set_ylabel("max |position − reference| [m]")

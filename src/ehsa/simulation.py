@@ -18,6 +18,7 @@ from .coefficients import (
     friction_arguments,
     kernel_id,
     servovalve_coefficients,
+    signal_coefficients,
 )
 from .core import stepping as kernel
 from .errors import ScenarioError, StabilityWarning, argument_error
@@ -73,7 +74,7 @@ def simulate(scenario: Scenario | MechanismScenario | str | Path) -> Result:
         return Result.from_traces(
             scenario, kernel.MECHANISM_CHANNELS, traces, mechanism_metrics(scenario, summary, traces)
         )
-    traces, summary = kernel.run_steps(**servo_arguments(acting))
+    traces, summary = kernel.call_specialised(kernel.run_steps, servo_arguments(acting))
     check_finite(scenario, summary[kernel.SERVO_SUMMARY.index("diverged_step")])
     return Result.from_traces(scenario, servo_channels(scenario), traces, servo_metrics(scenario, summary))
 
@@ -168,20 +169,19 @@ def run_memory(
     scenario: _Scenario, runs: int = 1, kept_rows: int | None = None, kept_channels: int | None = None
 ) -> tuple[int, str, str]:
     """The bytes ``runs`` fixed-step runs of ``scenario`` would hold at once, what
-    they are and the key to change: the per-step inputs and delay lines, the traces
-    (``kept_rows`` of ``kept_channels`` each; by default every output row and channel)
-    and their copies in the results."""
+    they are and the key to change: the delay lines, the traces (``kept_rows`` of
+    ``kept_channels`` each; by default every output row and channel) and their copies
+    in the results; the signals are evaluated step by step, so the steps themselves
+    cost no memory."""
     solver = scenario.solver
     steps = solver.steps
     channels = len(kernel.TRACE_CHANNELS if scenario.kind == "ehsa" else kernel.MECHANISM_CHANNELS)
     rows = trace_steps_count(steps, solver.output_every) if kept_rows is None else kept_rows
     kept = channels if kept_channels is None else kept_channels
     parts = {
-        "solver.duration (or a coarser solver.dt)": 8 * (steps + 1) * (2 if scenario.kind == "ehsa" else 1),
         "solver.output_dt (a coarser trace sampling)": 8 * rows * runs * (channels + 2 * kept + 1),
     }
     if scenario.kind == "ehsa":
-        parts["sensor.noise (noise needs one draw a step)"] = 8 * (steps + 1) if scenario.sensor.noise else 0
         parts["controller.delay or sensor.delay"] = 8 * (
             scenario.steps_of("controller.delay") + scenario.steps_of("sensor.delay") + 2
         )
@@ -255,7 +255,7 @@ def simulate_many(
     for index, scenario in enumerate(scenarios):
         try:
             acting = scenario.effective()
-            if scenario.kind != "ehsa" or scenario.solver.method != "fixed-step" or acting.sensor.noise:
+            if scenario.kind != "ehsa" or scenario.solver.method == "event" or acting.sensor.noise:
                 results[index] = _decimated(simulate(scenario), traces, every)
                 continue
             _warn_if_chattering(acting)
@@ -299,15 +299,17 @@ def _run_group(scenarios, members, traces, every, results, fail) -> None:
         BATCH_NAMES[name]: np.array([getattr(blocks, name) for *_, blocks in members], dtype=float)
         for name in PER_RUN_BLOCKS
     }
-    summaries, kept_traces = kernel.run_batch(
-        com=acting.command.sample(solver.steps, solver.dt),
-        fr=acting.load.sample(solver.steps, solver.dt),
-        dt=solver.dt,
-        every=stride,
-        settling_band=metrics.SETTLING_BAND,
-        channels=channels,
-        **{name: value for name, value in first._asdict().items() if name not in PER_RUN_BLOCKS},
-        **per_run,
+    summaries, kept_traces = kernel.call_specialised(
+        kernel.run_batch,
+        {
+            **signal_arguments(acting),
+            "dt": solver.dt,
+            "every": stride,
+            "settling_band": metrics.SETTLING_BAND,
+            "channels": channels,
+            **{name: value for name, value in first._asdict().items() if name not in PER_RUN_BLOCKS},
+            **per_run,
+        },
     )
     diverged = kernel.SERVO_SUMMARY.index("diverged_step")
     for k, (index, *_) in enumerate(members):
@@ -337,13 +339,15 @@ def _decimated(result: Result, traces: Sequence[str], every: int) -> Result:
 # ------------------------------------------------------- kernel arguments
 class BlockArguments(NamedTuple):
     """The arguments of :func:`ehsa.core.stepping.run_steps` after the signals, the step,
-    the sampling and the settling band, by name: each block's kernel id and
-    coefficients, the digital loop, the sensor noise and the initial state."""
+    the sampling and the settling band, by name: the stepping method, each block's
+    kernel id and coefficients, the digital loop, the sensor noise and the initial
+    state."""
 
+    method: int
     controller: int
     ctrl: kernel.ControllerCoeffs
     digital: kernel.DigitalCoeffs | None
-    noise: np.ndarray
+    noise: kernel.SensorNoise
     spool: int
     characteristic: int
     valve: kernel.ServovalveCoeffs
@@ -357,9 +361,10 @@ class BlockArguments(NamedTuple):
 
 
 #: What the runs of one batch-core call share (the kernel ids and the digital loop; the
-#: sensor noise is empty for all of them), and what each run has its own row of, with
+#: sensor noise is zero for all of them), and what each run has its own row of, with
 #: the names :func:`ehsa.core.stepping.run_batch` takes those rows by.
 SHARED_BLOCKS = (
+    "method",
     "controller",
     "digital",
     "spool",
@@ -371,6 +376,10 @@ SHARED_BLOCKS = (
 )
 PER_RUN_BLOCKS = ("ctrl", "valve", "fric", "jack", "initial")
 BATCH_NAMES = {"ctrl": "ctrls", "valve": "valves", "fric": "frics", "jack": "jacks", "initial": "initials"}
+
+
+#: The kernel ids of the fixed-step methods.
+METHODS = {"fixed-step": kernel.METHOD_REFERENCE, "trapezoidal": kernel.METHOD_TRAPEZOIDAL}
 
 
 def kernel_call(scenario: _Scenario) -> tuple:
@@ -386,12 +395,21 @@ def servo_arguments(scenario: Scenario) -> dict:
     the signals sampled on the grid, the step, the sampling and the blocks."""
     solver = scenario.solver
     return {
-        "com": scenario.command.sample(solver.steps, solver.dt),
-        "fr": scenario.load.sample(solver.steps, solver.dt),
+        **signal_arguments(scenario),
         "dt": solver.dt,
         "every": solver.output_every,
         "settling_band": metrics.SETTLING_BAND,
         **block_arguments(scenario)._asdict(),
+    }
+
+
+def signal_arguments(scenario: Scenario) -> dict:
+    """The command, the load signal and the steps of ``scenario``, as the loops take them."""
+    steps, dt = scenario.solver.steps, scenario.solver.dt
+    return {
+        "command": signal_coefficients(scenario.command, steps, dt),
+        "load_signal": signal_coefficients(scenario.load, steps, dt),
+        "steps": steps,
     }
 
 
@@ -400,7 +418,8 @@ def bench_arguments(scenario: MechanismScenario) -> dict:
     solver, m = scenario.solver, scenario.mechanism
     law, stop_rule, coefficients = friction_arguments(scenario)
     return {
-        "force": scenario.force.sample(solver.steps, solver.dt),
+        "force_signal": signal_coefficients(scenario.force, solver.steps, solver.dt),
+        "steps": solver.steps,
         "dt": solver.dt,
         "every": solver.output_every,
         "mech": kernel.MechanismCoeffs(
@@ -424,6 +443,7 @@ def block_arguments(scenario: Scenario) -> BlockArguments:
     blocks = scenario.blocks
     law, stop_rule, coefficients = friction_arguments(scenario)
     return BlockArguments(
+        method=METHODS[scenario.solver.method],
         controller=kernel_id(blocks.controller),
         ctrl=controller_coefficients(scenario.controller),
         digital=digital_loop(scenario),
@@ -453,13 +473,9 @@ def digital_loop(scenario) -> kernel.DigitalCoeffs | None:
     return None if ideal else digital
 
 
-def sensor_noise(scenario) -> np.ndarray:
-    """The sensor's white noise [m] at every step, from its seed (empty: no noise)."""
-    sensor = scenario.sensor
-    if sensor.noise == 0:
-        return np.empty(0)
-    rng = np.random.default_rng(sensor.seed)
-    return rng.normal(0.0, sensor.noise, scenario.solver.steps + 1)
+def sensor_noise(scenario) -> kernel.SensorNoise:
+    """The sensor's white noise [m], drawn by the loop step by step from its seed."""
+    return kernel.SensorNoise(sigma=scenario.sensor.noise, seed=scenario.sensor.seed)
 
 
 def chattering(scenario: _Scenario) -> str | None:

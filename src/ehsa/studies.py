@@ -97,15 +97,22 @@ class Deviation:
 @dataclass(frozen=True)
 class ConvergenceRow:
     model: str
+    method: str
     dt: float
     cpu_time: float
     deviation: Deviation
 
 
+#: The fixed-step methods :func:`convergence` compares.
+METHODS = ("fixed-step", "trapezoidal")
+
+
 def convergence(scenario, models: Sequence[str] | None = None, levels: int = 5) -> list[ConvergenceRow]:
     """Each fixed-step friction model at ``dt, dt/2, … dt/2^(levels−1)`` against the
     exact, event-located reference of the physics it approximates
-    (:attr:`ehsa.blocks.FrictionLaw.reference`).
+    (:attr:`ehsa.blocks.FrictionLaw.reference`), by the reference stepping and, for
+    the servomechanism's laws with an event form, by the second-order trapezoidal
+    method as well.
 
     Parameters
     ----------
@@ -119,8 +126,8 @@ def convergence(scenario, models: Sequence[str] | None = None, levels: int = 5) 
     Returns
     -------
     list of ConvergenceRow
-        Per model and step: the step [s], the CPU time [s] and the :class:`Deviation`
-        from the reference.
+        Per model, method and step: the step [s], the CPU time [s] and the
+        :class:`Deviation` from the reference.
     """
     models = check_models(models or REFERENCED_MODELS)
     lacking = [m for m in models if FRICTION_LAWS[m].reference is None]
@@ -133,14 +140,18 @@ def convergence(scenario, models: Sequence[str] | None = None, levels: int = 5) 
     if isinstance(levels, bool) or not isinstance(levels, int) or not 1 <= levels <= 12:
         raise argument_error("levels", levels, "must be a whole number from 1 to 12")
     references = References(scenario)
-    simulate(scenario.updated({"solver.duration": scenario.solver.dt}))  # compile first
     rows = []
     for model in models:
         reference = references.of(model)
-        for level in range(levels):
-            dt = scenario.solver.dt / 2**level
-            result, cpu = timed_run(scenario.updated({"friction.model": model, "solver.dt": dt}))
-            rows.append(ConvergenceRow(model, dt, cpu, Deviation.between(result, reference)))
+        methods = METHODS if scenario.kind == "ehsa" and FRICTION_LAWS[model].exact else METHODS[:1]
+        for method in methods:
+            for level in range(levels):
+                dt = scenario.solver.dt / 2**level
+                case = scenario.updated({"friction.model": model, "solver.dt": dt, "solver.method": method})
+                if level == 0:
+                    simulate(case.updated({"solver.duration": dt}))  # compile first
+                result, cpu = timed_run(case)
+                rows.append(ConvergenceRow(model, method, dt, cpu, Deviation.between(result, reference)))
     return rows
 
 
@@ -170,7 +181,6 @@ def compare(scenario, models: Sequence[str]) -> list[Comparison]:
     """
     models = check_models(models)
     references = References(scenario)
-    simulate(scenario.updated({"solver.duration": scenario.solver.dt}))  # compile first
     rows = []
     for model in models:
         result, cpu = timed_run(scenario.updated({"friction.model": model}))

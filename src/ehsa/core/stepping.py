@@ -28,7 +28,7 @@ FF       friction force                                       [N]
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import literally, njit, prange, types
 from numba.np.unsafe.ndarray import to_fixed_tuple  # an array row as a tuple of known length
 
 # Kernel ids of the interchangeable blocks. Users never see these numbers: the
@@ -62,6 +62,16 @@ FRICTION_STRIBECK = 6
 FRICTION_LUGRE = 7
 FRICTION_DAHL = 8
 
+METHOD_REFERENCE = 0
+METHOD_TRAPEZOIDAL = 1
+
+SIGNAL_STEP = 0
+SIGNAL_RAMP = 1
+SIGNAL_SINE = 2
+SIGNAL_CHIRP = 3
+SIGNAL_SQUARE = 4
+SIGNAL_TABLE = 5
+
 #: Columns of the trace array filled by :func:`run_steps`, in order (``p1``, ``p2``:
 #: the chamber pressures of a compressible fluid).
 TRACE_CHANNELS = ("com", "xj", "dxj", "xs", "p12", "qj", "cor", "fr", "fatt", "ff", "p1", "p2")
@@ -90,6 +100,30 @@ SERVO_SUMMARY = (
 )
 #: What :func:`run_mechanism` reports besides its traces, as :data:`SERVO_SUMMARY`.
 MECHANISM_SUMMARY = ("rest_step", "reversals", "friction_work", "diverged_step")
+
+
+class SignalCoeffs(NamedTuple):
+    """A signal the loops evaluate at ``t = i·dt`` themselves, so that no run holds an
+    array of its values at every step: shape ``kind`` (a ``SIGNAL_*`` id), ``offset``
+    (the value before a step, a ramp or a wave starts), ``amplitude`` (a step's or a
+    ramp's final value; a wave's amplitude), ``start`` [s], ``duration`` [s] (a ramp's
+    or a chirp's length), ``frequency`` and ``end_frequency`` [Hz], ``phase`` [rad],
+    ``duty`` [-] (a square wave's high fraction), ``switch_step`` (the grid index from
+    which a step holds its final value); a table's sample ``times`` [s] and ``values``
+    (empty arrays for the other shapes)."""
+
+    kind: int
+    offset: float
+    amplitude: float
+    start: float
+    duration: float
+    frequency: float
+    end_frequency: float
+    phase: float
+    duty: float
+    switch_step: int
+    times: np.ndarray
+    values: np.ndarray
 
 
 class ControllerCoeffs(NamedTuple):
@@ -154,14 +188,22 @@ class ActuatorCoeffs(NamedTuple):
 class DigitalCoeffs(NamedTuple):
     """Sampled control and sensing: the controller runs every ``sample_every`` steps
     and holds its output (zero-order hold), which reaches the valve ``delay`` steps
-    later; the position sensor reads ``sensor_delay`` steps late, adds noise (an array
-    given to the loop) and rounds to ``quantum`` [m] (0: no rounding). The loop takes
+    later; the position sensor reads ``sensor_delay`` steps late, adds noise
+    (:class:`SensorNoise`) and rounds to ``quantum`` [m] (0: no rounding). The loop takes
     ``None`` for the ideal, continuous loop, and numba compiles that case without it."""
 
     sample_every: int
     delay: int
     sensor_delay: int
     quantum: float
+
+
+class SensorNoise(NamedTuple):
+    """The position sensor's white noise: standard deviation ``sigma`` [m] (0: none),
+    drawn step by step from numba's generator seeded with ``seed`` at the run's start."""
+
+    sigma: float
+    seed: int
 
 
 class InitialState(NamedTuple):
@@ -226,17 +268,90 @@ def _sign(x):
     return 0.0
 
 
+# ------------------------------------------------------------------- input signals
+@njit(cache=True)
+def signal_value(s, i, dt, cursor):
+    """The value of signal ``s`` at ``t = i·dt`` and the table cursor for the next,
+    later time: the formulas of ``ehsa.signals``, evaluated as they are there (so the
+    values equal the sampled ones); a table is interpolated linearly from the sample
+    at ``times[cursor]`` on, held at its ends, and ``cursor`` only moves forward."""
+    return _signal_at(s, i * dt, i >= s.switch_step, cursor)
+
+
+@njit(cache=True)
+def signal_before(s, i, dt, cursor):
+    """The value of signal ``s`` just before ``t = i·dt`` (its left limit: a step that
+    switches at ``i`` has not yet), for the second-order stepping's inputs over a step."""
+    return _signal_at(s, np.nextafter(i * dt, -np.inf), i > s.switch_step, cursor)[0]
+
+
+@njit(cache=True)
+def _signal_at(s, t, switched, cursor):
+    if s.kind == SIGNAL_STEP:
+        return (s.amplitude if switched else s.offset), cursor
+    if s.kind == SIGNAL_RAMP:
+        fraction = _clamp((t - s.start) / s.duration, 0.0, 1.0)
+        return s.offset + (s.amplitude - s.offset) * fraction, cursor
+    if s.kind == SIGNAL_SINE:
+        if t < s.start:
+            return s.offset, cursor
+        return s.offset + s.amplitude * np.sin(2.0 * np.pi * s.frequency * (t - s.start) + s.phase), cursor
+    if s.kind == SIGNAL_CHIRP:
+        tau = t - s.start
+        if not 0.0 <= tau <= s.duration:
+            return s.offset, cursor
+        rate = (s.end_frequency - s.frequency) / (2.0 * s.duration)
+        return s.offset + s.amplitude * np.sin(2.0 * np.pi * (s.frequency * tau + rate * tau**2)), cursor
+    if s.kind == SIGNAL_SQUARE:
+        if t < s.start:
+            return s.offset, cursor
+        high = ((t - s.start) * s.frequency) % 1.0 < s.duty
+        return s.offset + (s.amplitude if high else -s.amplitude), cursor
+    if s.kind == SIGNAL_TABLE:
+        times, values = s.times, s.values
+        last = times.size - 1
+        if t >= times[last]:
+            return values[last], cursor
+        if t <= times[cursor]:  # at the cursor's sample, or before the first
+            return values[cursor], cursor
+        while times[cursor + 1] <= t:
+            cursor += 1
+        if t == times[cursor]:
+            return values[cursor], cursor
+        slope = (values[cursor + 1] - values[cursor]) / (times[cursor + 1] - times[cursor])
+        return slope * (t - times[cursor]) + values[cursor], cursor
+    raise ValueError("_signal_at: unknown signal kernel id")
+
+
 # ---------------------------------------------------------------- controller (§2.1)
 @njit(cache=True)
 def controller_current(kind, err, err_prev, dxj, integral, derivative, dt, c):
     """Servovalve current ``Cor`` [A], and the next integral [A] and filtered
-    derivative [A] states, for the position error ``Err`` [m].
+    derivative [A] states, for the position error ``Err`` [m], one step of ``dt``.
+
+    The derivative is filtered, ``D = GD·s/(1 + TF·s)·Err``, discretised backwards
+    (stable at any step); the integral ``I' = I + dt·GI·Err`` is integrated only where
+    :func:`controller_law` says so (the anti-windup).
+    """
+    if kind == CONTROLLER_PD or kind == CONTROLLER_PID:
+        derivative = (c.TF * derivative + c.GD * (err - err_prev)) / (c.TF + dt)
+    elif not (kind == CONTROLLER_P or kind == CONTROLLER_PI or kind == CONTROLLER_P_SPEED):
+        raise ValueError("controller_current: unknown controller kernel id")
+    cor, integrating = controller_law(kind, err, dxj, integral, derivative, c)
+    if integrating:
+        integral += dt * c.GI * err
+    return cor, integral, derivative
+
+
+@njit(cache=True)
+def controller_law(kind, err, dxj, integral, derivative, c):
+    """Servovalve current ``Cor`` [A] for the error ``Err`` [m], velocity ``DXJ``
+    [m/s], integral ``I`` [A] and derivative ``D`` [A] terms, and whether the integral
+    integrates now.
 
     ``Cor = GAP·Err + I + D`` (P, PI, PD, PID), or ``GAP·Err − GDJ·DXJ`` (P with a
-    speed loop), saturated to ``±CorMax``. The derivative is filtered,
-    ``D = GD·s/(1 + TF·s)·Err``, discretised backwards (stable at any step); the
-    integral ``I' = I + dt·GI·Err`` is integrated only while the output is unsaturated
-    or the error drives it back (conditional integration, the anti-windup).
+    speed loop), saturated to ``±CorMax``; the integral integrates only while the
+    output is unsaturated or the error drives it back (conditional integration).
     """
     if not (
         kind == CONTROLLER_P
@@ -245,19 +360,17 @@ def controller_current(kind, err, err_prev, dxj, integral, derivative, dt, c):
         or kind == CONTROLLER_PID
         or kind == CONTROLLER_P_SPEED
     ):
-        raise ValueError("controller_current: unknown controller kernel id")
+        raise ValueError("controller_law: unknown controller kernel id")
     u = c.GAP * err
     if kind == CONTROLLER_P_SPEED:
         u -= c.GDJ * dxj
     if kind == CONTROLLER_PD or kind == CONTROLLER_PID:
-        derivative = (c.TF * derivative + c.GD * (err - err_prev)) / (c.TF + dt)
         u += derivative
     if kind == CONTROLLER_PI or kind == CONTROLLER_PID:
         u += integral
     cor = _clamp(u, -c.CorMax, c.CorMax)
-    if (kind == CONTROLLER_PI or kind == CONTROLLER_PID) and (cor == u or err * u < 0.0):
-        integral += dt * c.GI * err
-    return cor, integral, derivative
+    integrating = (kind == CONTROLLER_PI or kind == CONTROLLER_PID) and (cor == u or err * u < 0.0)
+    return cor, integrating
 
 
 # ---------------------------------------------------------- position transducer
@@ -275,15 +388,15 @@ def transducer_position(xj, xf, half_play):
 
 # ---------------------------------------------------- position sensor (digital loop)
 @njit(cache=True)
-def sensed_position(xj, i, sensed, slot, noise, digital):
+def sensed_position(xj, sensed, slot, noise, digital):
     """The position the controller reads at step ``i`` [m], and the ring buffer's next
     slot: ``XJ`` from ``sensor_delay`` steps ago (``sensed`` holds them), plus noise,
     rounded to ``quantum``."""
     sensed[slot] = xj
     slot = slot + 1 if slot + 1 < sensed.size else 0
     measured = sensed[slot]
-    if noise.size:
-        measured += noise[i]
+    if noise.sigma > 0.0:
+        measured += np.random.normal(0.0, noise.sigma)
     if digital.quantum > 0.0:
         measured = digital.quantum * np.round(measured / digital.quantum)
     return measured, slot
@@ -625,6 +738,236 @@ def stop_motion(stops, xj, v, XJM):
     raise ValueError("stop_motion: unknown end-stops kernel id")
 
 
+# ---------------------------------------- the second-order stepping (trapezoidal)
+#: Events (a stop at zero velocity, a reversal, a breakaway, an end stop) one step of
+#: the trapezoidal method locates at most; a step with more ends in its last mode.
+MAX_EVENTS_PER_STEP = 8
+EVENT_NONE = 0
+EVENT_REST = 1
+EVENT_END_STOP = 2
+EVENT_BREAKAWAY = 3
+
+
+@njit(cache=True)
+def spool_rates(kind, xs, dxs, cor, c):
+    """The spool position the valve sees [m] and the rates of the spool's states,
+    ``dXS/dt`` [m/s] and ``d²XS/dt²`` [m/s²]: instantaneous, ``XS = GM/KFS·Cor`` within
+    ``±XSM`` (no state); first order, ``(XS∞ − XS)/TS``; second order,
+    ``WS²·(XS∞ − XS) − 2·ZS·WS·dXS/dt`` (as :func:`spool_position`)."""
+    xs_target = c.GM / c.KFS * cor
+    if kind == SPOOL_INSTANTANEOUS:
+        return _clamp(xs_target, -c.XSM, c.XSM), 0.0, 0.0
+    if kind == SPOOL_FIRST_ORDER:
+        return xs, (xs_target - xs) / c.TS, 0.0
+    if kind == SPOOL_SECOND_ORDER:
+        return xs, dxs, c.WS**2 * (xs_target - xs) - 2.0 * c.ZS * c.WS * dxs
+    raise ValueError("spool_rates: unknown spool kernel id")
+
+
+@njit(cache=True)
+def chamber_rates(fluid, q1, q2, p12, v, xj, jack):
+    """``dP1/dt``, ``dP2/dt`` [Pa/s] of a compressible fluid,
+    ``β/V1·(Q1 − AJ·V − CL·P12)`` and ``β/V2·(AJ·V + CL·P12 − Q2)`` with
+    ``V1,2 = V0 ± AJ·XJ`` (as :func:`chamber_pressures`); 0 for an incompressible one."""
+    if fluid == FLUID_COMPRESSIBLE:
+        piston = jack.AJ * v + jack.CL * p12
+        return (
+            jack.BETA / (jack.V0 + jack.AJ * xj) * (q1 - piston),
+            jack.BETA / (jack.V0 - jack.AJ * xj) * (piston - q2),
+        )
+    if fluid == FLUID_INCOMPRESSIBLE:
+        return 0.0, 0.0
+    raise ValueError("chamber_rates: unknown fluid kernel id")
+
+
+@njit(cache=True)
+def breakaway_force(friction, direction, load, fric):
+    """The static force ``FS`` [N] the active force must exceed in ``direction`` (±1)
+    to move a jack at rest: the law's own at-rest branch, which returns ``FS·sgn(Fatt)``
+    once ``|Fatt|`` exceeds it (0 without friction)."""
+    return direction * friction_force(friction, 0.0, direction * np.inf, load, 0.0, fric)
+
+
+@njit(cache=True)
+def servo_rates(y, mode, com, fr, blocks):
+    """The continuous servomechanism (the blocks of :func:`run_steps` without their
+    stepping): the rates of the state ``y = (XS, dXS, XJ, V, I, W, P1, P2)`` in
+    ``mode`` (the direction of sliding, ±1, or 0: held by friction or a stop), and
+    what it shows: the spool position the valve sees, ``Cor``, ``P12``, ``Q1``,
+    ``FR``, ``Fatt``, ``FF`` and whether a stop holds the jack.
+
+    ``W`` is the error filtered by the derivative's lag, ``dW/dt = (Err − W)/TF``, so
+    that ``D = GD·(Err − W)/TF = GD·s/(1 + TF·s)·Err``; sliding, friction is the law's
+    for a velocity of sign ``mode`` (its dynamic force); held, ``XJ`` and ``V`` stay
+    and friction balances ``Fatt`` (zero where a stop carries it). ``blocks`` holds the
+    ids and coefficients ``(controller, ctrl, spool, characteristic, valve, friction,
+    fric, fluid, stops, jack)``, as :func:`run_steps` takes them."""
+    controller, ctrl, spool, characteristic, valve, friction, fric, fluid, stops, jack = blocks
+    xs, dxs, xj, v, integral, filtered, p1, p2 = y
+    err = com - xj
+    lag = (err - filtered) / ctrl.TF if ctrl.TF > 0.0 else 0.0
+    cor, integrating = controller_law(controller, err, v, integral, ctrl.GD * lag, ctrl)
+    xs_seen, rate_xs, rate_dxs = spool_rates(spool, xs, dxs, cor, valve)
+    p12, q1, q2 = load_pressure(fluid, characteristic, xs_seen, v, p1, p2, jack.AJ, jack.CL, valve)
+    load = fr + jack.KA * xj
+    fatt, on_stop = stop_contact(stops, xj, v, jack.AJ * p12 - load - jack.CJ * v, jack)
+    if mode == 0:
+        ff = 0.0 if on_stop else friction_force(friction, 0.0, fatt, load, 0.0, fric)
+        rate_x, rate_v = 0.0, 0.0
+    else:
+        ff = friction_force(friction, float(mode), fatt, load, 0.0, fric)
+        rate_x, rate_v = v, (fatt - ff) / jack.MJ
+    rate_p1, rate_p2 = chamber_rates(fluid, q1, q2, p12, v, xj, jack)
+    rate_integral = ctrl.GI * err if integrating else 0.0
+    rates = (rate_xs, rate_dxs, rate_x, rate_v, rate_integral, lag, rate_p1, rate_p2)
+    return rates, (xs_seen, cor, p12, q1, load, fatt, ff, on_stop)
+
+
+@njit(cache=True)
+def _advanced(y, h, k):
+    """The state ``y + h·k`` (tuples of the eight states and their rates)."""
+    return (
+        y[0] + h * k[0],
+        y[1] + h * k[1],
+        y[2] + h * k[2],
+        y[3] + h * k[3],
+        y[4] + h * k[4],
+        y[5] + h * k[5],
+        y[6] + h * k[6],
+        y[7] + h * k[7],
+    )
+
+
+@njit(cache=True)
+def _bounded(y, pressures_move, valve):
+    """A state after a stage: the spool within its stops (a velocity into them
+    zeroed), moving chamber pressures within [PR, PS]."""
+    xs, dxs, xj, v, integral, filtered, p1, p2 = y
+    if xs > valve.XSM:
+        xs, dxs = valve.XSM, min(dxs, 0.0)
+    elif xs < -valve.XSM:
+        xs, dxs = -valve.XSM, max(dxs, 0.0)
+    if pressures_move:
+        p1, p2 = _clamp(p1, valve.PR, valve.PS), _clamp(p2, valve.PR, valve.PS)
+    return (xs, dxs, xj, v, integral, filtered, p1, p2)
+
+
+@njit(cache=True)
+def valve_damping_rate(fluid, characteristic, xs, p12, valve, jack):
+    """``λ = −AJ/MJ·∂P12/∂V`` [1/s] at the spool position ``xs`` and load pressure
+    ``p12``: the rate at which the valve damps the jack through an incompressible
+    fluid, the stiff term the trapezoidal method takes implicitly. Linear
+    characteristic ``AJ²·GP/(GQ + GP·CL)/MJ``; orifice ``AJ²/(KV·|XS|/(4·√Δp) + CN +
+    CL)/MJ`` (``Δp`` the metering edges' drop); 0 where ``P12`` is saturated, and for
+    a compressible fluid, whose pressures are states."""
+    if fluid == FLUID_COMPRESSIBLE:
+        return 0.0
+    if fluid != FLUID_INCOMPRESSIBLE:
+        raise ValueError("valve_damping_rate: unknown fluid kernel id")
+    if characteristic == VALVE_LINEAR:
+        if abs(p12) >= valve.PS:
+            return 0.0
+        return jack.AJ**2 * valve.GP / (valve.GQ + valve.GP * jack.CL) / jack.MJ
+    if characteristic == VALVE_ORIFICE:
+        if abs(p12) >= valve.PS - valve.PR:
+            return 0.0
+        drop = max(0.5 * (valve.PS - valve.PR - _sign(xs) * p12), 1e-300)
+        return jack.AJ**2 / (0.25 * valve.KV * abs(xs) / np.sqrt(drop) + valve.CN + jack.CL) / jack.MJ
+    raise ValueError("valve_damping_rate: unknown valve characteristic kernel id")
+
+
+@njit(cache=True)
+def heun_step(y, mode, h, k1, rate, com, fr, blocks):
+    """Heun's method (the explicit trapezoidal rule) over ``h`` [s] from ``y`` with its
+    rates ``k1``, in ``mode``: predictor ``ŷ = y + h·k1``, corrector
+    ``y + h/2·(k1 + k(ŷ))`` with the inputs ``com``, ``fr`` at the step's end; the
+    spool and pressure limits apply to both. The valve's damping of the velocity,
+    ``−λ·V`` (``rate``, :func:`valve_damping_rate` at ``y``), is taken implicitly: by
+    backward Euler in the predictor, ``V̂ = V + h·k1_V/(1 + h·λ)``, and by the
+    trapezoidal rule in the corrector,
+    ``V' = (V + h/2·(k1_V + k2_V) + h·λ/2·V̂)/(1 + h·λ/2)`` (an IMEX pair, second order
+    and A-stable in that term, so the step is no longer bound by ``2·MJ/c``), and the
+    position by the trapezoidal rule on the velocities, ``XJ' = XJ + h/2·(V + V')``
+    (the predictor's ``V̂`` lags where the damping is stiff). Returns the state and
+    what the predictor shows (for the events)."""
+    valve = blocks[4]
+    moving = k1[6] != 0.0 or k1[7] != 0.0
+    ahead = _bounded(_advanced(y, h, k1), moving, valve)
+    v_ahead = y[3] + h * k1[3] / (1.0 + h * rate)
+    ahead = (ahead[0], ahead[1], ahead[2], v_ahead, ahead[4], ahead[5], ahead[6], ahead[7])
+    k2, shown = servo_rates(ahead, mode, com, fr, blocks)
+    mean = _advanced(k1, 1.0, k2)
+    state = _bounded(_advanced(y, 0.5 * h, mean), moving or k2[6] != 0.0 or k2[7] != 0.0, valve)
+    v_next = (y[3] + 0.5 * h * (k1[3] + k2[3]) + 0.5 * h * rate * v_ahead) / (1.0 + 0.5 * h * rate)
+    x_next = y[2] + 0.5 * h * (y[3] + v_next) if mode != 0 else y[2]
+    return (state[0], state[1], x_next, v_next, state[4], state[5], state[6], state[7]), shown
+
+
+@njit(cache=True)
+def trapezoidal_step(y, mode, k1, shown, dt, com0, com1, fr0, fr1, blocks):
+    """One step of the second-order method from ``y`` in ``mode`` (its rates ``k1``
+    and what it shows, ``shown``, at the step's start), the inputs linear from
+    ``com0``, ``fr0`` to ``com1``, ``fr1`` over the step: Heun's method mode by mode,
+    each event located inside the step (linear interpolation of the predictor's
+    velocity, position or excess force, second-order accurate) and the step redone up
+    to it, where the next mode is decided as the reference does:
+
+    - sliding, the velocity reaches zero: held if ``|Fatt| ≤ FS`` (or a stop carries
+      it), else sliding the other way (a reversal);
+    - sliding, the jack reaches an inelastic end stop: held on it at rest;
+    - held, ``|Fatt|`` exceeds the breakaway force ``FS`` (pointing away from a stop
+      that holds it): sliding in ``sgn(Fatt)``.
+
+    Returns the state at the step's end and its mode (``blocks`` as for
+    :func:`servo_rates`)."""
+    characteristic, valve, friction, fric, fluid, stops, jack = blocks[3:]
+    done = 0.0  # the fraction of the step made
+    for _ in range(MAX_EVENTS_PER_STEP):
+        h = (1.0 - done) * dt
+        rate = valve_damping_rate(fluid, characteristic, shown[0], shown[2], valve, jack)
+        ahead, shown_ahead = heun_step(y, mode, h, k1, rate, com1, fr1, blocks)
+        event, fraction, direction, x_stop = EVENT_NONE, 1.0, 0.0, 0.0
+        if mode != 0:
+            v0, v1 = y[3], ahead[3]
+            if mode * v1 <= 0.0:
+                event = EVENT_REST
+                fraction = v0 / (v0 - v1) if mode * v0 > 0.0 else 1.0
+            x_stop, _ = stop_motion(stops, ahead[2], v1, jack.XJM)
+            if x_stop != ahead[2]:
+                reached = (x_stop - y[2]) / (ahead[2] - y[2])
+                if event == EVENT_NONE or reached < fraction:
+                    event, fraction = EVENT_END_STOP, reached
+        elif not shown_ahead[7]:
+            force, load = shown_ahead[5], shown_ahead[4]
+            direction = _sign(force)
+            excess = direction * force - breakaway_force(friction, direction, load, fric)
+            if direction != 0.0 and excess > 0.0:
+                event = EVENT_BREAKAWAY
+                start = direction * shown[5] - breakaway_force(friction, direction, shown[4], fric)
+                fraction = 0.0 if start >= 0.0 else start / (start - excess)
+        if event == EVENT_NONE:
+            return ahead, mode
+        fraction = _clamp(fraction, 0.0, 1.0)
+        at = done + fraction * (1.0 - done)
+        com, fr = com0 + at * (com1 - com0), fr0 + at * (fr1 - fr0)
+        if fraction > 0.0:
+            y, _ = heun_step(y, mode, fraction * h, k1, rate, com, fr, blocks)
+        xj = x_stop if event == EVENT_END_STOP else y[2]
+        y = (y[0], y[1], xj, 0.0, y[4], y[5], y[6], y[7])
+        if event == EVENT_BREAKAWAY:
+            mode = int(direction)
+        else:
+            _, held = servo_rates(y, 0, com, fr, blocks)
+            direction = _sign(held[5])
+            away = direction * held[5] > breakaway_force(friction, direction, held[4], fric)
+            mode = int(direction) if away and not held[7] else 0
+        done = at
+        k1, shown = servo_rates(y, mode, com, fr, blocks)
+    rate = valve_damping_rate(fluid, characteristic, shown[0], shown[2], valve, jack)
+    ahead, _ = heun_step(y, mode, (1.0 - done) * dt, k1, rate, com1, fr1, blocks)
+    return ahead, mode
+
+
 # ------------------------------------------------------------------- the loop (§4)
 @njit(cache=True)
 def trace_rows(n_steps, every):
@@ -634,11 +977,13 @@ def trace_rows(n_steps, every):
 
 @njit(cache=True)
 def run_steps(
-    com,
-    fr,
+    command,
+    load_signal,
+    steps,
     dt,
     every,
     settling_band,
+    method,
     controller,
     ctrl,
     digital,
@@ -654,11 +999,14 @@ def run_steps(
     jack,
     initial,
 ):
-    """Step the servomechanism from ``initial`` over the grid ``t[i] = i·dt``, ``i = 0…N``.
+    """Step the servomechanism from ``initial`` over the grid ``t[i] = i·dt``, ``i = 0…N``
+    (``N = steps``), by the reference stepping (``method = METHOD_REFERENCE``) or the
+    second-order one (``METHOD_TRAPEZOIDAL``: :func:`trapezoidal_step`, for the ideal
+    loop and the friction laws' event forms).
 
-    ``com`` and ``fr`` hold the command [m] and the external load signal [N] at every
-    grid point (length ``N + 1``); ``stop_rule`` says whether the friction law stops the
-    jack on a velocity reversal (SPEC §3, Eq. 5). Each step, from the state
+    ``command`` [m] and ``load_signal`` [N] are :class:`SignalCoeffs`, evaluated at each
+    step (:func:`signal_value`); ``stop_rule`` says whether the friction law stops the
+    jack on a velocity reversal (SPEC §3, Eq. 5). Each reference step, from the state
     ``(XS[i], XJ[i], V[i])`` and the controller's:
 
     1. ``Err = Com - XF``, the position ``XF`` the transducer reads through the play of
@@ -680,28 +1028,48 @@ def run_steps(
     Returns the traces (rows ``0, every, 2·every, …`` and always ``N``; columns
     :data:`TRACE_CHANNELS`) and the summary :data:`SERVO_SUMMARY`, computed on every
     step. A state that becomes non-finite ends the run at that step (its summary says
-    where; the traces after it are undefined).
+    where; the traces after it are undefined). The method and the block ids are
+    compiled in (numba literals): each combination has its own loop, without dispatch.
     """
-    n_steps = com.size - 1
+    literally(method)
+    literally(controller)
+    literally(spool)
+    literally(characteristic)
+    literally(friction)
+    literally(stop_rule)
+    literally(fluid)
+    literally(stops)
+    n_steps = steps
     traces = np.empty((trace_rows(n_steps, every), len(TRACE_CHANNELS)))
     AJ, MJ, CJ, CL, KA, XJM = jack.AJ, jack.MJ, jack.CJ, jack.CL, jack.KA, jack.XJM
 
     xs, dxs, xj, v, integral, p1, p2 = initial
     xf, half_play = xj, 0.5 * jack.BL  # the transducer starts centred in the play
-    z, derivative, err_prev = 0.0, 0.0, com[0] - xj
+    com, command_cursor = signal_value(command, 0, dt, 0)
+    fr, load_cursor = signal_value(load_signal, 0, dt, 0)
+    target, _ = signal_value(command, n_steps, dt, 0)
+    z, derivative, err_prev = 0.0, 0.0, com - xj
+    mode = int(_sign(v))  # the trapezoidal method's: sliding direction, or 0 (held)
+    blocks = (controller, ctrl, spool, characteristic, valve, friction, fric, fluid, stops, jack)
+    if method == METHOD_TRAPEZOIDAL:
+        derivative = err_prev  # its derivative state is the filtered error, D(0) = 0
     sensed = np.full(1 if digital is None else digital.sensor_delay + 1, xj)
+    if noise.sigma > 0.0:
+        np.random.seed(noise.seed)
     outputs = np.empty(1 if digital is None else digital.delay + 1)
     held, magnet = 0.0, 0.0
     sensor_slot, output_slot, countdown = 0, 0, 0
     row, next_row = 0, 0
     last_nonzero_err, sign_change, rest_start = 0.0, -1, 0
     reversals, power_sum, diverged = 0, 0.0, -1
-    x0, target = xj, com[n_steps]
+    x0 = xj
     way = 1.0 / (target - x0) if target != x0 else 0.0  # the step response's scale [1/m]
     band = settling_band * abs(target - x0)
     rise_start, rise_end, overshoot, settled, peak_speed = -1, -1, 0.0, 0, 0.0
     for i in range(n_steps + 1):
-        err = com[i] - xj
+        com, command_cursor = signal_value(command, i, dt, command_cursor)
+        fr, load_cursor = signal_value(load_signal, i, dt, load_cursor)
+        err = com - xj
         if sign_change < 0 and err * last_nonzero_err < 0.0:
             sign_change = i
         if err != 0.0:
@@ -718,48 +1086,54 @@ def run_steps(
             settled = i + 1
         peak_speed = max(peak_speed, abs(v))
 
-        xf = transducer_position(xj, xf, half_play)
-        # ring buffers: write at the slot, read the oldest value, which comes next
-        if digital is None:  # the ideal loop: numba prunes the other branch
-            cor, integral, derivative = controller_current(
-                controller, com[i] - xf, err_prev, v, integral, derivative, dt, ctrl
-            )
-            err_prev = com[i] - xf
+        if method == METHOD_TRAPEZOIDAL:
+            state = (xs, dxs, xj, v, integral, derivative, p1, p2)
+            rates, shown = servo_rates(state, mode, com, fr, blocks)
+            xs_shown, cor, p12, q1, load, fatt, ff = shown[:7]
         else:
-            measured, sensor_slot = sensed_position(xf, i, sensed, sensor_slot, noise, digital)
-            if countdown == 0:
-                held, integral, derivative = controller_current(
-                    controller,
-                    com[i] - measured,
-                    err_prev,
-                    v,
-                    integral,
-                    derivative,
-                    dt * digital.sample_every,
-                    ctrl,
+            xf = transducer_position(xj, xf, half_play)
+            # ring buffers: write at the slot, read the oldest value, which comes next
+            if digital is None:  # the ideal loop: numba prunes the other branch
+                cor, integral, derivative = controller_current(
+                    controller, com - xf, err_prev, v, integral, derivative, dt, ctrl
                 )
-                err_prev = com[i] - measured
-                countdown = digital.sample_every
-            countdown -= 1
+                err_prev = com - xf
+            else:
+                measured, sensor_slot = sensed_position(xf, sensed, sensor_slot, noise, digital)
+                if countdown == 0:
+                    held, integral, derivative = controller_current(
+                        controller,
+                        com - measured,
+                        err_prev,
+                        v,
+                        integral,
+                        derivative,
+                        dt * digital.sample_every,
+                        ctrl,
+                    )
+                    err_prev = com - measured
+                    countdown = digital.sample_every
+                countdown -= 1
+                if i == 0:
+                    outputs[:] = held
+                outputs[output_slot] = held
+                output_slot = output_slot + 1 if output_slot + 1 < outputs.size else 0
+                cor = outputs[output_slot]
             if i == 0:
-                outputs[:] = held
-            outputs[output_slot] = held
-            output_slot = output_slot + 1 if output_slot + 1 < outputs.size else 0
-            cor = outputs[output_slot]
-        if i == 0:
-            magnet = cor
-        acting, magnet = torque_motor_current(cor, magnet, valve)
-        load = fr[i] + KA * xj if KA != 0.0 else fr[i]
-        xs_next, dxs_next = spool_position(spool, xs, dxs, acting, dt, valve)
-        p12, q1, q2 = load_pressure(fluid, characteristic, xs_next, v, p1, p2, AJ, CL, valve)
-        fatt, on_stop = stop_contact(stops, xj, v, AJ * p12 - load - CJ * v, jack)
-        ff = 0.0 if on_stop else friction_force(friction, v, fatt, load, z, fric)
+                magnet = cor
+            acting, magnet = torque_motor_current(cor, magnet, valve)
+            load = fr + KA * xj if KA != 0.0 else fr
+            xs_next, dxs_next = spool_position(spool, xs, dxs, acting, dt, valve)
+            p12, q1, q2 = load_pressure(fluid, characteristic, xs_next, v, p1, p2, AJ, CL, valve)
+            fatt, on_stop = stop_contact(stops, xj, v, AJ * p12 - load - CJ * v, jack)
+            ff = 0.0 if on_stop else friction_force(friction, v, fatt, load, z, fric)
+            xs_shown = xs
 
         if i == next_row or i == n_steps:
-            traces[row, 0] = com[i]
+            traces[row, 0] = com
             traces[row, 1] = xj
             traces[row, 2] = v
-            traces[row, 3] = xs
+            traces[row, 3] = xs_shown
             traces[row, 4] = p12
             traces[row, 5] = q1
             traces[row, 6] = cor
@@ -772,6 +1146,19 @@ def run_steps(
             next_row += every
         if i == n_steps:
             break
+
+        if method == METHOD_TRAPEZOIDAL:
+            com_end = signal_before(command, i + 1, dt, command_cursor)
+            fr_end = signal_before(load_signal, i + 1, dt, load_cursor)
+            state, mode = trapezoidal_step(state, mode, rates, shown, dt, com, com_end, fr, fr_end, blocks)
+            if not np.isfinite(state[3]):
+                diverged = i
+                break
+            if v * state[3] < 0.0:
+                reversals += 1
+            power_sum += ff * v
+            xs, dxs, xj, v, integral, derivative, p1, p2 = state
+            continue
 
         v_next = v + dt * (fatt - ff) / MJ
         if not np.isfinite(v_next):
@@ -805,12 +1192,12 @@ def run_steps(
 
 # ------------------------------------------------- the friction test bench's loop
 @njit(cache=True)
-def run_mechanism(force, dt, every, mech, friction, stop_rule, fric):
+def run_mechanism(force_signal, steps, dt, every, mech, friction, stop_rule, fric):
     """Step the one-degree-of-freedom friction bench over ``t[i] = i·dt``.
 
     A mass ``m`` on a belt moving at ``vb``, tied by a spring ``k`` to an anchor at
-    ``va·t`` and by a damper ``c`` to ground, pushed by ``force`` [N] (one value per grid
-    point). Friction acts on the velocity relative to the belt, ``vr = v - vb``; the load
+    ``va·t`` and by a damper ``c`` to ground, pushed by ``force_signal`` [N] (a
+    :class:`SignalCoeffs`). Friction acts on the velocity relative to the belt, ``vr = v - vb``; the load
     the load-sensitive law sees is ``FR = -force``. Each step, as in :func:`run_steps`:
     ``Fatt = -k·(x - va·t) - c·v + force``; ``FF`` from the law; ``v' = v + dt·(Fatt -
     FF)/m``, set to ``vb`` on a reversal of ``vr`` where the law says so;
@@ -821,20 +1208,21 @@ def run_mechanism(force, dt, every, mech, friction, stop_rule, fric):
     (-1: none), the reversals of ``vr``, the friction work ``Σ FF·vr·dt`` [J] and the
     step where the state became non-finite (-1: never), which ends the run.
     """
-    n_steps = force.size - 1
+    n_steps = steps
     traces = np.empty((trace_rows(n_steps, every), len(MECHANISM_CHANNELS)))
-    x, v, z = mech.x0, mech.v0, 0.0
+    x, v, z, cursor = mech.x0, mech.v0, 0.0, 0
     row, next_row, rest_start, reversals, power_sum, diverged = 0, 0, 0, 0, 0.0, -1
     for i in range(n_steps + 1):
+        force, cursor = signal_value(force_signal, i, dt, cursor)
         vr = v - mech.vb
         if vr != 0.0:
             rest_start = i + 1
-        fatt = -mech.k * (x - mech.va * (i * dt)) - mech.c * v + force[i]
-        ff = friction_force(friction, vr, fatt, -force[i], z, fric)
+        fatt = -mech.k * (x - mech.va * (i * dt)) - mech.c * v + force
+        ff = friction_force(friction, vr, fatt, -force, z, fric)
         if i == next_row or i == n_steps:
             traces[row, 0] = x
             traces[row, 1] = v
-            traces[row, 2] = force[i]
+            traces[row, 2] = force
             traces[row, 3] = fatt
             traces[row, 4] = ff
             row += 1
@@ -877,6 +1265,43 @@ def friction_under_motion(kind, v, fatt, fr, dt, fric):
     return ff
 
 
+# ------------------------------------------------- calling a specialised loop
+#: The arguments of :func:`run_steps` and :func:`run_batch` compiled in as literals.
+LITERAL_ARGUMENTS = (
+    "method",
+    "controller",
+    "spool",
+    "characteristic",
+    "friction",
+    "stop_rule",
+    "fluid",
+    "stops",
+)
+_SPECIALISED: dict = {}
+
+
+def call_specialised(loop, arguments: dict):
+    """``loop(**arguments)`` (:func:`run_steps` or :func:`run_batch`) through its
+    specialisation for the arguments' method and block ids.
+
+    Called with them as plain integers, numba's dispatcher would first type the whole
+    loop for integers, to be told by ``literally`` to start again with literals: a
+    tenth of a second at every call. This looks the loop up by its literal signature
+    instead, compiling it, or loading it from the on-disk cache, on first use."""
+    code = loop.py_func.__code__
+    names = code.co_varnames[: code.co_argcount]
+    values = tuple(arguments[name] for name in names)
+    signature = tuple(
+        types.literal(value) if name in LITERAL_ARGUMENTS else loop.typeof_pyval(value)
+        for name, value in zip(names, values)
+    )
+    key = (loop, signature)
+    if key not in _SPECIALISED:
+        loop.compile(signature)
+        _SPECIALISED[key] = loop.overloads[signature].entry_point
+    return _SPECIALISED[key](*values)
+
+
 # ------------------------------------------------------------ many runs per call
 #: Fields of the per-run coefficient tuples: the columns of :func:`run_batch`'s arrays.
 N_CONTROLLER = len(ControllerCoeffs._fields)
@@ -888,12 +1313,14 @@ N_INITIAL = len(InitialState._fields)
 
 @njit(cache=True, parallel=True)
 def run_batch(
-    com,
-    fr,
+    command,
+    load_signal,
+    steps,
     dt,
     every,
     settling_band,
     channels,
+    method,
     controller,
     ctrls,
     digital,
@@ -918,20 +1345,31 @@ def run_batch(
     Returns the summaries of :func:`run_steps`, one row per run (columns
     :data:`SERVO_SUMMARY`), and the traces kept: ``traces[r, j, c]`` is run ``r``'s
     :data:`TRACE_CHANNELS` column ``channels[c]`` at row ``j`` (steps ``0, every,
-    2·every, …`` and always ``N``); ``every = 0`` keeps none (``traces`` has no rows)."""
+    2·every, …`` and always ``N``); ``every = 0`` keeps none (``traces`` has no rows).
+    Compiled per method and choice of blocks, as :func:`run_steps`."""
+    literally(method)
+    literally(controller)
+    literally(spool)
+    literally(characteristic)
+    literally(friction)
+    literally(stop_rule)
+    literally(fluid)
+    literally(stops)
     runs = ctrls.shape[0]
-    n_steps = com.size - 1
+    n_steps = steps
     stride = every if every > 0 else n_steps
     n_rows = trace_rows(n_steps, stride) if every > 0 else 0
     traces = np.empty((runs, n_rows, channels.size))
     summaries = np.empty((runs, len(SERVO_SUMMARY)))
     for r in prange(runs):
         run_traces, summary = run_steps(
-            com,
-            fr,
+            command,
+            load_signal,
+            steps,
             dt,
             stride,
             settling_band,
+            method,
             controller,
             ControllerCoeffs(*to_fixed_tuple(ctrls[r], N_CONTROLLER)),
             digital,

@@ -312,10 +312,30 @@ class Scenario(_Scenario):
     def dt_limit(self) -> float:
         """Largest stable step [s]: the fluid's bound (SPEC §4's for the incompressible
         fluid; compressible, the velocity coupled to the chamber pressures) with every
-        term the blocks add."""
+        term the blocks add; for ``solver.method = "trapezoidal"`` with an incompressible
+        fluid, :attr:`trapezoidal_limits`."""
+        if self.solver.method == "trapezoidal" and not self.blocks.fluid.compressible:
+            return min(self.trapezoidal_limits.values())
         return self.blocks.fluid.step_limit(
             self, sum(self.damping_terms().values()), sum(self.stiffness_terms().values())
         )
+
+    @property
+    def trapezoidal_limits(self) -> dict[str, float]:
+        """The bounds [s] of the trapezoidal method's step, incompressible fluid, by
+        formula. It takes the valve's damping ``c_v`` implicitly (A-stable), the rest
+        explicitly, where Heun's method is stable on the real interval
+        ``−2 ≤ h·λ ≤ 0``: the remaining damping's rate ``c/MJ`` and the slow rate
+        ``(K + k)/c_v`` at which the position loop's stiffness ``K = AJ·GP·GM·GAP/KFS``
+        and the other stiffness ``k`` pull the damped jack."""
+        valve = self.blocks.fluid.damping_terms(self)
+        c_valve = sum(valve.values())
+        rest = sum(value for label, value in self.damping_terms().items() if label not in valve)
+        pull = self.position_stiffness + sum(self.stiffness_terms().values())
+        return {
+            "2·MJ/c (c the damping beside the valve's)": 2 * self.moving_mass / rest if rest else math.inf,
+            "2·c_v/(K + k)": 2 * c_valve / pull if pull else math.inf,
+        }
 
     @property
     def position_stiffness(self) -> float:
@@ -334,6 +354,9 @@ class Scenario(_Scenario):
 
     def _dt_limit_formula(self) -> str:
         fluid = self.blocks.fluid
+        if self.solver.method == "trapezoidal" and not fluid.compressible:
+            formula = min(self.trapezoidal_limits.items(), key=lambda item: item[1])[0]
+            return f"{formula}: the valve's damping is implicit, with {self._limit_terms()}"
         damping = self.damping_terms()
         used = {label for label, value in {**damping, **self.stiffness_terms()}.items() if value}
         if not fluid.compressible and used <= {"AJ²·GP/GQ", "actuator.viscous_coefficient"}:
@@ -351,6 +374,7 @@ class Scenario(_Scenario):
         self._whole_steps()
         self._trim_or_given()
         self._event_structure()
+        self._trapezoidal_structure()
 
     def _valve_pressures(self) -> None:
         v = self.servovalve
@@ -384,7 +408,7 @@ class Scenario(_Scenario):
     def _spool_step(self) -> None:
         dt, spool = self.solver.dt, self.blocks.spool
         limit = spool.step_limit(self.servovalve)
-        if self.solver.method != "fixed-step" or limit is None:
+        if self.solver.method == "event" or limit is None:
             return
         bound, formula = limit
         if dt >= bound:
@@ -432,6 +456,14 @@ class Scenario(_Scenario):
         blocks = self.blocks
         for family in ("controller", "spool"):
             self._exact(family, getattr(blocks, family))
+        self._ideal_loop()
+        for family in ("stops", "fluid", "characteristic"):
+            self._exact(family, getattr(blocks, family))
+
+    def _ideal_loop(self) -> None:
+        """The continuous, ideal loop the event-located and the trapezoidal methods
+        solve: no sampling, delays, sensor noise or rounding, torque-motor dead band
+        or hysteresis, or play in the transducer's linkage."""
         imperfect = {
             "servovalve.threshold": self.servovalve.threshold,
             "servovalve.hysteresis": self.servovalve.hysteresis,
@@ -443,13 +475,32 @@ class Scenario(_Scenario):
             "actuator.transducer_play": self.actuator.transducer_play,
             "degradation.backlash": self.degradation.backlash,
         }
+        method = self.solver.method
         for key, value in imperfect.items():
             if value:
                 raise ValueError(
-                    f"{key} = {value!r}: solver.method = 'event' needs it 0 (a continuous, ideal loop)"
+                    f"{key} = {value!r}: solver.method = {method!r} needs it 0 (a continuous, ideal loop)"
                 )
-        for family in ("stops", "fluid", "characteristic"):
-            self._exact(family, getattr(blocks, family))
+
+    def _trapezoidal_structure(self) -> None:
+        """``solver.method = "trapezoidal"`` steps the friction laws' event forms (those
+        of the exact reference) in an ideal loop, every other block as it is; its
+        derivative filter is a state, so it needs a time constant."""
+        if self.solver.method != "trapezoidal":
+            return
+        if not self.blocks.friction.exact:
+            exact = ", ".join(name for name, law in FRICTION_LAWS.items() if law.exact)
+            raise ValueError(
+                f"friction.model = {self.friction.model!r}: solver.method = 'trapezoidal' steps "
+                f"the laws with an event form: {exact}"
+            )
+        self._ideal_loop()
+        c = self.controller
+        if c.kind in ("pd", "pid") and c.derivative_filter_time == 0:
+            raise ValueError(
+                "controller.derivative_filter_time = 0: solver.method = 'trapezoidal' needs it "
+                "> 0 (it integrates the derivative's filter as a state)"
+            )
 
     @staticmethod
     def _exact(family: str, block) -> None:

@@ -67,6 +67,11 @@ class Solver(Table):
 class ServoSolver(Solver):
     """The servomechanism's solver table: the grid, the method and the initial state."""
 
+    method: Literal["fixed-step", "trapezoidal", "event"] = key(
+        "the reference stepping (SPEC §4), a second-order stepping with the friction "
+        "events located inside the step, or the event-located exact solution"
+    )
+
     initial_state: Literal["given", "trim"] = key(
         "start from the initial_* keys, or in equilibrium under the command and load at t = 0"
     )

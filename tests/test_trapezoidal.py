@@ -1,0 +1,144 @@
+"""The second-order stepping (``solver.method = "trapezoidal"``): its order on smooth
+cases, its events located inside the step on stick-slip, its implicit valve damping,
+its refusals, and the specialised compiled loops behind every method."""
+
+import numpy as np
+import pytest
+from numba import types
+
+import ehsa
+from ehsa.core import stepping as kernel
+
+
+def run(preset: str, overrides: dict) -> ehsa.Result:
+    return ehsa.simulate(ehsa.load_scenario(preset, {"solver.method": "trapezoidal", **overrides}))
+
+
+def observed_order(preset: str, overrides: dict, steps: tuple[float, float, float]) -> float:
+    """``log2`` of the ratio of successive differences of the traces at a step and
+    its halvings (Richardson): 2 for a second-order method, 1 for a first-order one."""
+    xj = [run(preset, {**overrides, "solver.dt": dt}).xj for dt in steps]
+    return float(np.log2(np.max(np.abs(xj[0] - xj[1])) / np.max(np.abs(xj[1] - xj[2]))))
+
+
+SMOOTH_CASES = {
+    "frictionless": {"friction.model": "none"},
+    "compressible": {"friction.model": "none", "actuator.fluid": "compressible"},
+    "orifice": {"friction.model": "none", "servovalve.characteristic": "orifice"},
+    "compressible orifice": {
+        "friction.model": "none",
+        "actuator.fluid": "compressible",
+        "servovalve.characteristic": "orifice",
+    },
+}
+
+
+@pytest.mark.parametrize("case", list(SMOOTH_CASES))
+def test_the_method_is_second_order_on_smooth_cases(case):
+    overrides = {**SMOOTH_CASES[case], "solver.duration": 0.03, "solver.output_dt": 1e-4}
+    assert observed_order("pcomg2", overrides, (4e-6, 2e-6, 1e-6)) > 1.8
+    # and the reference stepping on the same ladder is first order
+    reference = {**overrides, "solver.method": "fixed-step"}
+    assert 0.8 < observed_order("pcomg2", reference, (2e-6, 1e-6, 5e-7)) < 1.2
+
+
+def test_it_converges_at_second_order_to_the_exact_frictionless_solution():
+    overrides = {"friction.model": "none", "solver.duration": 0.03, "solver.output_dt": 1e-4}
+    exact = ehsa.simulate(ehsa.load_scenario("pcomg2", {**overrides, "solver.method": "event"}))
+    errors = [
+        np.max(np.abs(run("pcomg2", {**overrides, "solver.dt": dt}).xj - exact.xj)) for dt in (2e-6, 1e-6)
+    ]
+    assert np.log2(errors[0] / errors[1]) > 1.8
+
+
+@pytest.mark.parametrize("preset", ["pcomg2", "pcarg2", "pcarg2-ls"])
+def test_stick_slip_rests_where_the_exact_solution_rests(preset):
+    """The paper's cases: the rest position converges at second order, the rest time
+    (a grid index) to within a step, and the jack rests exactly."""
+    exact = ehsa.simulate(ehsa.load_scenario(preset, {"solver.method": "event"}))
+    finals, rests = [], []
+    for dt in (2e-6, 1e-6):
+        result = run(preset, {"solver.dt": dt})
+        assert result.dxj[-1] == 0.0 and result.metrics["rest_time"] is not None
+        finals.append(abs(result.metrics["final_error"] - exact.metrics["final_error"]))
+        rests.append(abs(result.metrics["rest_time"] - exact.metrics["rest_time"]))
+        assert rests[-1] <= dt
+        assert result.metrics["velocity_reversals"] == exact.metrics["velocity_reversals"]
+    assert np.log2(finals[0] / finals[1]) > 1.0  # first order or better
+    reference = ehsa.simulate(ehsa.load_scenario(preset, {"solver.dt": 1e-6}))
+    assert finals[1] < 0.01 * abs(reference.metrics["final_error"] - exact.metrics["final_error"])
+
+
+def test_reversals_and_breakaways_inside_a_step_match_the_exact_solution():
+    """A sine command makes the jack stop, stick and break away again every half period."""
+    overrides = {
+        "command.kind": "sine",
+        "command.offset": 0.0,
+        "command.amplitude": 2e-4,
+        "command.frequency": 20.0,
+        "command.phase": 0.0,
+        "command.time": 0.0,
+        "solver.duration": 0.1,
+        "solver.output_dt": 1e-4,
+    }
+    exact = ehsa.simulate(ehsa.load_scenario("pcomg2", {**overrides, "solver.method": "event"}))
+    errors = [
+        np.max(np.abs(run("pcomg2", {**overrides, "solver.dt": dt}).xj - exact.xj)) for dt in (2e-6, 1e-6)
+    ]
+    reference = ehsa.simulate(ehsa.load_scenario("pcomg2", {**overrides, "solver.dt": 1e-6}))
+    assert errors[1] < errors[0] / 2  # first order or better through the events
+    assert errors[1] < 0.1 * np.max(np.abs(reference.xj - exact.xj))
+
+
+def test_the_valve_damping_is_implicit_so_the_step_may_exceed_the_explicit_limit():
+    explicit = ehsa.load_scenario("pcomg2").dt_limit
+    dt = 2e-5
+    assert dt > 5 * explicit
+    with pytest.raises(ehsa.ScenarioError, match=r"^solver\.dt = 2e-05: must be below the stability limit"):
+        ehsa.load_scenario("pcomg2", {"solver.dt": dt, "solver.output_dt": 1e-4})
+    exact = ehsa.simulate(ehsa.load_scenario("pcomg2", {"solver.method": "event"}))
+    result = run("pcomg2", {"solver.dt": dt, "solver.output_dt": 1e-4})
+    assert abs(result.metrics["final_error"] - exact.metrics["final_error"]) < 1e-9
+
+
+def test_its_step_bound_names_what_sets_it():
+    with pytest.raises(ehsa.ScenarioError, match=r"2·c_v/\(K \+ k\): the valve's damping is implicit"):
+        ehsa.load_scenario("pcomg2", {"solver.method": "trapezoidal", "solver.dt": 0.02, "solver.duration": 0.06,
+                                      "solver.output_dt": 0.02})  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        ({"friction.model": "lugre"}, r"^friction\.model = 'lugre': solver\.method = 'trapezoidal' steps the laws with an event form: "),
+        ({"controller.sample_time": 1e-5}, r"^controller\.sample_time = 1e-05: solver\.method = 'trapezoidal' needs it 0"),
+        ({"actuator.transducer_play": 1e-6}, r"^actuator\.transducer_play = 1e-06: solver\.method = 'trapezoidal' needs it 0"),
+        ({"controller.kind": "pd", "controller.derivative_filter_time": 0.0}, r"^controller\.derivative_filter_time = 0: solver\.method = 'trapezoidal' needs it > 0"),
+    ],
+)  # fmt: skip
+def test_what_it_cannot_step_is_refused(overrides, message):
+    with pytest.raises(ehsa.ScenarioError, match=message):
+        ehsa.load_scenario("pcomg2", {"solver.method": "trapezoidal", **overrides})
+
+
+def test_the_batch_core_runs_it_as_a_single_run_does():
+    scenarios = [
+        ehsa.load_scenario("pcomg2", {"solver.method": "trapezoidal", "servovalve.flow_gain": gain})
+        for gain in (0.18, 0.2, 0.22)
+    ]
+    batched = ehsa.simulate_many(scenarios, traces=["xj"])
+    for scenario, result in zip(scenarios, batched):
+        single = ehsa.simulate(scenario)
+        assert result.metrics == single.metrics
+        assert np.array_equal(result.xj, single.xj)
+
+
+def test_each_method_and_block_choice_runs_its_own_compiled_loop():
+    for method in ("fixed-step", "trapezoidal"):
+        ehsa.simulate(ehsa.load_scenario("pcomg2", {"solver.method": method, "solver.duration": 1e-4}))
+    names = kernel.run_steps.py_func.__code__.co_varnames
+    for signature in kernel.run_steps.signatures:
+        literal = {names[i] for i, t in enumerate(signature) if isinstance(t, types.Literal)}
+        assert literal == set(kernel.LITERAL_ARGUMENTS)  # no loop compiled with run-time ids
+    methods = {signature[names.index("method")].literal_value for signature in kernel.run_steps.signatures}
+    assert {kernel.METHOD_REFERENCE, kernel.METHOD_TRAPEZOIDAL} <= methods
