@@ -113,7 +113,7 @@ COMBINATIONS = {
     "the same, trapezoidal": {"solver.method": "trapezoidal"},
     "pid, second-order spool, orifice, compressible": {
         "controller.kind": "pid",
-        "servovalve.spool_dynamics": "second-order",
+        "servovalve.dynamics": "second-order",
         "servovalve.characteristic": "orifice",
         "actuator.fluid": "compressible",
     },

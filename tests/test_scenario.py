@@ -166,7 +166,10 @@ BAD_OVERRIDES = [
         {"solver.method": "event", "friction.model": "lugre"},
         r"solver\.method = 'event': needs friction\.model in stick-slip, load-sensitive, discontinuous, none, not 'lugre'",
     ),
-    ({"solver.method": "rk4"}, r"solver\.method = 'rk4': Input should be 'fixed-step' or 'event'"),
+    (
+        {"solver.method": "rk4"},
+        r"solver\.method = 'rk4': Input should be 'fixed-step', 'trapezoidal' or 'event'",
+    ),
     (
         {"friction.model": "lugre", "solver.dt": 2.84e-6, "solver.output_dt": 2.84e-6},
         r"solver\.dt = 2\.84e-06: must be below the stability limit 2\.832e-06 s of this scenario \(dt²·k/MJ \+ 2·dt·c/MJ < 4 with MJ = actuator\.mass = 10 kg, c = 7\.061e\+06 N·s/m \(AJ²·GP/GQ 7e\+06 \+ actuator\.viscous_coefficient 1000 \+ friction\.sigma1 6e\+04\), k = 1e\+08 N/m \(friction\.sigma0 1e\+08\)\)$",

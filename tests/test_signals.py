@@ -328,7 +328,13 @@ def test_the_loops_evaluate_each_signal_as_its_sampling_does(shape, steps, dt, m
     overrides = {f"command.{key}": value for key, value in shape.items()}
     scenario = ehsa.load_scenario(
         "pcomg2",
-        {**overrides, "solver.dt": dt, "solver.duration": steps * dt, "solver.output_dt": dt, "solver.method": method},
+        {
+            **overrides,
+            "solver.dt": dt,
+            "solver.duration": steps * dt,
+            "solver.output_dt": dt,
+            "solver.method": method,
+        },
     )
     result = ehsa.simulate(scenario)
     assert np.array_equal(result.com, signal.sample(scenario.solver.steps, dt))

@@ -1287,19 +1287,34 @@ def call_specialised(loop, arguments: dict):
     Called with them as plain integers, numba's dispatcher would first type the whole
     loop for integers, to be told by ``literally`` to start again with literals: a
     tenth of a second at every call. This looks the loop up by its literal signature
-    instead, compiling it, or loading it from the on-disk cache, on first use."""
+    instead, compiling it, or loading it from the on-disk cache, on first use; later
+    calls find it by the arguments' literal values and the layout of the others. With
+    numba disabled (``NUMBA_DISABLE_JIT=1``) the loop is a plain function, called as is."""
+    if not hasattr(loop, "py_func"):
+        return loop(**arguments)
     code = loop.py_func.__code__
     names = code.co_varnames[: code.co_argcount]
     values = tuple(arguments[name] for name in names)
-    signature = tuple(
-        types.literal(value) if name in LITERAL_ARGUMENTS else loop.typeof_pyval(value)
-        for name, value in zip(names, values)
-    )
-    key = (loop, signature)
+    literal = [name in LITERAL_ARGUMENTS for name in names]
+    key = (loop, *(value if fixed else _layout(value) for fixed, value in zip(literal, values)))
     if key not in _SPECIALISED:
+        signature = tuple(
+            types.literal(value) if fixed else loop.typeof_pyval(value)
+            for fixed, value in zip(literal, values)
+        )
         loop.compile(signature)
         _SPECIALISED[key] = loop.overloads[signature].entry_point
     return _SPECIALISED[key](*values)
+
+
+def _layout(value):
+    """What numba's type of an argument depends on: its Python type, an array's
+    dtype, dimensions and contiguity, a tuple's fields' layouts."""
+    if isinstance(value, np.ndarray):
+        return (value.dtype.str, value.ndim, value.flags.c_contiguous, value.flags.writeable)
+    if isinstance(value, tuple):
+        return (type(value), *(_layout(field) for field in value))
+    return type(value)
 
 
 # ------------------------------------------------------------ many runs per call
