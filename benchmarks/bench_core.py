@@ -193,7 +193,7 @@ def main() -> None:
     time_simulate(SCENARIO)
     same_work, limit = (
         c_command(build_c("stepping")),
-        c_command(build_c("stepping-limit", "-march=native", "-DLIMIT")),
+        c_command(build_c("stepping-limit", "-march=native", "-ffp-contract=off", "-DLIMIT")),
     )
     compiled = simulated = in_c = in_c_limit = float("inf")
     for _ in range(rounds):  # interleaved, so that all see the same machine load
