@@ -316,9 +316,13 @@ EVALUATED_SHAPES = [
 
 
 @pytest.mark.parametrize("shape", EVALUATED_SHAPES, ids=[s["kind"] for s in EVALUATED_SHAPES])
-@pytest.mark.parametrize("steps, dt, method", [(4000, 1e-6, "fixed-step"), (37, 1.1e-4, "trapezoidal")])
+@pytest.mark.parametrize(
+    "steps, dt, method",
+    [(10000, 1e-6, "fixed-step"), (10000, 1e-6, "trapezoidal"), (37, 1.1e-4, "trapezoidal")],
+)
 def test_the_loops_evaluate_each_signal_as_its_sampling_does(shape, steps, dt, method):
-    """The compiled loops evaluate the signals step by step (no array of every step);
+    """The compiled loops evaluate the signals a chunk of steps at a time (no array of
+    every step, 10⁴ steps: more than one chunk);
     their values are the sampled ones, bit for bit, as the command trace shows."""
     from pydantic import TypeAdapter
 

@@ -281,8 +281,28 @@ def signal_value(s, i, dt, cursor):
 @njit(cache=True)
 def signal_before(s, i, dt, cursor):
     """The value of signal ``s`` just before ``t = i·dt`` (its left limit: a step that
-    switches at ``i`` has not yet), for the second-order stepping's inputs over a step."""
-    return _signal_at(s, np.nextafter(i * dt, -np.inf), i > s.switch_step, cursor)[0]
+    switches at ``i`` has not yet), for the second-order stepping's inputs over a step,
+    and the table cursor for the next, later time."""
+    return _signal_at(s, np.nextafter(i * dt, -np.inf), i > s.switch_step, cursor)
+
+
+#: Steps of a signal a loop evaluates at once into a buffer it reuses (bounded memory).
+SIGNAL_CHUNK = 4096
+
+
+@njit(cache=True)
+def signal_chunk(s, first, buffer, dt, cursor):
+    """Fill ``buffer`` with signal ``s`` at the steps ``first, first + 1, …`` (as
+    :func:`signal_value`) and return the table cursor after them: the loops read their
+    inputs from it, so a step costs an array read, not a call, and a run holds
+    :data:`SIGNAL_CHUNK` values of each signal, not one per step."""
+    if s.kind == SIGNAL_STEP:
+        for j in range(buffer.size):
+            buffer[j] = s.amplitude if first + j >= s.switch_step else s.offset
+        return cursor
+    for j in range(buffer.size):
+        buffer[j], cursor = signal_value(s, first + j, dt, cursor)
+    return cursor
 
 
 @njit(cache=True)
@@ -1004,8 +1024,8 @@ def run_steps(
     second-order one (``METHOD_TRAPEZOIDAL``: :func:`trapezoidal_step`, for the ideal
     loop and the friction laws' event forms).
 
-    ``command`` [m] and ``load_signal`` [N] are :class:`SignalCoeffs`, evaluated at each
-    step (:func:`signal_value`); ``stop_rule`` says whether the friction law stops the
+    ``command`` [m] and ``load_signal`` [N] are :class:`SignalCoeffs`, evaluated a chunk
+    of steps at a time (:func:`signal_chunk`); ``stop_rule`` says whether the friction law stops the
     jack on a velocity reversal (SPEC §3, Eq. 5). Each reference step, from the state
     ``(XS[i], XJ[i], V[i])`` and the controller's:
 
@@ -1045,8 +1065,11 @@ def run_steps(
 
     xs, dxs, xj, v, integral, p1, p2 = initial
     xf, half_play = xj, 0.5 * jack.BL  # the transducer starts centred in the play
-    com, command_cursor = signal_value(command, 0, dt, 0)
-    fr, load_cursor = signal_value(load_signal, 0, dt, 0)
+    commands, loads = np.empty(SIGNAL_CHUNK), np.empty(SIGNAL_CHUNK)
+    command_cursor = signal_chunk(command, 0, commands, dt, 0)
+    load_cursor = signal_chunk(load_signal, 0, loads, dt, 0)
+    chunk_start, command_before, load_before = 0, 0, 0
+    com, fr = commands[0], loads[0]
     target, _ = signal_value(command, n_steps, dt, 0)
     z, derivative, err_prev = 0.0, 0.0, com - xj
     mode = int(_sign(v))  # the trapezoidal method's: sliding direction, or 0 (held)
@@ -1067,8 +1090,11 @@ def run_steps(
     band = settling_band * abs(target - x0)
     rise_start, rise_end, overshoot, settled, peak_speed = -1, -1, 0.0, 0, 0.0
     for i in range(n_steps + 1):
-        com, command_cursor = signal_value(command, i, dt, command_cursor)
-        fr, load_cursor = signal_value(load_signal, i, dt, load_cursor)
+        if i - chunk_start == SIGNAL_CHUNK:
+            command_cursor = signal_chunk(command, i, commands, dt, command_cursor)
+            load_cursor = signal_chunk(load_signal, i, loads, dt, load_cursor)
+            chunk_start = i
+        com, fr = commands[i - chunk_start], loads[i - chunk_start]
         err = com - xj
         if sign_change < 0 and err * last_nonzero_err < 0.0:
             sign_change = i
@@ -1148,8 +1174,8 @@ def run_steps(
             break
 
         if method == METHOD_TRAPEZOIDAL:
-            com_end = signal_before(command, i + 1, dt, command_cursor)
-            fr_end = signal_before(load_signal, i + 1, dt, load_cursor)
+            com_end, command_before = signal_before(command, i + 1, dt, command_before)
+            fr_end, load_before = signal_before(load_signal, i + 1, dt, load_before)
             state, mode = trapezoidal_step(state, mode, rates, shown, dt, com, com_end, fr, fr_end, blocks)
             if not np.isfinite(state[3]):
                 diverged = i
@@ -1210,10 +1236,14 @@ def run_mechanism(force_signal, steps, dt, every, mech, friction, stop_rule, fri
     """
     n_steps = steps
     traces = np.empty((trace_rows(n_steps, every), len(MECHANISM_CHANNELS)))
-    x, v, z, cursor = mech.x0, mech.v0, 0.0, 0
+    x, v, z = mech.x0, mech.v0, 0.0
+    forces = np.empty(SIGNAL_CHUNK)
+    cursor, chunk_start = signal_chunk(force_signal, 0, forces, dt, 0), 0
     row, next_row, rest_start, reversals, power_sum, diverged = 0, 0, 0, 0, 0.0, -1
     for i in range(n_steps + 1):
-        force, cursor = signal_value(force_signal, i, dt, cursor)
+        if i - chunk_start == SIGNAL_CHUNK:
+            cursor, chunk_start = signal_chunk(force_signal, i, forces, dt, cursor), i
+        force = forces[i - chunk_start]
         vr = v - mech.vb
         if vr != 0.0:
             rest_start = i + 1
