@@ -34,7 +34,10 @@ typedef struct { double GAP, CorMax, GM, KFS, TS, XSM, GP, GQ, PS;
 typedef struct { double final_error, work, overshoot, peak_speed;
                  long sign_change, rest, reversals, diverged, rise_start, rise_end, settled; } Metrics;
 
-static double clamp(double x, double lo, double hi) { return fmin(fmax(x, lo), hi); }
+/* max and min as compare-and-select, as numba compiles Python's (fmax/fmin also order NaNs) */
+static double larger(double a, double b) { return a > b ? a : b; }
+static double smaller(double a, double b) { return a < b ? a : b; }
+static double clamp(double x, double lo, double hi) { return smaller(larger(x, lo), hi); }
 static double sgn(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0); }
 
 static double coulomb(double v, double fatt, double fs, double fd) {
@@ -79,9 +82,9 @@ static Metrics run(const double *com, const double *fr, long n, long every, doub
         double covered = (xj - x0) * way;
         if (rise_start < 0 && covered >= 0.1) rise_start = i;
         if (rise_end < 0 && covered >= 0.9) rise_end = i;
-        overshoot = fmax(overshoot, covered - 1.0);
+        overshoot = larger(overshoot, covered - 1.0);
         if (fabs(xj - target) > band) settled = i + 1;
-        peak_speed = fmax(peak_speed, fabs(v));
+        peak_speed = larger(peak_speed, fabs(v));
 
         double cor = clamp(c->GAP * err, -c->CorMax, c->CorMax);
         double xs_next = clamp(xs + dt * (c->GM / c->KFS * cor - xs) / c->TS, -c->XSM, c->XSM);
@@ -105,8 +108,8 @@ static Metrics run(const double *com, const double *fr, long n, long every, doub
         if (!isfinite(v_next)) { diverged = i; break; }
         if (stop_rule && v != 0.0 && v_next * v <= 0.0) v_next = 0.0;
         double xj_next = xj + dt * v_next;
-        if (xj_next > c->XJM) { xj_next = c->XJM; v_next = fmin(v_next, 0.0); }
-        else if (xj_next < -c->XJM) { xj_next = -c->XJM; v_next = fmax(v_next, 0.0); }
+        if (xj_next > c->XJM) { xj_next = c->XJM; v_next = smaller(v_next, 0.0); }
+        else if (xj_next < -c->XJM) { xj_next = -c->XJM; v_next = larger(v_next, 0.0); }
 
         if (v * v_next < 0.0) reversals++;
         power += ff * v;

@@ -39,9 +39,16 @@ def size_text(nbytes: float) -> str:
     return f"{nbytes:.0f} B"
 
 
+#: Jobs smaller than this are not checked [B]: any machine that runs Python has it free,
+#: and reading the free memory costs more than a short run.
+UNCHECKED_BYTES = 64 * 2**20
+
+
 def require_memory(nbytes: float, what: str, remedy: str, argument: str | None = None) -> None:
     """Refuse a job whose ``what`` would need ``nbytes`` of memory, more than the
     machine has free; the message says the size and ``remedy`` (the key to change)."""
+    if nbytes < UNCHECKED_BYTES:
+        return
     free = available_memory()
     if nbytes > free:
         raise ScenarioError(

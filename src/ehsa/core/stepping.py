@@ -1339,11 +1339,12 @@ def call_specialised(loop, arguments: dict):
 
 def _layout(value):
     """What numba's type of an argument depends on: its Python type, an array's
-    dtype, dimensions and contiguity, a tuple's fields' layouts."""
+    dtype, dimensions and contiguity, and those of the arrays and tuples a tuple holds
+    (the coefficient tuples' scalar fields are floats by construction)."""
     if isinstance(value, np.ndarray):
         return (value.dtype.str, value.ndim, value.flags.c_contiguous, value.flags.writeable)
     if isinstance(value, tuple):
-        return (type(value), *(_layout(field) for field in value))
+        return (type(value), *(_layout(field) for field in value if isinstance(field, (tuple, np.ndarray))))
     return type(value)
 
 
