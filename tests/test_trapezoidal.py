@@ -142,3 +142,18 @@ def test_each_method_and_block_choice_runs_its_own_compiled_loop():
         assert literal == set(kernel.LITERAL_ARGUMENTS)  # no loop compiled with run-time ids
     methods = {signature[names.index("method")].literal_value for signature in kernel.run_steps.signatures}
     assert {kernel.METHOD_REFERENCE, kernel.METHOD_TRAPEZOIDAL} <= methods
+
+
+def test_the_jack_lands_on_its_end_stop_where_the_exact_solution_does():
+    """A command beyond the stroke: the landing on the inelastic stop is an event
+    located inside the step; the jack then rests on the stop."""
+    overrides = {"command.amplitude": 0.06, "solver.duration": 1.0, "solver.output_dt": 1e-4}
+    exact = ehsa.simulate(ehsa.load_scenario("pcomg2", {**overrides, "solver.method": "event"}))
+    assert exact.xj[-1] == 0.05  # on the stop
+    errors = []
+    for dt in (2e-6, 1e-6):
+        result = run("pcomg2", {**overrides, "solver.dt": dt})
+        assert result.xj[-1] == 0.05 and result.dxj[-1] == 0.0
+        assert abs(result.metrics["rest_time"] - exact.metrics["rest_time"]) <= dt
+        errors.append(np.max(np.abs(result.xj - exact.xj)))
+    assert np.log2(errors[0] / errors[1]) > 1.5

@@ -54,7 +54,7 @@ def signal_coefficients(signal, steps: int, dt: float) -> kernel.SignalCoeffs:
     values = {name: 0.0 for name in fields if name not in ("kind", "switch_step", "times", "values")}
     values.update(switch_step=0, times=_NO_SAMPLES, values=_NO_SAMPLES)
     if signal.kind == "table":
-        times, samples = signal.data()
+        times, samples = (np.ascontiguousarray(a, dtype=float) for a in signal.data())
         values.update(times=times, values=samples)
     else:
         own = signal.model_dump()

@@ -1318,7 +1318,8 @@ def call_specialised(loop, arguments: dict):
     loop for integers, to be told by ``literally`` to start again with literals: a
     tenth of a second at every call. This looks the loop up by its literal signature
     instead, compiling it, or loading it from the on-disk cache, on first use; later
-    calls find it by the arguments' literal values and the layout of the others. With
+    calls find it by the literal values and the other arguments' Python types (the
+    arrays the callers build are C-contiguous float64, ``channels`` int64). With
     numba disabled (``NUMBA_DISABLE_JIT=1``) the loop is a plain function, called as is."""
     if not hasattr(loop, "py_func"):
         return loop(**arguments)
@@ -1326,7 +1327,7 @@ def call_specialised(loop, arguments: dict):
     names = code.co_varnames[: code.co_argcount]
     values = tuple(arguments[name] for name in names)
     literal = [name in LITERAL_ARGUMENTS for name in names]
-    key = (loop, *(value if fixed else _layout(value) for fixed, value in zip(literal, values)))
+    key = (loop, *(value if fixed else type(value) for fixed, value in zip(literal, values)))
     if key not in _SPECIALISED:
         signature = tuple(
             types.literal(value) if fixed else loop.typeof_pyval(value)
@@ -1335,17 +1336,6 @@ def call_specialised(loop, arguments: dict):
         loop.compile(signature)
         _SPECIALISED[key] = loop.overloads[signature].entry_point
     return _SPECIALISED[key](*values)
-
-
-def _layout(value):
-    """What numba's type of an argument depends on: its Python type, an array's
-    dtype, dimensions and contiguity, and those of the arrays and tuples a tuple holds
-    (the coefficient tuples' scalar fields are floats by construction)."""
-    if isinstance(value, np.ndarray):
-        return (value.dtype.str, value.ndim, value.flags.c_contiguous, value.flags.writeable)
-    if isinstance(value, tuple):
-        return (type(value), *(_layout(field) for field in value if isinstance(field, (tuple, np.ndarray))))
-    return type(value)
 
 
 # ------------------------------------------------------------ many runs per call
