@@ -11,6 +11,7 @@ The public API::
     ehsa.bode(scenario, 1e-5, [1, 10, 100])         # and compare, convergence, friction_map…
     ehsa.replay(scenario, "bench.csv")              # the model on a measured record
     ehsa.identify("fit.toml")                       # parameters, intervals, diagnosis
+    ehsa.Stepper(scenario).advance(0.01, com=1e-4)  # resumable, for a loop around it
 
 Every name below is imported on first use (numba, pydantic and matplotlib are heavy),
 so that the command line starts fast.
@@ -60,6 +61,8 @@ _LAZY = {
     "fleet": "ehsa.identification",
     "Fleet": "ehsa.identification",
     "identify_fleet": "ehsa.identification",
+    "Stepper": "ehsa.stepper",
+    "Outputs": "ehsa.stepper",
 }
 
 __all__ = ["ScenarioError", "StabilityWarning", "__version__", *_LAZY]

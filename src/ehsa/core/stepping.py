@@ -200,7 +200,7 @@ class DigitalCoeffs(NamedTuple):
 
 class SensorNoise(NamedTuple):
     """The position sensor's white noise: standard deviation ``sigma`` [m] (0: none),
-    drawn step by step from numba's generator seeded with ``seed`` at the run's start."""
+    the draw of step ``i`` a function of ``seed`` and ``i`` (:func:`gaussian`)."""
 
     sigma: float
     seed: int
@@ -408,7 +408,7 @@ def transducer_position(xj, xf, half_play):
 
 # ---------------------------------------------------- position sensor (digital loop)
 @njit(cache=True)
-def sensed_position(xj, sensed, slot, noise, digital):
+def sensed_position(xj, i, sensed, slot, noise, digital):
     """The position the controller reads at step ``i`` [m], and the ring buffer's next
     slot: ``XJ`` from ``sensor_delay`` steps ago (``sensed`` holds them), plus noise,
     rounded to ``quantum``."""
@@ -416,10 +416,30 @@ def sensed_position(xj, sensed, slot, noise, digital):
     slot = slot + 1 if slot + 1 < sensed.size else 0
     measured = sensed[slot]
     if noise.sigma > 0.0:
-        measured += np.random.normal(0.0, noise.sigma)
+        measured += noise.sigma * gaussian(noise.seed, i)
     if digital.quantum > 0.0:
         measured = digital.quantum * np.round(measured / digital.quantum)
     return measured, slot
+
+
+@njit(cache=True)
+def _mixed(x):
+    """SplitMix64's output function (Steele, Lea, Flood, OOPSLA 2014): 64 well-mixed bits."""
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+@njit(cache=True)
+def gaussian(seed, i):
+    """A standard normal draw for step ``i`` of the noise seeded ``seed``: Box–Muller
+    on two uniforms hashed from ``(seed, i)``. A function of the step, not a generator's
+    state, so a run split into calls draws the same noise as one run."""
+    key = np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(2 * i)
+    first, second = _mixed(key + np.uint64(1)), _mixed(key + np.uint64(2))
+    u1 = (float(first >> np.uint64(11)) + 0.5) * 2.0**-53  # in (0, 1)
+    u2 = float(second >> np.uint64(11)) * 2.0**-53
+    return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
 
 
 # ------------------------------------------------------ torque motor imperfections
@@ -995,6 +1015,49 @@ def trace_rows(n_steps, every):
     return n_steps // every + 1 + (1 if n_steps % every else 0)
 
 
+#: The loop's memory between calls of :func:`advance_steps`, by name, as floats (the
+#: counters, the mode and the cursors are whole numbers): the continuous states, the
+#: blocks' memories, the signals' table cursors, the next trace row and the metrics'
+#: accumulators, with the step response's start and final command.
+LOOP_MEMORY = (
+    "xs",
+    "dxs",
+    "xj",
+    "v",
+    "integral",
+    "p1",
+    "p2",
+    "xf",
+    "z",
+    "derivative",
+    "err_prev",
+    "mode",
+    "held",
+    "magnet",
+    "sensor_slot",
+    "output_slot",
+    "countdown",
+    "command_cursor",
+    "load_cursor",
+    "command_before",
+    "load_before",
+    "next_row",
+    "last_nonzero_err",
+    "sign_change",
+    "rest_start",
+    "reversals",
+    "power_sum",
+    "diverged",
+    "rise_start",
+    "rise_end",
+    "overshoot",
+    "settled",
+    "peak_speed",
+    "x0",
+    "target",
+)
+
+
 @njit(cache=True)
 def run_steps(
     command,
@@ -1059,38 +1122,145 @@ def run_steps(
     literally(stop_rule)
     literally(fluid)
     literally(stops)
-    n_steps = steps
-    traces = np.empty((trace_rows(n_steps, every), len(TRACE_CHANNELS)))
-    AJ, MJ, CJ, CL, KA, XJM = jack.AJ, jack.MJ, jack.CJ, jack.CL, jack.KA, jack.XJM
+    memory, sensed, outputs = loop_memory(command, steps, dt, method, digital, initial)
+    traces = advance_steps(
+        memory,
+        sensed,
+        outputs,
+        0,
+        steps,
+        command,
+        load_signal,
+        dt,
+        every,
+        settling_band,
+        method,
+        controller,
+        ctrl,
+        digital,
+        noise,
+        spool,
+        characteristic,
+        valve,
+        friction,
+        stop_rule,
+        fric,
+        fluid,
+        stops,
+        jack,
+    )
+    return traces, loop_summary(memory, dt)
 
+
+@njit(cache=True)
+def loop_memory(command, steps, dt, method, digital, initial):
+    """The loop's memory at step 0 (:data:`LOOP_MEMORY`) from the initial state, and its
+    ring buffers: the sensor's last ``sensor_delay + 1`` readings, the controller's
+    last ``delay + 1`` outputs. The step response runs towards the command at ``steps``."""
+    memory = np.zeros(len(LOOP_MEMORY))
     xs, dxs, xj, v, integral, p1, p2 = initial
-    xf, half_play = xj, 0.5 * jack.BL  # the transducer starts centred in the play
-    commands, loads = np.empty(SIGNAL_CHUNK), np.empty(SIGNAL_CHUNK)
-    command_cursor = signal_chunk(command, 0, commands, dt, 0)
-    load_cursor = signal_chunk(load_signal, 0, loads, dt, 0)
-    chunk_start, command_before, load_before = 0, 0, 0
-    com, fr = commands[0], loads[0]
-    target, _ = signal_value(command, n_steps, dt, 0)
-    z, derivative, err_prev = 0.0, 0.0, com - xj
-    mode = int(_sign(v))  # the trapezoidal method's: sliding direction, or 0 (held)
-    blocks = (controller, ctrl, spool, characteristic, valve, friction, fric, fluid, stops, jack)
-    if method == METHOD_TRAPEZOIDAL:
-        derivative = err_prev  # its derivative state is the filtered error, D(0) = 0
+    com, _ = signal_value(command, 0, dt, 0)
+    target, _ = signal_value(command, steps, dt, 0)
+    memory[0], memory[1], memory[2], memory[3] = xs, dxs, xj, v
+    memory[4], memory[5], memory[6] = integral, p1, p2
+    memory[7] = xj  # the transducer starts centred in the play
+    memory[9] = com - xj if method == METHOD_TRAPEZOIDAL else 0.0  # its filtered error: D(0) = 0
+    memory[10] = com - xj
+    memory[11] = _sign(v)  # the trapezoidal method's mode: sliding direction, or 0 (held)
+    memory[23], memory[27], memory[28], memory[29] = -1.0, -1.0, -1.0, -1.0
+    memory[33], memory[34] = xj, target
     sensed = np.full(1 if digital is None else digital.sensor_delay + 1, xj)
-    if noise.sigma > 0.0:
-        np.random.seed(noise.seed)
-    outputs = np.empty(1 if digital is None else digital.delay + 1)
-    held, magnet = 0.0, 0.0
-    sensor_slot, output_slot, countdown = 0, 0, 0
-    row, next_row = 0, 0
-    last_nonzero_err, sign_change, rest_start = 0.0, -1, 0
-    reversals, power_sum, diverged = 0, 0.0, -1
-    x0 = xj
+    outputs = np.zeros(1 if digital is None else digital.delay + 1)
+    return memory, sensed, outputs
+
+
+@njit(cache=True)
+def loop_summary(memory, dt):
+    """The summary :data:`SERVO_SUMMARY` of the steps the memory has seen."""
+    xj, v, x0, target = memory[2], memory[3], memory[33], memory[34]
+    summary = np.empty(len(SERVO_SUMMARY))
+    summary[0] = target - xj
+    summary[1] = memory[23]
+    summary[2] = memory[24] if v == 0.0 else -1
+    summary[3] = memory[25]
+    summary[4] = memory[26] * dt
+    summary[5] = memory[27]
+    summary[6] = memory[28]
+    summary[7] = memory[29]
+    summary[8] = memory[30] if target != x0 else 0.0
+    summary[9] = memory[31]
+    summary[10] = memory[32]
+    return summary
+
+
+@njit(cache=True)
+def advance_steps(
+    memory,
+    sensed,
+    outputs,
+    first,
+    last,
+    command,
+    load_signal,
+    dt,
+    every,
+    settling_band,
+    method,
+    controller,
+    ctrl,
+    digital,
+    noise,
+    spool,
+    characteristic,
+    valve,
+    friction,
+    stop_rule,
+    fric,
+    fluid,
+    stops,
+    jack,
+):
+    """The steps ``first … last`` of :func:`run_steps` from the loop's ``memory``
+    (:data:`LOOP_MEMORY`, and the ring buffers ``sensed`` and ``outputs``), which it
+    leaves at step ``last``: each step is evaluated, and all but the last advanced, so
+    the next call starts where this one ends and a run split into calls steps as one
+    run does. Returns the trace rows of steps ``0, every, 2·every, …`` among them and
+    always ``last`` (columns :data:`TRACE_CHANNELS`); a state that becomes non-finite
+    ends the call there (``memory`` says where)."""
+    literally(method)
+    literally(controller)
+    literally(spool)
+    literally(characteristic)
+    literally(friction)
+    literally(stop_rule)
+    literally(fluid)
+    literally(stops)
+    AJ, MJ, CJ, CL, KA, XJM = jack.AJ, jack.MJ, jack.CJ, jack.CL, jack.KA, jack.XJM
+    half_play = 0.5 * jack.BL
+    blocks = (controller, ctrl, spool, characteristic, valve, friction, fric, fluid, stops, jack)
+    xs, dxs, xj, v = memory[0], memory[1], memory[2], memory[3]
+    integral, p1, p2 = memory[4], memory[5], memory[6]
+    xf, z, derivative, err_prev, mode = memory[7], memory[8], memory[9], memory[10], int(memory[11])
+    held, magnet = memory[12], memory[13]
+    sensor_slot, output_slot, countdown = int(memory[14]), int(memory[15]), int(memory[16])
+    command_cursor, load_cursor = int(memory[17]), int(memory[18])
+    command_before, load_before, next_row = int(memory[19]), int(memory[20]), int(memory[21])
+    last_nonzero_err, sign_change, rest_start = memory[22], int(memory[23]), int(memory[24])
+    reversals, power_sum, diverged = int(memory[25]), memory[26], int(memory[27])
+    rise_start, rise_end, overshoot = int(memory[28]), int(memory[29]), memory[30]
+    settled, peak_speed, x0, target = int(memory[31]), memory[32], memory[33], memory[34]
     way = 1.0 / (target - x0) if target != x0 else 0.0  # the step response's scale [1/m]
     band = settling_band * abs(target - x0)
-    rise_start, rise_end, overshoot, settled, peak_speed = -1, -1, 0.0, 0, 0.0
-    for i in range(n_steps + 1):
-        if i - chunk_start == SIGNAL_CHUNK:
+
+    below = first if first % every == 0 else first + every - first % every  # the first row's step
+    rows = (last - below) // every + 1 if below <= last else 0
+    traces = np.empty((rows + (1 if below > last or (last - below) % every else 0), len(TRACE_CHANNELS)))
+    row = 0
+    chunk = min(SIGNAL_CHUNK, last - first + 1)
+    commands, loads = np.empty(chunk), np.empty(chunk)
+    chunk_start = first - chunk
+    for i in range(first, last + 1):
+        if i - chunk_start == chunk:
             command_cursor = signal_chunk(command, i, commands, dt, command_cursor)
             load_cursor = signal_chunk(load_signal, i, loads, dt, load_cursor)
             chunk_start = i
@@ -1111,6 +1281,22 @@ def run_steps(
         if abs(xj - target) > band:
             settled = i + 1
         peak_speed = max(peak_speed, abs(v))
+        if i == last:  # the memory the next call starts from: this step with its metrics
+            # seen (seeing them twice changes nothing), not yet evaluated
+            memory[0], memory[1], memory[2], memory[3], memory[4], memory[5], memory[6] = (
+                xs, dxs, xj, v, integral, p1, p2
+            )  # fmt: skip
+            memory[7], memory[8], memory[9], memory[10], memory[11] = xf, z, derivative, err_prev, mode
+            memory[12], memory[13], memory[14], memory[15], memory[16] = (
+                held, magnet, sensor_slot, output_slot, countdown
+            )  # fmt: skip
+            memory[17], memory[18] = command_cursor, load_cursor
+            memory[19], memory[20], memory[21] = command_before, load_before, next_row
+            memory[22], memory[23], memory[24] = last_nonzero_err, sign_change, rest_start
+            memory[25], memory[26], memory[27] = reversals, power_sum, diverged
+            memory[28], memory[29], memory[30], memory[31], memory[32] = (
+                rise_start, rise_end, overshoot, settled, peak_speed
+            )  # fmt: skip
 
         if method == METHOD_TRAPEZOIDAL:
             state = (xs, dxs, xj, v, integral, derivative, p1, p2)
@@ -1125,7 +1311,7 @@ def run_steps(
                 )
                 err_prev = com - xf
             else:
-                measured, sensor_slot = sensed_position(xf, sensed, sensor_slot, noise, digital)
+                measured, sensor_slot = sensed_position(xf, i, sensed, sensor_slot, noise, digital)
                 if countdown == 0:
                     held, integral, derivative = controller_current(
                         controller,
@@ -1155,7 +1341,7 @@ def run_steps(
             ff = 0.0 if on_stop else friction_force(friction, v, fatt, load, z, fric)
             xs_shown = xs
 
-        if i == next_row or i == n_steps:
+        if i == next_row or i == last:
             traces[row, 0] = com
             traces[row, 1] = xj
             traces[row, 2] = v
@@ -1169,8 +1355,9 @@ def run_steps(
             traces[row, 10] = p1
             traces[row, 11] = p2
             row += 1
-            next_row += every
-        if i == n_steps:
+            if i == next_row:
+                next_row += every
+        if i == last:
             break
 
         if method == METHOD_TRAPEZOIDAL:
@@ -1178,7 +1365,7 @@ def run_steps(
             fr_end, load_before = signal_before(load_signal, i + 1, dt, load_before)
             state, mode = trapezoidal_step(state, mode, rates, shown, dt, com, com_end, fr, fr_end, blocks)
             if not np.isfinite(state[3]):
-                diverged = i
+                memory[27] = i
                 break
             if v * state[3] < 0.0:
                 reversals += 1
@@ -1188,7 +1375,7 @@ def run_steps(
 
         v_next = v + dt * (fatt - ff) / MJ
         if not np.isfinite(v_next):
-            diverged = i
+            memory[27] = i
             break
         if stop_rule and v != 0.0 and v_next * v <= 0.0:
             v_next = 0.0
@@ -1201,19 +1388,7 @@ def run_steps(
         p1, p2 = chamber_pressures(fluid, p1, p2, q1, q2, p12, v_next, xj, dt, jack, valve)
         xs, dxs, xj, v = xs_next, dxs_next, xj_next, v_next
 
-    summary = np.empty(len(SERVO_SUMMARY))
-    summary[0] = target - xj
-    summary[1] = sign_change
-    summary[2] = rest_start if v == 0.0 else -1
-    summary[3] = reversals
-    summary[4] = power_sum * dt
-    summary[5] = diverged
-    summary[6] = rise_start
-    summary[7] = rise_end
-    summary[8] = overshoot if way != 0.0 else 0.0
-    summary[9] = settled
-    summary[10] = peak_speed
-    return traces, summary
+    return traces[:row]
 
 
 # ------------------------------------------------- the friction test bench's loop
@@ -1311,22 +1486,30 @@ _SPECIALISED: dict = {}
 
 
 def call_specialised(loop, arguments: dict):
-    """``loop(**arguments)`` (:func:`run_steps` or :func:`run_batch`) through its
-    specialisation for the arguments' method and block ids.
-
-    Called with them as plain integers, numba's dispatcher would first type the whole
-    loop for integers, to be told by ``literally`` to start again with literals: a
-    tenth of a second at every call. This looks the loop up by its literal signature
-    instead, compiling it, or loading it from the on-disk cache, on first use; later
-    calls find it by the literal values and the other arguments' Python types (the
-    arrays the callers build are C-contiguous float64, ``channels`` int64). With
-    numba disabled (``NUMBA_DISABLE_JIT=1``) the loop is a plain function, called as is."""
+    """``loop(**arguments)`` (:func:`run_steps`, :func:`run_batch` or
+    :func:`advance_steps`) through its specialisation for the arguments' method and
+    block ids (:func:`specialised`). With numba disabled (``NUMBA_DISABLE_JIT=1``) the
+    loop is a plain function, called as is."""
     if not hasattr(loop, "py_func"):
         return loop(**arguments)
+    entry, names = specialised(loop, arguments)
+    return entry(*(arguments[name] for name in names))
+
+
+def specialised(loop, arguments: dict):
+    """The compiled entry point of ``loop`` for ``arguments`` and the names of its
+    parameters, in order.
+
+    Called with the ids as plain integers, numba's dispatcher would first type the
+    whole loop for integers, to be told by ``literally`` to start again with literals:
+    a tenth of a second at every call. This looks the loop up by its literal signature
+    instead, compiling it, or loading it from the on-disk cache, on first use; later
+    calls find it by the literal values and the other arguments' Python types (the
+    arrays the callers build are C-contiguous float64, ``channels`` int64)."""
     code = loop.py_func.__code__
     names = code.co_varnames[: code.co_argcount]
-    values = tuple(arguments[name] for name in names)
     literal = [name in LITERAL_ARGUMENTS for name in names]
+    values = [arguments[name] for name in names]
     key = (loop, *(value if fixed else type(value) for fixed, value in zip(literal, values)))
     if key not in _SPECIALISED:
         signature = tuple(
@@ -1335,7 +1518,7 @@ def call_specialised(loop, arguments: dict):
         )
         loop.compile(signature)
         _SPECIALISED[key] = loop.overloads[signature].entry_point
-    return _SPECIALISED[key](*values)
+    return _SPECIALISED[key], names
 
 
 # ------------------------------------------------------------ many runs per call

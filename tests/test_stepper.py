@@ -1,0 +1,124 @@
+"""The resumable stepper: a run cut into calls steps exactly as ``ehsa.simulate()``
+does, for every preset and fidelity option; its state can be read, set and reset; bad
+calls are refused with one line."""
+
+import numpy as np
+import pytest
+
+import ehsa
+
+SERVO_PRESETS = ["pcomg2", "pcomg2-mv", "pcomg2-md", "pcarg2", "pcarg2-mv", "pcarg2-md", "pcarg2-ls"]
+FIDELITY = {
+    "compressible orifice": {"actuator.fluid": "compressible", "servovalve.characteristic": "orifice"},
+    "second-order spool, pid": {
+        "servovalve.dynamics": "second-order",
+        "controller.kind": "pid",
+        "controller.integral_gain": 50.0,
+    },
+    "digital loop, noise, delays": {
+        "controller.sample_time": 1e-5,
+        "controller.delay": 3e-6,
+        "sensor.delay": 2e-6,
+        "sensor.noise": 1e-7,
+        "sensor.quantum": 1e-7,
+    },
+    "torque motor, backlash, elastic stops": {
+        "servovalve.threshold": 1e-5,
+        "servovalve.hysteresis": 2e-5,
+        "actuator.transducer_play": 2e-6,
+        "actuator.end_stops": "elastic",
+    },
+    "lugre": {"friction.model": "lugre"},
+    "dahl": {"friction.model": "dahl"},
+    "trapezoidal": {"solver.method": "trapezoidal"},
+    "trapezoidal, compressible": {"solver.method": "trapezoidal", "actuator.fluid": "compressible"},
+}
+
+
+def stepped(scenario, interval: int) -> dict:
+    """The run by the stepper, ``interval`` steps a call: its rows by step."""
+    stepper, rows = ehsa.Stepper(scenario), {}
+    steps = scenario.solver.steps
+    while stepper.step < steps:
+        out = stepper.advance(min(stepper.step + interval, steps) * scenario.solver.dt, traces=True)
+        for j, t in enumerate(out.traces["t"]):
+            rows[round(t / scenario.solver.dt)] = {name: out.traces[name][j] for name in out.traces}
+    return rows
+
+
+def assert_same_run(scenario, interval: int) -> None:
+    reference = ehsa.simulate(scenario)
+    rows = stepped(scenario, interval)
+    kept = np.arange(0, scenario.solver.steps + 1, scenario.solver.output_every)
+    kept = np.union1d(kept, [scenario.solver.steps])
+    for name, values in reference.channels.items():
+        assert np.array_equal(np.array([rows[i][name] for i in kept]), values), name
+
+
+@pytest.mark.parametrize("interval", [1, 7, 100])
+@pytest.mark.parametrize("preset", SERVO_PRESETS)
+def test_every_preset_steps_as_simulate_does_bit_for_bit(preset, interval):
+    duration = 0.01 if interval == 1 else 0.06
+    assert_same_run(ehsa.load_scenario(preset, {"solver.duration": duration}), interval)
+
+
+@pytest.mark.parametrize("interval", [1, 7, 100])
+@pytest.mark.parametrize("case", list(FIDELITY))
+def test_every_fidelity_option_steps_as_simulate_does_bit_for_bit(case, interval):
+    duration = 0.005 if interval == 1 else 0.03
+    assert_same_run(ehsa.load_scenario("pcomg2", {**FIDELITY[case], "solver.duration": duration}), interval)
+
+
+def test_held_inputs_are_the_signals_they_stand_for():
+    """A step command given call by call equals the scenario's own step command."""
+    scenario = ehsa.load_scenario("pcarg2", {"solver.duration": 0.02})
+    reference = ehsa.simulate(scenario)
+    stepper = ehsa.Stepper(scenario)
+    while stepper.step < scenario.solver.steps:
+        t = stepper.t
+        out = stepper.advance(t + 1e-4, com=scenario.command.value(t), fr=scenario.load.value(t))
+    assert out["xj"] == reference.xj[-1] and out["fr"] == reference.fr[-1]
+
+
+def test_a_snapshot_restores_the_run_exactly():
+    stepper = ehsa.Stepper("pcomg2", {"sensor.noise": 1e-7, "controller.sample_time": 1e-5})
+    stepper.advance(0.01)
+    snapshot = stepper.state
+    first = stepper.advance(0.02)
+    stepper.advance(0.03, com=0.0)  # wander off
+    stepper.state = snapshot
+    assert stepper.t == pytest.approx(0.01)
+    assert stepper.advance(0.02).values == first.values
+    stepper.reset()
+    assert stepper.step == 0 and stepper.advance(0.02).values == first.values
+
+
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda s: s.advance(0.005), r"^until = 0\.005: must not be before the stepper's t = 0\.01 s$"),
+        (lambda s: s.advance(0.0100005), r"^until = 0\.0100005: must be a whole multiple of solver\.dt = 1e-06$"),
+        (lambda s: s.advance(float("nan")), r"^until = nan: must be finite$"),
+        (lambda s: s.advance(0.02, com=float("inf")), r"^com = inf: must be finite$"),
+        (lambda s: s.advance(0.02, fr=[1.0, 2.0]), r"^fr = \[1\.0, 2\.0\]: must be one number \(held over the call\)$"),
+        (lambda s: setattr(s, "state", [0.0]), r"^state = list: must be a dict as Stepper\.state gives$"),
+        (lambda s: setattr(s, "state", {"xj": 0.0}), r"^state: missing command_before, command_cursor, countdown, derivative, …: must be a dict as Stepper\.state gives$"),
+    ],
+)  # fmt: skip
+def test_bad_calls_are_refused_with_one_line(call, message):
+    stepper = ehsa.Stepper("pcomg2")
+    stepper.advance(0.01)
+    with pytest.raises(ehsa.ScenarioError, match=message):
+        call(stepper)
+    assert stepper.t == pytest.approx(0.01)  # nothing moved
+
+
+def test_the_event_method_and_the_bench_are_refused():
+    with pytest.raises(
+        ehsa.ScenarioError, match=r"^solver\.method = 'event': the stepper steps the fixed-step methods"
+    ):
+        ehsa.Stepper("pcomg2", {"solver.method": "event"})
+    with pytest.raises(
+        ehsa.ScenarioError, match=r"^kind = 'mechanism': the stepper steps the servomechanism"
+    ):
+        ehsa.Stepper("coulomb-oscillator")
