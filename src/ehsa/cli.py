@@ -133,6 +133,23 @@ def run(
     typer.echo(f"wrote {csv}, {sidecar(csv)} and {png}")
 
 
+@app.command("export-fmu")
+def export_fmu(
+    scenario: ScenarioArg,
+    set_: SetOption = None,
+    out: Annotated[Path, typer.Option(help="the FMU file to write (.fmu)")] = Path("ehsa.fmu"),
+) -> None:
+    """Write the scenario as an FMI 2.0 co-simulation FMU: inputs com [m] and fr [N],
+    the traces' channels out, every numeric key a parameter (needs ehsa[fmu])."""
+    from ._io import check_writable_folder
+    from .fmu import export_fmu as export
+    from .scenario import load_scenario
+
+    resolved = load_scenario(scenario, _overrides(set_))
+    check_writable_folder(out.parent if str(out.parent) else Path("."))
+    typer.echo(f"wrote {export(resolved, out)}")
+
+
 @app.command()
 def reproduce(
     out: Annotated[Path, typer.Option(help="output folder")] = Path("reproduction"),
