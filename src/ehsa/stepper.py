@@ -22,8 +22,10 @@ from .errors import ScenarioError, argument_error
 from .scenario import Scenario, load_scenario
 from .simulation import _as_scenario, block_arguments, divergence_error, servo_channels, signal_arguments
 
+_DIVERGED = kernel.LOOP_MEMORY.index("diverged")
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, slots=True)
 class Outputs:
     """The outputs at the end of a call: ``values`` by channel name (SI, those of
     :data:`ehsa.core.stepping.TRACE_CHANNELS` the scenario has) at ``t`` [s], and with
@@ -67,7 +69,7 @@ class Stepper:
                 "('fixed-step', 'trapezoidal')",
                 "solver.method",
             )
-        self.scenario = scenario
+        self.scenario, self._dt = scenario, scenario.solver.dt
         acting = scenario.effective()
         self._signals = signal_arguments(acting)
         self._blocks = block_arguments(acting)._asdict()
@@ -101,7 +103,7 @@ class Stepper:
     @property
     def dt(self) -> float:
         """The step [s]."""
-        return self.scenario.solver.dt
+        return self._dt
 
     @property
     def step(self) -> int:
@@ -174,7 +176,7 @@ class Stepper:
         arguments[self._memory_at] = self._memory
         arguments[self._sensed_at], arguments[self._outputs_at] = self._sensed, self._outputs
         rows = self._loop(*arguments)
-        diverged = self._memory[kernel.LOOP_MEMORY.index("diverged")]
+        diverged = self._memory[_DIVERGED]
         if diverged >= 0:
             raise divergence_error(self.scenario, int(diverged))
         self._step = last
