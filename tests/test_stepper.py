@@ -122,3 +122,21 @@ def test_the_event_method_and_the_bench_are_refused():
         ehsa.ScenarioError, match=r"^kind = 'mechanism': the stepper steps the servomechanism"
     ):
         ehsa.Stepper("coulomb-oscillator")
+
+
+def test_calls_without_traces_keep_the_trace_grid_of_those_with():
+    scenario = ehsa.load_scenario("pcomg2", {"solver.duration": 0.01})
+    reference = ehsa.simulate(scenario)
+    grid = {round(t / scenario.solver.dt): k for k, t in enumerate(reference.t)}
+    stepper, k = ehsa.Stepper(scenario), 0
+    while stepper.step < scenario.solver.steps:
+        k += 1
+        out = stepper.advance(min(stepper.step + 7 * k, scenario.solver.steps) * 1e-6, traces=k % 2 == 0)
+        if out.traces is None:
+            continue
+        for j, t in enumerate(out.traces["t"]):
+            step = round(t / 1e-6)
+            if step in grid:
+                assert out.traces["xj"][j] == reference.xj[grid[step]]
+            else:
+                assert step == stepper.step  # the call's last step, off the grid

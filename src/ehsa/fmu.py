@@ -64,6 +64,8 @@ def export_fmu(scenario: Scenario, out: Path) -> Path:
         from pythonfmu.builder import FmuBuilder
     except ImportError:
         raise ScenarioError("export-fmu needs pythonfmu: pip install 'ehsa[fmu]'") from None
+    if scenario.kind != "ehsa":
+        raise ScenarioError(f"kind = {scenario.kind!r}: an FMU holds the servomechanism ('ehsa')", "kind")
     if scenario.solver.method == "event":
         raise ScenarioError(
             "solver.method = 'event': an FMU steps the fixed-step methods ('fixed-step', 'trapezoidal')",

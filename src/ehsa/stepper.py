@@ -17,12 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from . import metrics
+from ._memory import require_memory
 from .core import stepping as kernel
 from .errors import ScenarioError, argument_error
 from .scenario import Scenario, load_scenario
+from .scenario.tables import MAX_STEPS
 from .simulation import _as_scenario, block_arguments, divergence_error, servo_channels, signal_arguments
 
-_DIVERGED = kernel.LOOP_MEMORY.index("diverged")
+_DIVERGED, _NEXT_ROW = kernel.LOOP_MEMORY.index("diverged"), kernel.LOOP_MEMORY.index("next_row")
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,7 +97,7 @@ class Stepper:
             names = kernel.advance_steps.__code__.co_varnames[: kernel.advance_steps.__code__.co_argcount]
         self._arguments = [named[name] for name in names]
         self._command, self._load = names.index("command"), names.index("load_signal")
-        self._first, self._last = names.index("first"), names.index("last")
+        self._first, self._last, self._every = names.index("first"), names.index("last"), names.index("every")
         self._memory_at, self._sensed_at = names.index("memory"), names.index("sensed")
         self._outputs_at = names.index("outputs")
 
@@ -169,16 +171,27 @@ class Stepper:
         call where given, the scenario's signals where not; return the outputs at
         ``until`` (and the traces within the call with ``traces = True``)."""
         first, last = self._step, self._target_step(until)
+        if traces:
+            rows = (last - first) // self.scenario.solver.output_every + 2
+            require_memory(
+                8 * rows * len(kernel.TRACE_CHANNELS),
+                f"a call of {last - first} steps",
+                "advance in shorter calls",
+            )
         arguments = self._arguments
         arguments[self._command] = self._held(com, "com", self._signals["command"])
         arguments[self._load] = self._held(fr, "fr", self._signals["load_signal"])
         arguments[self._first], arguments[self._last] = first, last
+        every = self.scenario.solver.output_every
+        arguments[self._every] = every if traces else max(last - first, 1)  # no rows kept: none made
         arguments[self._memory_at] = self._memory
         arguments[self._sensed_at], arguments[self._outputs_at] = self._sensed, self._outputs
         rows = self._loop(*arguments)
         diverged = self._memory[_DIVERGED]
         if diverged >= 0:
             raise divergence_error(self.scenario, int(diverged))
+        if not traces:  # back on the output grid: the first row at or after last, not yet kept
+            self._memory[_NEXT_ROW] = -(-last // every) * every
         self._step = last
         row = rows[-1].tolist()
         values = {name: row[column] for name, column in zip(self._channels, self._columns)}
@@ -195,11 +208,17 @@ class Stepper:
         until = float(until)
         if not math.isfinite(until):
             raise argument_error("until", until, "must be finite")
+        if not abs(until / self.dt) < MAX_STEPS:
+            raise argument_error("until", until, f"must be under {MAX_STEPS:.4g} steps of solver.dt")
         steps = round(until / self.dt)
         if not math.isclose(steps * self.dt, until, rel_tol=1e-9, abs_tol=1e-9 * self.dt):
             raise argument_error("until", until, f"must be a whole multiple of solver.dt = {self.dt!r}")
         if steps < self._step:
             raise argument_error("until", until, f"must not be before the stepper's t = {self.t!r} s")
+        if steps >= MAX_STEPS:
+            raise argument_error(
+                "until", until, f"must be fewer than {MAX_STEPS:.4g} steps of solver.dt from 0"
+            )
         return steps
 
     def _held(self, value, name: str, own):

@@ -1224,9 +1224,10 @@ def advance_steps(
     (:data:`LOOP_MEMORY`, and the ring buffers ``sensed`` and ``outputs``), which it
     leaves at step ``last``: each step is evaluated, and all but the last advanced, so
     the next call starts where this one ends and a run split into calls steps as one
-    run does. Returns the trace rows of steps ``0, every, 2·every, …`` among them and
-    always ``last`` (columns :data:`TRACE_CHANNELS`); a state that becomes non-finite
-    ends the call there (``memory`` says where)."""
+    run does. Returns the trace rows of steps ``next_row, next_row + every, …`` (the
+    memory's next row) among them and always ``last`` (columns
+    :data:`TRACE_CHANNELS`); a state that becomes non-finite ends the call there
+    (``memory`` says where)."""
     literally(method)
     literally(controller)
     literally(spool)
@@ -1252,7 +1253,7 @@ def advance_steps(
     way = 1.0 / (target - x0) if target != x0 else 0.0  # the step response's scale [1/m]
     band = settling_band * abs(target - x0)
 
-    below = first if first % every == 0 else first + every - first % every  # the first row's step
+    below = max(next_row, first)  # the first row's step
     rows = (last - below) // every + 1 if below <= last else 0
     traces = np.empty((rows + (1 if below > last or (last - below) % every else 0), len(TRACE_CHANNELS)))
     row = 0
