@@ -58,13 +58,11 @@ def main() -> None:
         report("stepper", interval, ratio, per_call, target)
     try:
         import fmpy
-        from fmpy.fmi2 import FMU2Slave
 
         from ehsa.fmu import export_fmu
     except ImportError as missing:
         print(f"fmpy or pythonfmu missing ({missing.name}): the FMU's overhead is not measured")
         return
-    FMU2Slave.freeInstance = lambda self: None  # pythonfmu 0.7.0's teardown corrupts a Python host
     with tempfile.TemporaryDirectory() as folder:
         fmu = str(export_fmu(SCENARIO, Path(folder) / "pcomg2.fmu"))
         for interval in INTERVALS:

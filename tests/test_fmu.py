@@ -1,10 +1,7 @@
 """The FMU ``ehsa export-fmu`` writes, read and run by a real FMI client (fmpy): it
 validates, carries units, parameters and the ehsa version, and gives ehsa's own
-answers, open loop and in a closed loop around it.
-
-pythonfmu 0.7.0's ``fmi2FreeInstance`` corrupts the heap of a Python host (the process
-aborts when it exits: NTNU-IHB/PythonFMU#228), so these tests leave the instances to
-the process's end instead of freeing them."""
+answers, open loop and in a closed loop around it, instantiated and freed as an
+importing tool does, several times in one process."""
 
 import subprocess
 import sys
@@ -32,11 +29,6 @@ CASES = {
         ],
     ),
 }
-
-
-@pytest.fixture(autouse=True)
-def _instances_left_to_the_process(monkeypatch):
-    monkeypatch.setattr(FMU2Slave, "freeInstance", lambda self: None)
 
 
 def export(tmp_path, preset: str, sets: list[str]) -> str:
@@ -145,6 +137,7 @@ def test_a_closed_loop_around_the_fmu_matches_the_same_loop_around_the_stepper(t
         xj = slave.getReal([refs["xj"]])[0]
         fmu_loop.append(xj)
     slave.terminate()
+    slave.freeInstance()
     assert fmu_loop == python_loop
     assert abs(fmu_loop[-1] - target) < 0.2 * target  # the outer loop brought the jack near its target
 

@@ -133,6 +133,11 @@ class EhsaActuator(Fmi2Slave):
         self._publish(out)
         return True
 
+    def terminate(self):
+        # the compiled loop is let go here, before the host frees the instance: freed
+        # later, pythonfmu 0.7.0's teardown corrupts the heap of a Python host
+        self._stepper = None
+
     def _publish(self, out):
         for name, value in out.values.items():
             if name in self._values and name not in ("com", "fr"):
