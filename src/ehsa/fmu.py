@@ -73,7 +73,7 @@ def export_fmu(scenario: Scenario, out: Path) -> Path:
         )
     out = Path(out)
     if out.suffix != ".fmu":
-        raise ScenarioError(f"--out = {str(out)!r}: must name a .fmu file", "--out")
+        raise ScenarioError(f"out = {str(out)!r}: must name a .fmu file", "out")
     with tempfile.TemporaryDirectory(prefix="ehsa-fmu-") as folder:
         build = Path(folder)
         script = build / TEMPLATE.name
