@@ -29,17 +29,22 @@ _DIVERGED, _NEXT_ROW = kernel.LOOP_MEMORY.index("diverged"), kernel.LOOP_MEMORY.
 
 @dataclass(frozen=True, slots=True)
 class Outputs:
-    """The outputs at the end of a call: ``values`` by channel name (SI, those of
-    :data:`ehsa.core.stepping.TRACE_CHANNELS` the scenario has) at ``t`` [s], and with
-    ``traces = True`` the rows within the call (``t`` and each channel; every
-    ``solver.output_dt`` and the call's last step)."""
+    """The outputs at the end of a call at ``t`` [s]: ``out["xj"]``, or ``values`` by
+    channel name (SI, those of :data:`ehsa.core.stepping.TRACE_CHANNELS` the scenario
+    has), and with ``traces = True`` the rows within the call (``t`` and each channel;
+    every ``solver.output_dt`` and the call's last step)."""
 
     t: float
-    values: dict
+    row: list  # the kernel's trace row at t, every channel
+    columns: dict  # the scenario's channels and their columns in the row
     traces: dict | None = None
 
     def __getitem__(self, name: str) -> float:
-        return self.values[name]
+        return self.row[self.columns[name]]
+
+    @property
+    def values(self) -> dict:
+        return {name: self.row[column] for name, column in self.columns.items()}
 
 
 class Stepper:
@@ -77,6 +82,8 @@ class Stepper:
         self._blocks = block_arguments(acting)._asdict()
         self._channels = servo_channels(scenario)
         self._columns = [kernel.TRACE_CHANNELS.index(name) for name in self._channels]
+        self._column_of = dict(zip(self._channels, self._columns))
+        self._held_signals: dict = {}
         self.reset()
         named = {
             **self._signals,
@@ -193,14 +200,12 @@ class Stepper:
         if not traces:  # back on the output grid: the first row at or after last, not yet kept
             self._memory[_NEXT_ROW] = -(-last // every) * every
         self._step = last
-        row = rows[-1].tolist()
-        values = {name: row[column] for name, column in zip(self._channels, self._columns)}
         kept = None
         if traces:
             steps = _row_steps(first, last, self.scenario.solver.output_every)
             columns = zip(self._channels, self._columns)
             kept = {"t": steps * self.dt, **{name: rows[:, column].copy() for name, column in columns}}
-        return Outputs(last * self.dt, values, kept)
+        return Outputs(last * self.dt, rows[-1].tolist(), self._column_of, kept)
 
     def _target_step(self, until) -> int:
         if isinstance(until, bool) or not isinstance(until, (int, float, np.floating, np.integer)):
@@ -228,9 +233,12 @@ class Stepper:
             raise argument_error(name, value, "must be one number (held over the call)")
         if not math.isfinite(float(value)):
             raise argument_error(name, value, "must be finite")
-        return own._replace(
-            kind=kernel.SIGNAL_STEP, offset=float(value), amplitude=float(value), switch_step=0
-        )
+        held = self._held_signals.get(name)
+        if held is None or held.offset != value:  # the last call's, where it held the same value
+            value = float(value)
+            held = own._replace(kind=kernel.SIGNAL_STEP, offset=value, amplitude=value, switch_step=0)
+            self._held_signals[name] = held
+        return held
 
 
 def _row_steps(first: int, last: int, every: int) -> np.ndarray:
