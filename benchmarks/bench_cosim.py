@@ -49,6 +49,10 @@ def main() -> None:
     stepped(1000)
     simulated = best(rounds, lambda: ehsa.simulate(SCENARIO))
     print(f"ehsa {ehsa.__version__}: 1 s pcomg2 run, {steps} steps; one simulate() {simulated * 1e3:.1f} ms")
+    short = SCENARIO.updated({"solver.duration": 100 * SCENARIO.solver.dt})
+    ehsa.simulate(short)
+    one_short = best(rounds * 20, lambda: ehsa.simulate(short))
+    print(f"one simulate() of a 100-step run: {one_short * 1e6:.1f} µs (a 100-step call made that way)")
     for interval in INTERVALS:
         seconds = best(rounds, lambda interval=interval: stepped(interval))
         calls = steps // interval
