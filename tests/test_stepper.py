@@ -140,3 +140,43 @@ def test_calls_without_traces_keep_the_trace_grid_of_those_with():
                 assert out.traces["xj"][j] == reference.xj[grid[step]]
             else:
                 assert step == stepper.step  # the call's last step, off the grid
+
+
+def test_table_signals_and_late_steps_step_as_one_run_across_long_calls():
+    """Calls longer than the loop's signal chunk keep the table cursor at their end, and
+    a step signal switching after the scenario's end still switches on time."""
+    times = np.linspace(0.0, 0.02, 200)
+    table = {
+        "command.kind": "table",
+        "command.times": times.tolist(),
+        "command.values": (1e-4 * np.sin(300 * times)).tolist(),
+    }
+    scenario = ehsa.load_scenario("pcomg2", {**table, "solver.duration": 0.02})
+    assert_same_run(scenario, 5000)
+    late = ehsa.load_scenario("pcomg2", {"command.time": 0.1, "solver.duration": 0.06})
+    stepper = ehsa.Stepper(late)
+    assert stepper.advance(0.09)["com"] == late.command.initial
+    assert stepper.advance(0.11)["com"] == late.command.amplitude
+
+
+def test_after_a_divergence_the_stepper_asks_for_a_reset():
+    stepper = ehsa.Stepper(
+        "pcomg2", {"actuator.end_stops": "elastic", "actuator.aerodynamic_stiffness": -1e12}
+    )
+    with pytest.raises(ehsa.ScenarioError, match=r"^the state became non-finite at step"):
+        stepper.advance(0.01)
+    with pytest.raises(ehsa.ScenarioError, match=r"^the run diverged at step \d+: reset\(\) or set a state"):
+        stepper.advance(0.02)
+    stepper.reset()
+    assert stepper.step == 0
+
+
+def test_a_state_with_indices_out_of_range_is_refused():
+    stepper = ehsa.Stepper("pcomg2")
+    state = stepper.state
+    with pytest.raises(
+        ehsa.ScenarioError, match=r"^state\['sensor_slot'\] = 5\.0: must be a whole number from 0 to 0$"
+    ):
+        stepper.state = {**state, "sensor_slot": 5.0}
+    with pytest.raises(ehsa.ScenarioError, match=r"^state\['mode'\] = 0\.5: must be -1, 0 or 1$"):
+        stepper.state = {**state, "mode": 0.5}

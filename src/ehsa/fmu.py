@@ -29,7 +29,8 @@ TEMPLATE = Path(__file__).with_name("fmu_template") / "EhsaActuator.py"
 
 
 def _fmi_unit(unit: str) -> str:
-    return "1" if unit == "-" else unit
+    """A unit as the FMU names it: the keys' spelling (``m³/s``), ``1`` for a ratio."""
+    return "1" if unit == "-" else unit.replace("^3", "³").replace("^2", "²")
 
 
 def interface(scenario: Scenario) -> dict:
@@ -52,9 +53,11 @@ def interface(scenario: Scenario) -> dict:
         and not key.startswith(NOT_PARAMETERS)
     ]
     channels = [name for name in OUTPUTS if name in servo_channels(scenario)]
-    outputs = [{"name": n, "unit": TRACES[n][0], "description": TRACES[n][1]} for n in channels]
+    outputs = [{"name": n, "unit": _fmi_unit(TRACES[n][0]), "description": TRACES[n][1]} for n in channels]
     initial = Stepper(scenario).advance(0.0).values
-    at_start = {name: initial[name] for name in ("com", "fr", *channels)}
+    # the inputs' start values are the signals' (the fr channel adds the load KA·XJ)
+    inputs = {"com": scenario.command.value(0.0), "fr": scenario.load.value(0.0)}
+    at_start = {**inputs, **{name: initial[name] for name in channels}}
     return {"parameters": parameters, "outputs": outputs, "initial": at_start}
 
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import metrics
 from ._memory import require_memory
+from .coefficients import signal_coefficients
 from .core import stepping as kernel
 from .errors import ScenarioError, argument_error
 from .scenario import Scenario, load_scenario
@@ -79,6 +80,9 @@ class Stepper:
         self.scenario, self._dt = scenario, scenario.solver.dt
         acting = scenario.effective()
         self._signals = signal_arguments(acting)
+        for name, signal in (("command", acting.command), ("load_signal", acting.load)):
+            # a step signal switching after the scenario's end still switches for the stepper
+            self._signals[name] = signal_coefficients(signal, int(MAX_STEPS) - 1, self._dt)
         self._blocks = block_arguments(acting)._asdict()
         self._channels = servo_channels(scenario)
         self._columns = [kernel.TRACE_CHANNELS.index(name) for name in self._channels]
@@ -167,7 +171,26 @@ class Stepper:
         step = state["step"]
         if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or step < 0:
             raise argument_error("state['step']", step, "must be a whole number ≥ 0")
+        for name, limit in self._index_limits(sensed.size, outputs.size).items():
+            value = state[name]
+            if not (float(value).is_integer() and 0 <= value < limit):
+                allowed = f"must be a whole number from 0 to {limit - 1}"
+                raise argument_error(f"state[{name!r}]", value, allowed)
+        if state["mode"] not in (-1, 0, 1):
+            raise argument_error("state['mode']", state["mode"], "must be -1, 0 or 1")
         self._memory, self._sensed, self._outputs, self._step = memory, sensed, outputs, int(step)
+
+    def _index_limits(self, sensed: int, outputs: int) -> dict:
+        """The memory's indices into the ring buffers and the tables, and their bounds."""
+        command, load = self._signals["command"], self._signals["load_signal"]
+        return {
+            "sensor_slot": sensed,
+            "output_slot": outputs,
+            "command_cursor": max(command.times.size, 1),
+            "command_before": max(command.times.size, 1),
+            "load_cursor": max(load.times.size, 1),
+            "load_before": max(load.times.size, 1),
+        }
 
     # ------------------------------------------------------------------ stepping
     def advance(
@@ -177,6 +200,11 @@ class Stepper:
         :attr:`t`), with the command ``com`` [m] and the load ``fr`` [N] held over the
         call where given, the scenario's signals where not; return the outputs at
         ``until`` (and the traces within the call with ``traces = True``)."""
+        if self._memory[_DIVERGED] >= 0:
+            raise ScenarioError(
+                f"the run diverged at step {int(self._memory[_DIVERGED])}: reset() or set a state before "
+                "advancing again"
+            )
         first, last = self._step, self._target_step(until)
         if traces:
             rows = (last - first) // self.scenario.solver.output_every + 2
@@ -190,7 +218,7 @@ class Stepper:
         arguments[self._load] = self._held(fr, "fr", self._signals["load_signal"])
         arguments[self._first], arguments[self._last] = first, last
         every = self.scenario.solver.output_every
-        arguments[self._every] = every if traces else max(last - first, 1)  # no rows kept: none made
+        arguments[self._every] = every if traces else max(last - first, 1)  # no rows kept: two at most
         arguments[self._memory_at] = self._memory
         arguments[self._sensed_at], arguments[self._outputs_at] = self._sensed, self._outputs
         rows = self._loop(*arguments)

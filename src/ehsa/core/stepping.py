@@ -435,6 +435,8 @@ def gaussian(seed, i):
     """A standard normal draw for step ``i`` of the noise seeded ``seed``: Box–Muller
     on two uniforms hashed from ``(seed, i)``. A function of the step, not a generator's
     state, so a run split into calls draws the same noise as one run."""
+    # SplitMix64's increment (2^64 over the golden ratio) spreads the seeds; 2·i + 1 and
+    # 2·i + 2 number the step's two draws
     key = np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(2 * i)
     first, second = _mixed(key + np.uint64(1)), _mixed(key + np.uint64(2))
     u1 = (float(first >> np.uint64(11)) + 0.5) * 2.0**-53  # in (0, 1)
@@ -824,7 +826,9 @@ def chamber_rates(fluid, q1, q2, p12, v, xj, jack):
 def breakaway_force(friction, direction, load, fric):
     """The static force ``FS`` [N] the active force must exceed in ``direction`` (±1)
     to move a jack at rest: the law's own at-rest branch, which returns ``FS·sgn(Fatt)``
-    once ``|Fatt|`` exceeds it (0 without friction)."""
+    once ``|Fatt|`` exceeds it (0 without friction, and for no direction)."""
+    if direction == 0.0:
+        return 0.0
     return direction * friction_force(friction, 0.0, direction * np.inf, load, 0.0, fric)
 
 
@@ -1261,9 +1265,10 @@ def advance_steps(
     commands, loads = np.empty(chunk), np.empty(chunk)
     chunk_start = first - chunk
     for i in range(first, last + 1):
-        if i - chunk_start == chunk:
-            command_cursor = signal_chunk(command, i, commands, dt, command_cursor)
-            load_cursor = signal_chunk(load_signal, i, loads, dt, load_cursor)
+        if i - chunk_start == chunk:  # the next chunk, not beyond last: the cursors stay at last
+            ahead = min(chunk, last + 1 - i)
+            command_cursor = signal_chunk(command, i, commands[:ahead], dt, command_cursor)
+            load_cursor = signal_chunk(load_signal, i, loads[:ahead], dt, load_cursor)
             chunk_start = i
         com, fr = commands[i - chunk_start], loads[i - chunk_start]
         err = com - xj

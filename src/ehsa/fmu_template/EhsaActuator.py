@@ -116,6 +116,13 @@ class EhsaActuator(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         stepper = self._stepper
+        if not math.isclose(current_time, stepper.t, rel_tol=1e-12, abs_tol=1e-3 * stepper.dt):
+            self.log(
+                f"communication point {current_time!r} s: the FMU stands at {stepper.t!r} s "
+                "(it steps forward from where it stands)",
+                Fmi2Status.error,
+            )
+            return False
         steps = step_size / stepper.dt
         if not math.isclose(steps, round(steps), rel_tol=1e-9) or round(steps) < 1:
             self.log(
