@@ -145,14 +145,10 @@ class FitFile(Table):
     @classmethod
     def _tables_of_overrides(cls, data):
         """``[overrides.solver]`` tables as dotted keys, as in a sweep file."""
+        from .scenario.keys import dotted_tables
+
         if isinstance(data, dict) and isinstance(data.get("overrides"), dict):
-            flat = {}
-            for key, value in data["overrides"].items():
-                if isinstance(value, dict) and "." not in key:
-                    flat.update({f"{key}.{name}": inner for name, inner in value.items()})
-                else:
-                    flat[key] = value
-            data = {**data, "overrides": flat}
+            data = {**data, "overrides": dotted_tables(data["overrides"])}
         return data
 
     @model_validator(mode="after")

@@ -26,6 +26,18 @@ def check_overrides(overrides: Any) -> Mapping[str, Any]:
     )
 
 
+def dotted_tables(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """Overrides with their ``[overrides.solver]`` tables (``solver = {dt = …}``)
+    spelled as dotted keys (``"solver.dt"``), as sweep and fit files may write them."""
+    flat: dict[str, Any] = {}
+    for key, value in overrides.items():
+        if isinstance(value, dict) and "." not in key:
+            flat.update({f"{key}.{name}": inner for name, inner in value.items()})
+        else:
+            flat[key] = value
+    return flat
+
+
 def _plain(value: Any) -> Any:
     """A value as TOML would give it: numpy scalars and arrays (anything with
     ``tolist``) and tuples as Python numbers and lists."""
