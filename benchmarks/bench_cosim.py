@@ -35,9 +35,12 @@ def report(what: str, interval: int, ratio: float, per_call: float, note: str = 
 
 
 def stepped(interval: int) -> None:
-    stepper, steps, dt = ehsa.Stepper(SCENARIO), SCENARIO.solver.steps, SCENARIO.solver.dt
-    while stepper.step < steps:
-        stepper.advance(min(stepper.step + interval, steps) * dt)
+    """The run in calls of ``interval`` steps, as a co-simulation master makes them."""
+    stepper, dt = ehsa.Stepper(SCENARIO), SCENARIO.solver.dt
+    for step in range(interval, SCENARIO.solver.steps + 1, interval):
+        stepper.advance(step * dt)
+    if stepper.step != SCENARIO.solver.steps:
+        raise SystemExit(f"{interval} steps a call do not divide the run's {SCENARIO.solver.steps}")
 
 
 def main() -> None:

@@ -10,6 +10,7 @@ the metrics' accumulators), so that a run cut into calls steps exactly as
 :func:`ehsa.simulate` does, bit for bit.
 """
 
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,10 +26,10 @@ from .scenario import Scenario, load_scenario
 from .scenario.tables import MAX_STEPS
 from .simulation import _as_scenario, block_arguments, divergence_error, servo_channels, signal_arguments
 
-_DIVERGED, _NEXT_ROW = kernel.LOOP_MEMORY.index("diverged"), kernel.LOOP_MEMORY.index("next_row")
+_DIVERGED = kernel.LOOP_MEMORY.index("diverged")
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Outputs:
     """The outputs at the end of a call at ``t`` [s]: ``out["xj"]``, or ``values`` by
     channel name (SI, those of :data:`ehsa.core.stepping.TRACE_CHANNELS` the scenario
@@ -83,34 +84,36 @@ class Stepper:
         for name, signal in (("command", acting.command), ("load_signal", acting.load)):
             # a step signal switching after the scenario's end still switches for the stepper
             self._signals[name] = signal_coefficients(signal, int(MAX_STEPS) - 1, self._dt)
-        self._blocks = block_arguments(acting)._asdict()
+        self._blocks = blocks = block_arguments(acting)._asdict()
         self._channels = servo_channels(scenario)
         self._columns = [kernel.TRACE_CHANNELS.index(name) for name in self._channels]
         self._column_of = dict(zip(self._channels, self._columns))
-        self._held_signals: dict = {}
+        self._every = scenario.solver.output_every
+        self._constants = kernel.stepper_constants(
+            self._signals["command"],
+            self._signals["load_signal"],
+            blocks["ctrl"],
+            blocks["valve"],
+            blocks["fric"],
+            blocks["jack"],
+            self._dt,
+            metrics.SETTLING_BAND,
+            self._every,
+            MAX_STEPS,
+        )
+        self._workspace = None
         self.reset()
-        named = {
-            **self._signals,
-            **self._blocks,
-            "memory": self._memory,
-            "sensed": self._sensed,
-            "outputs": self._outputs,
-            "first": 0,
-            "last": 0,
-            "dt": self.dt,
-            "every": scenario.solver.output_every,
-            "settling_band": metrics.SETTLING_BAND,
-        }
-        if hasattr(kernel.advance_steps, "py_func"):
-            self._loop, names = kernel.specialised(kernel.advance_steps, named)
-        else:  # numba disabled: the plain function
-            self._loop = kernel.advance_steps
-            names = kernel.advance_steps.__code__.co_varnames[: kernel.advance_steps.__code__.co_argcount]
-        self._arguments = [named[name] for name in names]
-        self._command, self._load = names.index("command"), names.index("load_signal")
-        self._first, self._last, self._every = names.index("first"), names.index("last"), names.index("every")
-        self._memory_at, self._sensed_at = names.index("memory"), names.index("sensed")
-        self._outputs_at = names.index("outputs")
+        entry = kernel.stepper_entry(*(blocks[name] for name in kernel.LITERAL_ARGUMENTS))
+        fixed = (self._workspace, blocks["digital"], blocks["noise"])
+        keeping = without = entry  # the compiled forms of a call with traces and without
+        if hasattr(entry, "py_func"):
+            names = ("workspace", "digital", "noise", "traces", "first", "until", "com", "fr")
+            rows = np.empty((1, len(kernel.TRACE_CHANNELS)))
+            keeping, _ = kernel.specialised(entry, dict(zip(names, (*fixed, rows, 0, 0.0, 0.0, 0.0))))
+            without, _ = kernel.specialised(entry, dict(zip(names, (*fixed, None, 0, 0.0, 0.0, 0.0))))
+        # each with what stays the same bound: (traces, first, last, com, fr) and (first, last, com, fr)
+        self._call = functools.partial(keeping, *fixed)
+        self._call_without_traces = functools.partial(without, *fixed, None)
 
     # ------------------------------------------------------------------ state
     @property
@@ -131,15 +134,30 @@ class Stepper:
     def reset(self) -> None:
         """Back to the scenario's initial state at t = 0."""
         blocks = self._blocks
-        self._memory, self._sensed, self._outputs = kernel.loop_memory(
-            self._signals["command"],
-            self._signals["steps"],
-            self.dt,
-            blocks["method"],
-            blocks["digital"],
-            blocks["initial"],
+        self._hold(
+            *kernel.loop_memory(
+                self._signals["command"],
+                self._signals["steps"],
+                self.dt,
+                blocks["method"],
+                blocks["digital"],
+                blocks["initial"],
+            ),
+            step=0,
         )
-        self._step = 0
+
+    def _hold(self, memory, sensed, outputs, step: int) -> None:
+        """Keep the loop's memory and ring buffers in the one array the compiled call
+        takes (made once: the bound call keeps it)."""
+        if self._workspace is None:
+            self._workspace = kernel.stepper_workspace(memory, sensed, outputs, self._constants)
+            ends = np.cumsum([memory.size, sensed.size, outputs.size, len(kernel.TRACE_CHANNELS)])
+            self._memory = self._workspace[: ends[0]]
+            self._sensed = self._workspace[ends[0] : ends[1]]
+            self._outputs = self._workspace[ends[1] : ends[2]]
+            self._last_values = self._workspace[ends[2] : ends[3]]  # a call's last row, without traces
+        self._memory[:], self._sensed[:], self._outputs[:] = memory, sensed, outputs
+        self._step = step
 
     @property
     def state(self) -> dict:
@@ -178,7 +196,7 @@ class Stepper:
                 raise argument_error(f"state[{name!r}]", value, allowed)
         if state["mode"] not in (-1, 0, 1):
             raise argument_error("state['mode']", state["mode"], "must be -1, 0 or 1")
-        self._memory, self._sensed, self._outputs, self._step = memory, sensed, outputs, int(step)
+        self._hold(memory, sensed, outputs, int(step))
 
     def _index_limits(self, sensed: int, outputs: int) -> dict:
         """The memory's indices into the ring buffers and the tables, and their bounds."""
@@ -200,73 +218,75 @@ class Stepper:
         :attr:`t`), with the command ``com`` [m] and the load ``fr`` [N] held over the
         call where given, the scenario's signals where not; return the outputs at
         ``until`` (and the traces within the call with ``traces = True``)."""
-        if self._memory[_DIVERGED] >= 0:
-            raise ScenarioError(
-                f"the run diverged at step {int(self._memory[_DIVERGED])}: reset() or set a state before "
-                "advancing again"
-            )
-        first, last = self._step, self._target_step(until)
+        if type(until) is not float:
+            until = _seconds(until)
+        com = math.nan if com is None else _held(com, "com")  # NaN: the scenario's own signal
+        fr = math.nan if fr is None else _held(fr, "fr")
         if traces:
-            rows = (last - first) // self.scenario.solver.output_every + 2
-            require_memory(
-                8 * rows * len(kernel.TRACE_CHANNELS),
-                f"a call of {last - first} steps",
-                "advance in shorter calls",
-            )
-        arguments = self._arguments
-        arguments[self._command] = self._held(com, "com", self._signals["command"])
-        arguments[self._load] = self._held(fr, "fr", self._signals["load_signal"])
-        arguments[self._first], arguments[self._last] = first, last
-        every = self.scenario.solver.output_every
-        arguments[self._every] = every if traces else max(last - first, 1)  # no rows kept: two at most
-        arguments[self._memory_at] = self._memory
-        arguments[self._sensed_at], arguments[self._outputs_at] = self._sensed, self._outputs
-        rows = self._loop(*arguments)
-        diverged = self._memory[_DIVERGED]
-        if diverged >= 0:
-            raise divergence_error(self.scenario, int(diverged))
-        if not traces:  # back on the output grid: the first row at or after last, not yet kept
-            self._memory[_NEXT_ROW] = -(-last // every) * every
-        self._step = last
-        kept = None
-        if traces:
-            steps = _row_steps(first, last, self.scenario.solver.output_every)
-            columns = zip(self._channels, self._columns)
-            kept = {"t": steps * self.dt, **{name: rows[:, column].copy() for name, column in columns}}
-        return Outputs(last * self.dt, rows[-1].tolist(), self._column_of, kept)
+            return self._advance_keeping_traces(until, com, fr)
+        step = self._call_without_traces(self._step, until, com, fr)  # the compiled call checks until
+        if step < 0:
+            raise self._refusal(step, until)
+        self._step = step
+        return Outputs(step * self._dt, self._last_values.tolist(), self._column_of)
 
-    def _target_step(self, until) -> int:
-        if isinstance(until, bool) or not isinstance(until, (int, float, np.floating, np.integer)):
-            raise argument_error("until", until, "must be a time in seconds")
-        until = float(until)
+    def _advance_keeping_traces(self, until: float, com: float, fr: float) -> Outputs:
+        first, last = self._step, kernel.grid_step(until, self._dt, self._step, MAX_STEPS)
+        if last < 0:
+            raise self._refusal(kernel.OFF_GRID, until)
+        steps = _row_steps(first, last, self._every)
+        n_channels = len(kernel.TRACE_CHANNELS)
+        require_memory(
+            8 * steps.size * n_channels, f"a call of {last - first} steps", "advance in shorter calls"
+        )
+        rows = np.empty((steps.size, n_channels))
+        step = self._call(rows, first, until, com, fr)
+        if step < 0:
+            raise self._refusal(step, until)
+        self._step = step
+        kept = {
+            "t": steps * self._dt,
+            **{name: rows[:, column] for name, column in zip(self._channels, self._columns)},
+        }
+        return Outputs(step * self._dt, rows[-1].tolist(), self._column_of, kept)
+
+    def _refusal(self, code: int, until: float) -> ScenarioError:
+        """Why the compiled call refused (``code``, :data:`ehsa.core.stepping.OFF_GRID`
+        and the divergences) to step to ``until`` [s]."""
+        diverged = int(self._memory[_DIVERGED])
+        if code == kernel.HAD_DIVERGED:
+            return ScenarioError(
+                f"the run diverged at step {diverged}: reset() or set a state before advancing again"
+            )
+        if code == kernel.DIVERGES:
+            return divergence_error(self.scenario, diverged)
         if not math.isfinite(until):
-            raise argument_error("until", until, "must be finite")
-        if not abs(until / self.dt) < MAX_STEPS:
-            raise argument_error("until", until, f"must be under {MAX_STEPS:.4g} steps of solver.dt")
-        steps = round(until / self.dt)
-        if not math.isclose(steps * self.dt, until, rel_tol=1e-9, abs_tol=1e-9 * self.dt):
-            raise argument_error("until", until, f"must be a whole multiple of solver.dt = {self.dt!r}")
-        if steps < self._step:
-            raise argument_error("until", until, f"must not be before the stepper's t = {self.t!r} s")
-        if steps >= MAX_STEPS:
-            raise argument_error(
-                "until", until, f"must be fewer than {MAX_STEPS:.4g} steps of solver.dt from 0"
-            )
-        return steps
+            return argument_error("until", until, "must be finite")
+        if not abs(until / self._dt) < MAX_STEPS or round(until / self._dt) >= MAX_STEPS:
+            return argument_error("until", until, f"must be under {MAX_STEPS:.4g} steps of solver.dt")
+        if until < 0.0 or round(until / self._dt) < self._step:
+            return argument_error("until", until, f"must not be before the stepper's t = {self.t!r} s")
+        return argument_error("until", until, f"must be a whole multiple of solver.dt = {self._dt!r}")
 
-    def _held(self, value, name: str, own):
-        if value is None:
-            return own
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-            raise argument_error(name, value, "must be one number (held over the call)")
-        if not math.isfinite(float(value)):
-            raise argument_error(name, value, "must be finite")
-        held = self._held_signals.get(name)
-        if held is None or held.offset != value:  # the last call's, where it held the same value
-            value = float(value)
-            held = own._replace(kind=kernel.SIGNAL_STEP, offset=value, amplitude=value, switch_step=0)
-            self._held_signals[name] = held
-        return held
+
+def _seconds(until) -> float:
+    """A time [s] given as any real number, as a float."""
+    if isinstance(until, bool) or not isinstance(until, (int, float, np.floating, np.integer)):
+        raise argument_error("until", until, "must be a time in seconds")
+    try:
+        return float(until)
+    except OverflowError:
+        raise argument_error("until", until, f"must be under {MAX_STEPS:.4g} steps of solver.dt") from None
+
+
+def _held(value, name: str) -> float:
+    """An input held over a call, checked."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise argument_error(name, value, "must be one number (held over the call)")
+    value = float(value)
+    if not math.isfinite(value):
+        raise argument_error(name, value, "must be finite")
+    return value
 
 
 def _row_steps(first: int, last: int, every: int) -> np.ndarray:

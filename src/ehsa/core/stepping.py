@@ -29,7 +29,9 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import literally, njit, prange, types
-from numba.np.unsafe.ndarray import to_fixed_tuple  # an array row as a tuple of known length
+from numba.core import cgutils
+from numba.extending import intrinsic, overload
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 # Kernel ids of the interchangeable blocks. Users never see these numbers: the
 # registries of ``ehsa.blocks`` map configuration names to them.
@@ -266,6 +268,17 @@ def _sign(x):
     if x < 0.0:
         return -1.0
     return 0.0
+
+
+def fixed_tuple(array, n):
+    """The first ``n`` values of a 1-D ``array`` as a tuple (``n`` a constant where
+    compiled): a record's fields from a row of numbers."""
+    return tuple(array[:n].tolist())
+
+
+@overload(fixed_tuple)
+def _fixed_tuple_compiled(array, n):
+    return lambda array, n: to_fixed_tuple(array, n)
 
 
 # ------------------------------------------------------------------- input signals
@@ -1019,6 +1032,16 @@ def trace_rows(n_steps, every):
     return n_steps // every + 1 + (1 if n_steps % every else 0)
 
 
+@njit(cache=True)
+def call_rows(next_row, first, last, every):
+    """Rows :func:`advance_steps` keeps in a call of the steps ``first … last``: those
+    of ``next_row, next_row + every, …`` among them, and ``last``."""
+    below = max(next_row, first)  # the first row's step
+    if below > last:
+        return 1
+    return (last - below) // every + 1 + (1 if (last - below) % every else 0)
+
+
 #: The loop's memory between calls of :func:`advance_steps`, by name, as floats (the
 #: counters, the mode and the cursors are whole numbers): the continuous states, the
 #: blocks' memories, the signals' table cursors, the next trace row and the metrics'
@@ -1127,10 +1150,14 @@ def run_steps(
     literally(fluid)
     literally(stops)
     memory, sensed, outputs = loop_memory(command, steps, dt, method, digital, initial)
-    traces = advance_steps(
+    traces = np.empty((trace_rows(steps, every), len(TRACE_CHANNELS)))
+    samples = np.empty((2, min(SIGNAL_CHUNK, steps + 1)))
+    rows = advance_steps(
         memory,
         sensed,
         outputs,
+        samples,
+        traces,
         0,
         steps,
         command,
@@ -1153,7 +1180,7 @@ def run_steps(
         stops,
         jack,
     )
-    return traces, loop_summary(memory, dt)
+    return traces[:rows], loop_summary(memory, dt)
 
 
 @njit(cache=True)
@@ -1202,6 +1229,8 @@ def advance_steps(
     memory,
     sensed,
     outputs,
+    samples,
+    traces,
     first,
     last,
     command,
@@ -1228,10 +1257,12 @@ def advance_steps(
     (:data:`LOOP_MEMORY`, and the ring buffers ``sensed`` and ``outputs``), which it
     leaves at step ``last``: each step is evaluated, and all but the last advanced, so
     the next call starts where this one ends and a run split into calls steps as one
-    run does. Returns the trace rows of steps ``next_row, next_row + every, …`` (the
+    run does. Writes the trace rows of steps ``next_row, next_row + every, …`` (the
     memory's next row) among them and always ``last`` (columns
-    :data:`TRACE_CHANNELS`); a state that becomes non-finite ends the call there
-    (``memory`` says where)."""
+    :data:`TRACE_CHANNELS`) into ``traces`` from its first row on, and returns how many
+    (:func:`call_rows`: ``traces`` must hold them); a state that becomes non-finite
+    ends the call there (``memory`` says where). ``samples`` is the buffer of two rows
+    the signals are evaluated into, a chunk of steps at a time (:func:`signal_chunk`)."""
     literally(method)
     literally(controller)
     literally(spool)
@@ -1257,12 +1288,11 @@ def advance_steps(
     way = 1.0 / (target - x0) if target != x0 else 0.0  # the step response's scale [1/m]
     band = settling_band * abs(target - x0)
 
-    below = max(next_row, first)  # the first row's step
-    rows = (last - below) // every + 1 if below <= last else 0
-    traces = np.empty((rows + (1 if below > last or (last - below) % every else 0), len(TRACE_CHANNELS)))
+    if traces.shape[0] < call_rows(next_row, first, last, every) or traces.shape[1] != len(TRACE_CHANNELS):
+        raise ValueError("advance_steps: the traces buffer cannot hold the call's rows")
     row = 0
-    chunk = min(SIGNAL_CHUNK, last - first + 1)
-    commands, loads = np.empty(chunk), np.empty(chunk)
+    chunk = min(samples.shape[1], last - first + 1)
+    commands, loads = samples[0], samples[1]
     chunk_start = first - chunk
     for i in range(first, last + 1):
         if i - chunk_start == chunk:  # the next chunk, not beyond last: the cursors stay at last
@@ -1394,7 +1424,7 @@ def advance_steps(
         p1, p2 = chamber_pressures(fluid, p1, p2, q1, q2, p12, v_next, xj, dt, jack, valve)
         xs, dxs, xj, v = xs_next, dxs_next, xj_next, v_next
 
-    return traces[:row]
+    return row
 
 
 # ------------------------------------------------- the friction test bench's loop
@@ -1596,21 +1626,265 @@ def run_batch(
             settling_band,
             method,
             controller,
-            ControllerCoeffs(*to_fixed_tuple(ctrls[r], N_CONTROLLER)),
+            ControllerCoeffs(*fixed_tuple(ctrls[r], N_CONTROLLER)),
             digital,
             noise,
             spool,
             characteristic,
-            ServovalveCoeffs(*to_fixed_tuple(valves[r], N_SERVOVALVE)),
+            ServovalveCoeffs(*fixed_tuple(valves[r], N_SERVOVALVE)),
             friction,
             stop_rule,
-            FrictionCoeffs(*to_fixed_tuple(frics[r], N_FRICTION)),
+            FrictionCoeffs(*fixed_tuple(frics[r], N_FRICTION)),
             fluid,
             stops,
-            ActuatorCoeffs(*to_fixed_tuple(jacks[r], N_ACTUATOR)),
-            InitialState(*to_fixed_tuple(initials[r], N_INITIAL)),
+            ActuatorCoeffs(*fixed_tuple(jacks[r], N_ACTUATOR)),
+            InitialState(*fixed_tuple(initials[r], N_INITIAL)),
         )
         summaries[r, :] = summary
         for c in range(channels.size):
             traces[r, :, c] = run_traces[:n_rows, channels[c]]
     return summaries, traces
+
+
+# ------------------------------------------------------- one run over many calls
+#: The stepper's constants as floats (:func:`stepper_constants`, the tail of its
+#: :func:`stepper_workspace`), so that its calls unbox one array, not six records: the
+#: fields of the coefficient records, each signal's numbers (:class:`SignalCoeffs` but
+#: its table), ``dt``, the settling band, the trace grid's ``every``, the tables' sizes,
+#: then the command's table times and values and the load's.
+N_SIGNAL = len(SignalCoeffs._fields) - 2
+_CTRL_AT = 0
+_VALVE_AT = _CTRL_AT + N_CONTROLLER
+_FRIC_AT = _VALVE_AT + N_SERVOVALVE
+_JACK_AT = _FRIC_AT + N_FRICTION
+_COMMAND_AT = _JACK_AT + N_ACTUATOR
+_LOAD_AT = _COMMAND_AT + N_SIGNAL
+_DT_AT = _LOAD_AT + N_SIGNAL
+_BAND_AT, _EVERY_AT, _MAX_STEPS_AT, _SIZES_AT = _DT_AT + 1, _DT_AT + 2, _DT_AT + 3, _DT_AT + 4
+_TABLES_AT = _SIZES_AT + 2
+_DIVERGED_AT, _NEXT_ROW_AT = LOOP_MEMORY.index("diverged"), LOOP_MEMORY.index("next_row")
+
+#: What :func:`advance_call` returns instead of the step it reached: the memory had
+#: diverged before the call (nothing is stepped), it diverges in the call, or the call's
+#: end is not a step of the grid after the first (:func:`grid_step`).
+HAD_DIVERGED, DIVERGES, OFF_GRID = -1, -2, -3
+
+
+def unowned(array):
+    """``array`` without its reference count, for the duration of a call whose caller
+    holds the array: the views of it the call makes and passes on then cost no atomic
+    counting, which would be the largest part of a short call's cost (plain Python:
+    the array itself)."""
+    return array
+
+
+@intrinsic
+def _unowned_compiled(typingctx, array):
+    def codegen(context, builder, signature, args):
+        view = context.make_array(array)(context, builder, value=args[0])
+        view.meminfo = cgutils.get_null_value(view.meminfo.type)
+        view.parent = cgutils.get_null_value(view.parent.type)
+        return view._getvalue()
+
+    return array(array), codegen
+
+
+@overload(unowned)
+def _unowned_overload(array):
+    return lambda array: _unowned_compiled(array)
+
+
+def stepper_workspace(memory, sensed, outputs, constants):
+    """The one array :func:`advance_call` takes: the loop's memory, its ring buffers, a
+    trace row for a call's last, room for two rows of :data:`SIGNAL_CHUNK` samples, and
+    the constants (:func:`stepper_constants`)."""
+    room = np.zeros(len(TRACE_CHANNELS) + 2 * SIGNAL_CHUNK)
+    return np.concatenate([memory, sensed, outputs, room, constants])
+
+
+@njit(cache=True)
+def _workspace_parts(workspace, n_sensed, n_outputs):
+    """The memory, ring buffers, last row, samples and constants in a
+    :func:`stepper_workspace`."""
+    sensed_at = len(LOOP_MEMORY)
+    outputs_at = sensed_at + n_sensed
+    row_at = outputs_at + n_outputs
+    samples_at = row_at + len(TRACE_CHANNELS)
+    constants_at = samples_at + 2 * SIGNAL_CHUNK
+    return (
+        workspace[:sensed_at],
+        workspace[sensed_at:outputs_at],
+        workspace[outputs_at:row_at],
+        workspace[row_at:samples_at].reshape((1, len(TRACE_CHANNELS))),
+        workspace[samples_at:constants_at].reshape((2, SIGNAL_CHUNK)),
+        workspace[constants_at:],
+    )
+
+
+def stepper_constants(command, load_signal, ctrl, valve, fric, jack, dt, settling_band, every, max_steps):
+    """The constants :func:`advance_call` takes, packed in the layout above."""
+    numbers = [*ctrl, *valve, *fric, *jack, *command[:N_SIGNAL], *load_signal[:N_SIGNAL]]
+    numbers += [dt, settling_band, every, max_steps, command.times.size, load_signal.times.size]
+    tables = (command.times, command.values, load_signal.times, load_signal.values)
+    return np.concatenate([np.array(numbers, dtype=float), *tables])
+
+
+@njit(cache=True)
+def _packed_signal(constants, at, samples_at, size):
+    c = constants
+    times, values = c[samples_at : samples_at + size], c[samples_at + size : samples_at + 2 * size]
+    return SignalCoeffs(
+        int(c[at]), c[at + 1], c[at + 2], c[at + 3], c[at + 4], c[at + 5], c[at + 6], c[at + 7], c[at + 8],
+        int(c[at + 9]), times, values,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _held(s, value):
+    """Signal ``s`` replaced by ``value`` at every step (zero-order hold), or ``s`` where
+    ``value`` is NaN."""
+    if np.isnan(value):
+        return s
+    return SignalCoeffs(
+        SIGNAL_STEP, value, value, s.start, s.duration, s.frequency, s.end_frequency, s.phase, s.duty, 0,
+        s.times, s.values,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def advance_call(
+    workspace,
+    digital,
+    noise,
+    method,
+    controller,
+    spool,
+    characteristic,
+    friction,
+    stop_rule,
+    fluid,
+    stops,
+    traces,
+    first,
+    until,
+    com,
+    fr,
+):
+    """One call of the stepper (``ehsa.Stepper.advance``): :func:`advance_steps` from
+    step ``first`` to the step at ``until`` [s] (:func:`grid_step`), from the memory in
+    ``workspace`` (:func:`stepper_workspace`), with the coefficients and signals
+    unpacked from its constants, and the command ``com`` [m] and the load ``fr`` [N]
+    held over the call where they are not NaN.
+
+    The call's trace rows are written to ``traces``; with ``traces = None`` only its
+    last row is kept, in the workspace, and the memory's next row stays on the trace
+    grid. Returns the step reached, or :data:`HAD_DIVERGED`, :data:`DIVERGES`,
+    :data:`OFF_GRID`. Its arguments are arrays and numbers, which is what makes a call
+    cheap to enter (:func:`stepper_entry` compiles the ids in)."""
+    literally(method)
+    literally(controller)
+    literally(spool)
+    literally(characteristic)
+    literally(friction)
+    literally(stop_rule)
+    literally(fluid)
+    literally(stops)
+    n_sensed = 1 if digital is None else digital.sensor_delay + 1
+    n_outputs = 1 if digital is None else digital.delay + 1
+    memory, sensed, outputs, last_row, samples, c = _workspace_parts(unowned(workspace), n_sensed, n_outputs)
+    if memory[_DIVERGED_AT] >= 0:
+        return HAD_DIVERGED
+    last = grid_step(until, c[_DT_AT], first, c[_MAX_STEPS_AT])
+    if last < 0:
+        return OFF_GRID
+    every = int(c[_EVERY_AT])
+    command_size, load_size = int(c[_SIZES_AT]), int(c[_SIZES_AT + 1])
+    command = _packed_signal(c, _COMMAND_AT, _TABLES_AT, command_size)
+    load_signal = _packed_signal(c, _LOAD_AT, _TABLES_AT + 2 * command_size, load_size)
+    if traces is None:
+        rows_kept = last_row
+        memory[_NEXT_ROW_AT] = last + 1  # no row before the last
+    else:
+        rows_kept = unowned(traces)
+    advance_steps(
+        memory,
+        sensed,
+        outputs,
+        samples,
+        rows_kept,
+        first,
+        last,
+        _held(command, com),
+        _held(load_signal, fr),
+        c[_DT_AT],
+        every,
+        c[_BAND_AT],
+        method,
+        controller,
+        ControllerCoeffs(*fixed_tuple(c[_CTRL_AT:_VALVE_AT], N_CONTROLLER)),
+        digital,
+        noise,
+        spool,
+        characteristic,
+        ServovalveCoeffs(*fixed_tuple(c[_VALVE_AT:_FRIC_AT], N_SERVOVALVE)),
+        friction,
+        stop_rule,
+        FrictionCoeffs(*fixed_tuple(c[_FRIC_AT:_JACK_AT], N_FRICTION)),
+        fluid,
+        stops,
+        ActuatorCoeffs(*fixed_tuple(c[_JACK_AT:_COMMAND_AT], N_ACTUATOR)),
+    )
+    if memory[_DIVERGED_AT] >= 0:
+        return DIVERGES
+    if traces is None:  # back on the grid: the first row at or after last, not yet kept
+        memory[_NEXT_ROW_AT] = -(-last // every) * every
+    return last
+
+
+@njit(cache=True)
+def grid_step(until, dt, first, max_steps):
+    """The step ``round(until/dt)`` at ``until`` [s], where it is a step of the grid
+    ``i·dt`` (to ``1e-9·(until + dt)``) from ``first`` on and fewer than ``max_steps``;
+    otherwise -1."""
+    if not (until >= 0.0 and until / dt < max_steps):  # and not NaN
+        return -1
+    steps = round(until / dt)
+    if steps < first or steps >= max_steps or abs(steps * dt - until) > 1e-9 * (until + dt):
+        return -1
+    return steps
+
+
+_STEPPER_ENTRIES: dict = {}
+
+
+def stepper_entry(method, controller, spool, characteristic, friction, stop_rule, fluid, stops):
+    """:func:`advance_call` with the method and the block ids compiled in, as
+    ``entry(workspace, digital, noise, traces, first, until, com, fr)``: a call then
+    unboxes eight arguments, not sixteen. One per combination of ids,
+    made on first use; numba caches it on disk by the ids it closes over."""
+    ids = (method, controller, spool, characteristic, friction, stop_rule, fluid, stops)
+    if ids not in _STEPPER_ENTRIES:
+
+        @njit(cache=True)
+        def entry(workspace, digital, noise, traces, first, until, com, fr):
+            return advance_call(
+                workspace,
+                digital,
+                noise,
+                method,
+                controller,
+                spool,
+                characteristic,
+                friction,
+                stop_rule,
+                fluid,
+                stops,
+                traces,
+                first,
+                until,
+                com,
+                fr,
+            )
+
+        _STEPPER_ENTRIES[ids] = entry
+    return _STEPPER_ENTRIES[ids]
