@@ -3,7 +3,8 @@
 The 1 s stick-slip run (pcomg2, dt = 1e-6 s) is stepped by ``ehsa.Stepper`` in calls of
 10, 100 and 1000 steps, and by fmpy running the exported FMU at the same communication
 steps; each is timed against one ``ehsa.simulate()`` of the same run, side by side in one
-process (best of N). Printed: the ratios and the overhead per call.
+process (best of N rounds, each round running every one in turn). Printed: the ratios
+and the overhead per call.
 
 Target: at 100 steps a call the stepper costs ≤ 1.5x one ``simulate()``.
 
@@ -21,12 +22,15 @@ SCENARIO = ehsa.load_scenario("pcomg2", {"solver.duration": 1.0, "solver.output_
 INTERVALS = (10, 100, 1000)
 
 
-def best(rounds: int, run) -> float:
-    seconds = float("inf")
+def interleaved(rounds: int, runs: dict) -> dict:
+    """The best time [s] of each run over ``rounds`` rounds, each round running every
+    one in turn (so that a busy spell of the machine falls on all of them alike)."""
+    seconds = dict.fromkeys(runs, float("inf"))
     for _ in range(rounds):
-        start = time.perf_counter()
-        run()
-        seconds = min(seconds, time.perf_counter() - start)
+        for name, run in runs.items():
+            start = time.perf_counter()
+            run()
+            seconds[name] = min(seconds[name], time.perf_counter() - start)
     return seconds
 
 
@@ -45,22 +49,25 @@ def stepped(interval: int) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rounds", type=int, default=5, help="repetitions (best is kept)")
+    parser.add_argument("--rounds", type=int, default=5, help="rounds (the best of each is kept)")
     rounds = parser.parse_args().rounds
     steps = SCENARIO.solver.steps
-    ehsa.simulate(SCENARIO)
-    stepped(1000)
-    simulated = best(rounds, lambda: ehsa.simulate(SCENARIO))
-    print(f"ehsa {ehsa.__version__}: 1 s pcomg2 run, {steps} steps; one simulate() {simulated * 1e3:.1f} ms")
     short = SCENARIO.updated({"solver.duration": 100 * SCENARIO.solver.dt})
-    ehsa.simulate(short)
-    one_short = best(rounds * 20, lambda: ehsa.simulate(short))
+    runs = {
+        "simulate": lambda: ehsa.simulate(SCENARIO),
+        "short": lambda: [ehsa.simulate(short) for _ in range(20)],
+        **{interval: (lambda interval=interval: stepped(interval)) for interval in INTERVALS},
+    }
+    for run in runs.values():  # compiled or loaded from the cache
+        run()
+    seconds = interleaved(rounds, runs)
+    simulated = seconds["simulate"]
+    print(f"ehsa {ehsa.__version__}: 1 s pcomg2 run, {steps} steps; one simulate() {simulated * 1e3:.1f} ms")
+    one_short = seconds["short"] / 20
     print(f"one simulate() of a 100-step run: {one_short * 1e6:.1f} µs (a 100-step call made that way)")
     for interval in INTERVALS:
-        seconds = best(rounds, lambda interval=interval: stepped(interval))
-        calls = steps // interval
-        per_call = (seconds - simulated) / calls * 1e6
-        ratio = seconds / simulated
+        per_call = (seconds[interval] - simulated) / (steps // interval) * 1e6
+        ratio = seconds[interval] / simulated
         target = f"   (target ≤ 1.5: {'met' if ratio <= 1.5 else 'MISSED'})" if interval == 100 else ""
         report("stepper", interval, ratio, per_call, target)
     try:
@@ -72,15 +79,17 @@ def main() -> None:
         return
     with tempfile.TemporaryDirectory() as folder:
         fmu = str(export_fmu(SCENARIO, Path(folder) / "pcomg2.fmu"))
-        for interval in INTERVALS:
-            seconds = best(
-                max(1, rounds // 2),
-                lambda interval=interval: fmpy.simulate_fmu(
-                    fmu, stop_time=1.0, output_interval=interval * SCENARIO.solver.dt
-                ),
+        runs = {
+            interval: lambda interval=interval: fmpy.simulate_fmu(
+                fmu, stop_time=1.0, output_interval=interval * SCENARIO.solver.dt
             )
-            per_call = (seconds - simulated) / (steps // interval) * 1e6
-            report("fmpy + FMU", interval, seconds / simulated, per_call)
+            for interval in INTERVALS
+        }
+        runs["simulate"] = lambda: ehsa.simulate(SCENARIO)
+        seconds = interleaved(max(1, rounds // 2), runs)
+        for interval in INTERVALS:
+            per_call = (seconds[interval] - seconds["simulate"]) / (steps // interval) * 1e6
+            report("fmpy + FMU", interval, seconds[interval] / seconds["simulate"], per_call)
 
 
 if __name__ == "__main__":

@@ -99,6 +99,14 @@ def test_a_snapshot_restores_the_run_exactly():
         (lambda s: s.advance(0.005), r"^until = 0\.005: must not be before the stepper's t = 0\.01 s$"),
         (lambda s: s.advance(0.0100005), r"^until = 0\.0100005: must be a whole multiple of solver\.dt = 1e-06$"),
         (lambda s: s.advance(float("nan")), r"^until = nan: must be finite$"),
+        (lambda s: s.advance(float("-inf")), r"^until = -inf: must be finite$"),
+        (lambda s: s.advance(-1.0), r"^until = -1\.0: must not be before the stepper's t = 0\.01 s$"),
+        (lambda s: s.advance(1e300), r"^until = 1e\+300: must be under 9\.007e\+15 steps of solver\.dt$"),
+        (lambda s: s.advance(10**400), r"^until = 1000\d*: must be under 9\.007e\+15 steps of solver\.dt$"),
+        (lambda s: s.advance(True), r"^until = True: must be a time in seconds$"),
+        (lambda s: s.advance("0.02"), r"^until = '0\.02': must be a time in seconds$"),
+        (lambda s: s.advance(0.005, traces=True), r"^until = 0\.005: must not be before the stepper's t = 0\.01 s$"),
+        (lambda s: s.advance(0.0100005, traces=True), r"^until = 0\.0100005: must be a whole multiple of solver\.dt = 1e-06$"),
         (lambda s: s.advance(0.02, com=float("inf")), r"^com = inf: must be finite$"),
         (lambda s: s.advance(0.02, fr=[1.0, 2.0]), r"^fr = \[1\.0, 2\.0\]: must be one number \(held over the call\)$"),
         (lambda s: setattr(s, "state", [0.0]), r"^state = list: must be a dict as Stepper\.state gives$"),
@@ -111,6 +119,18 @@ def test_bad_calls_are_refused_with_one_line(call, message):
     with pytest.raises(ehsa.ScenarioError, match=message):
         call(stepper)
     assert stepper.t == pytest.approx(0.01)  # nothing moved
+
+
+def test_any_real_time_on_the_grid_is_a_call_end():
+    """An integer or numpy time, and one a rounding away from the grid, end a call
+    where a float exactly on it does."""
+    stepper, reference = ehsa.Stepper("pcomg2"), ehsa.Stepper("pcomg2")
+    for until, exact in ((np.float64(0.003), 0.003), (0.1 * 0.05, 0.005), (np.float32(0.25), 0.25)):
+        out = stepper.advance(until)
+        assert stepper.step == round(exact / 1e-6)
+        assert out.values == reference.advance(exact).values
+    with pytest.raises(ehsa.ScenarioError, match=r"^until = 0: must not be before"):
+        stepper.advance(0)
 
 
 def test_the_event_method_and_the_bench_are_refused():

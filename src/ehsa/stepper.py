@@ -218,31 +218,30 @@ class Stepper:
         :attr:`t`), with the command ``com`` [m] and the load ``fr`` [N] held over the
         call where given, the scenario's signals where not; return the outputs at
         ``until`` (and the traces within the call with ``traces = True``)."""
-        if type(until) is not float:
-            until = _seconds(until)
+        seconds = until if type(until) is float else _seconds(until)
         com = math.nan if com is None else _held(com, "com")  # NaN: the scenario's own signal
         fr = math.nan if fr is None else _held(fr, "fr")
         if traces:
-            return self._advance_keeping_traces(until, com, fr)
-        step = self._call_without_traces(self._step, until, com, fr)  # the compiled call checks until
+            return self._advance_keeping_traces(until, seconds, com, fr)
+        step = self._call_without_traces(self._step, seconds, com, fr)  # the compiled call checks it
         if step < 0:
-            raise self._refusal(step, until)
+            raise self._refusal(step, until, seconds)
         self._step = step
         return Outputs(step * self._dt, self._last_values.tolist(), self._column_of)
 
-    def _advance_keeping_traces(self, until: float, com: float, fr: float) -> Outputs:
-        first, last = self._step, kernel.grid_step(until, self._dt, self._step, MAX_STEPS)
+    def _advance_keeping_traces(self, until, seconds: float, com: float, fr: float) -> Outputs:
+        first, last = self._step, kernel.grid_step(seconds, self._dt, self._step, MAX_STEPS)
         if last < 0:
-            raise self._refusal(kernel.OFF_GRID, until)
+            raise self._refusal(kernel.OFF_GRID, until, seconds)
         steps = _row_steps(first, last, self._every)
         n_channels = len(kernel.TRACE_CHANNELS)
         require_memory(
             8 * steps.size * n_channels, f"a call of {last - first} steps", "advance in shorter calls"
         )
         rows = np.empty((steps.size, n_channels))
-        step = self._call(rows, first, until, com, fr)
+        step = self._call(rows, first, seconds, com, fr)
         if step < 0:
-            raise self._refusal(step, until)
+            raise self._refusal(step, until, seconds)
         self._step = step
         kept = {
             "t": steps * self._dt,
@@ -250,9 +249,9 @@ class Stepper:
         }
         return Outputs(step * self._dt, rows[-1].tolist(), self._column_of, kept)
 
-    def _refusal(self, code: int, until: float) -> ScenarioError:
+    def _refusal(self, code: int, until, seconds: float) -> ScenarioError:
         """Why the compiled call refused (``code``, :data:`ehsa.core.stepping.OFF_GRID`
-        and the divergences) to step to ``until`` [s]."""
+        and the divergences) to step to ``until`` (``seconds`` [s])."""
         diverged = int(self._memory[_DIVERGED])
         if code == kernel.HAD_DIVERGED:
             return ScenarioError(
@@ -260,11 +259,11 @@ class Stepper:
             )
         if code == kernel.DIVERGES:
             return divergence_error(self.scenario, diverged)
-        if not math.isfinite(until):
+        if not math.isfinite(seconds):
             return argument_error("until", until, "must be finite")
-        if not abs(until / self._dt) < MAX_STEPS or round(until / self._dt) >= MAX_STEPS:
+        if not abs(seconds / self._dt) < MAX_STEPS or round(seconds / self._dt) >= MAX_STEPS:
             return argument_error("until", until, f"must be under {MAX_STEPS:.4g} steps of solver.dt")
-        if until < 0.0 or round(until / self._dt) < self._step:
+        if seconds < 0.0 or round(seconds / self._dt) < self._step:
             return argument_error("until", until, f"must not be before the stepper's t = {self.t!r} s")
         return argument_error("until", until, f"must be a whole multiple of solver.dt = {self._dt!r}")
 
