@@ -1860,31 +1860,18 @@ _STEPPER_ENTRIES: dict = {}
 def stepper_entry(method, controller, spool, characteristic, friction, stop_rule, fluid, stops):
     """:func:`advance_call` with the method and the block ids compiled in, as
     ``entry(workspace, digital, noise, traces, first, until, com, fr)``: a call then
-    unboxes eight arguments, not sixteen. One per combination of ids,
-    made on first use; numba caches it on disk by the ids it closes over."""
+    unboxes eight arguments, not sixteen. One per combination of ids, made on first
+    use; numba caches it on disk by the ids it closes over."""
     ids = (method, controller, spool, characteristic, friction, stop_rule, fluid, stops)
     if ids not in _STEPPER_ENTRIES:
 
         @njit(cache=True)
         def entry(workspace, digital, noise, traces, first, until, com, fr):
             return advance_call(
-                workspace,
-                digital,
-                noise,
-                method,
-                controller,
-                spool,
-                characteristic,
-                friction,
-                stop_rule,
-                fluid,
-                stops,
-                traces,
-                first,
-                until,
-                com,
-                fr,
-            )
+                workspace, digital, noise,
+                method, controller, spool, characteristic, friction, stop_rule, fluid, stops,
+                traces, first, until, com, fr,
+            )  # fmt: skip
 
         _STEPPER_ENTRIES[ids] = entry
     return _STEPPER_ENTRIES[ids]
