@@ -2,6 +2,9 @@
 does, for every preset and fidelity option; its state can be read, set and reset; bad
 calls are refused with one line."""
 
+import copy
+import pickle
+
 import numpy as np
 import pytest
 
@@ -93,6 +96,10 @@ def test_a_snapshot_restores_the_run_exactly():
     assert stepper.step == 0 and stepper.advance(0.02).values == first.values
 
 
+def set_state(stepper, **changed):
+    stepper.state = {**stepper.state, **changed}
+
+
 @pytest.mark.parametrize(
     "call, message",
     [
@@ -108,6 +115,14 @@ def test_a_snapshot_restores_the_run_exactly():
         (lambda s: s.advance(0.005, traces=True), r"^until = 0\.005: must not be before the stepper's t = 0\.01 s$"),
         (lambda s: s.advance(0.0100005, traces=True), r"^until = 0\.0100005: must be a whole multiple of solver\.dt = 1e-06$"),
         (lambda s: s.advance(0.02, com=float("inf")), r"^com = inf: must be finite$"),
+        (lambda s: s.advance(0.02, fr=10**400), r"^fr = 1000\d*: must be finite$"),
+        (lambda s: s.advance(0.02, com=np.bool_(True)), r"^com = np\.True_: must be one number \(held over the call\)$"),
+        (lambda s: set_state(s, step=2**60), r"^state\['step'\] = 1152921504606846976: must be a whole number from 0 to under 9\.007e\+15$"),
+        (lambda s: set_state(s, next_row=1e9), r"^state\['next_row'\] = 1000000000\.0: must be 10000, the first trace row at or after step 10000"),
+        (lambda s: set_state(s, xj="1e-3"), r"^state\['xj'\] = '1e-3': must be a finite number$"),
+        (lambda s: set_state(s, xj=10**400), r"^state\['xj'\] = 1000\d*: must be a finite number$"),
+        (lambda s: set_state(s, sensed=["0.0"]), r"^state\['sensed'\] = \['0\.0'\]: must be 1 finite numbers"),
+        (lambda s: set_state(s, countdown=-3.0), r"^state\['countdown'\] = -3\.0: must be a whole number from 0 to 0$"),
         (lambda s: s.advance(0.02, fr=[1.0, 2.0]), r"^fr = \[1\.0, 2\.0\]: must be one number \(held over the call\)$"),
         (lambda s: setattr(s, "state", [0.0]), r"^state = list: must be a dict as Stepper\.state gives$"),
         (lambda s: setattr(s, "state", {"xj": 0.0}), r"^state: missing command_before, command_cursor, countdown, derivative, …: must be a dict as Stepper\.state gives$"),
@@ -131,6 +146,21 @@ def test_any_real_time_on_the_grid_is_a_call_end():
         assert out.values == reference.advance(exact).values
     with pytest.raises(ehsa.ScenarioError, match=r"^until = 0: must not be before"):
         stepper.advance(0)
+
+
+def test_a_copy_steps_on_its_own_from_where_the_original_stood():
+    """copy, deepcopy and pickle give a stepper with its own memory: it continues as
+    the original would, and stepping one leaves the other where it was."""
+    scenario = ehsa.load_scenario("pcomg2", {"controller.sample_time": 4e-6, "sensor.delay": 2e-6})
+    original = ehsa.Stepper(scenario)
+    original.advance(0.001)
+    copies = [copy.copy(original), copy.deepcopy(original), pickle.loads(pickle.dumps(original))]
+    expected = original.advance(0.002).values
+    for twin in copies:
+        assert twin.step == 1000
+        assert twin.advance(0.002).values == expected
+    copies[0].advance(0.003)
+    assert original.step == copies[1].step == 2000
 
 
 def test_the_event_method_and_the_bench_are_refused():
@@ -187,8 +217,16 @@ def test_after_a_divergence_the_stepper_asks_for_a_reset():
         stepper.advance(0.01)
     with pytest.raises(ehsa.ScenarioError, match=r"^the run diverged at step \d+: reset\(\) or set a state"):
         stepper.advance(0.02)
+    with pytest.raises(ehsa.ScenarioError, match=r"^the run diverged at step \d+: reset\(\) or set a state"):
+        stepper.advance(0.02, traces=True)
+    # the memory stays at the failed call's start: cleared of its divergence, it diverges again
+    state = stepper.state
+    assert state["next_row"] == 0 and stepper.step == 0
+    stepper.state = {**state, "diverged": -1}
+    with pytest.raises(ehsa.ScenarioError, match=r"^the state became non-finite at step"):
+        stepper.advance(0.01, traces=True)
     stepper.reset()
-    assert stepper.step == 0
+    assert stepper.step == 0 and np.isfinite(stepper.advance(1e-4, traces=True).traces["xj"]).all()
 
 
 def test_a_state_with_indices_out_of_range_is_refused():

@@ -26,7 +26,7 @@ from .scenario import Scenario, load_scenario
 from .scenario.tables import MAX_STEPS
 from .simulation import _as_scenario, block_arguments, divergence_error, servo_channels, signal_arguments
 
-_DIVERGED = kernel.LOOP_MEMORY.index("diverged")
+_DIVERGED, _NEXT_ROW = kernel.LOOP_MEMORY.index("diverged"), kernel.LOOP_MEMORY.index("next_row")
 
 
 @dataclass(slots=True)
@@ -34,7 +34,8 @@ class Outputs:
     """The outputs at the end of a call at ``t`` [s]: ``out["xj"]``, or ``values`` by
     channel name (SI, those of :data:`ehsa.core.stepping.TRACE_CHANNELS` the scenario
     has), and with ``traces = True`` the rows within the call (``t`` and each channel;
-    every ``solver.output_dt`` and the call's last step)."""
+    every ``solver.output_dt`` and the call's last step). A plain record (not frozen, to
+    keep a call cheap): the stepper keeps no reference to it."""
 
     t: float
     row: list  # the kernel's trace row at t, every channel
@@ -89,7 +90,7 @@ class Stepper:
         self._columns = [kernel.TRACE_CHANNELS.index(name) for name in self._channels]
         self._column_of = dict(zip(self._channels, self._columns))
         self._every = scenario.solver.output_every
-        self._constants = kernel.stepper_constants(
+        constants = kernel.stepper_constants(
             self._signals["command"],
             self._signals["load_signal"],
             blocks["ctrl"],
@@ -101,8 +102,17 @@ class Stepper:
             self._every,
             MAX_STEPS,
         )
-        self._workspace = None
-        self.reset()
+        memory, sensed, outputs = self._initial_memory()
+        self._workspace = kernel.stepper_workspace(memory, sensed, outputs, constants)
+        # views of the workspace, which the core lays out; a call's last row, without traces
+        parts = kernel.workspace_parts(self._workspace, sensed.size, outputs.size)
+        self._memory, self._sensed, self._outputs, self._last_values = (
+            parts[0],
+            parts[1],
+            parts[2],
+            parts[3][0],
+        )
+        self._step = 0
         entry = kernel.stepper_entry(*(blocks[name] for name in kernel.LITERAL_ARGUMENTS))
         fixed = (self._workspace, blocks["digital"], blocks["noise"])
         keeping = without = entry  # the compiled forms of a call with traces and without
@@ -111,9 +121,14 @@ class Stepper:
             rows = np.empty((1, len(kernel.TRACE_CHANNELS)))
             keeping, _ = kernel.specialised(entry, dict(zip(names, (*fixed, rows, 0, 0.0, 0.0, 0.0))))
             without, _ = kernel.specialised(entry, dict(zip(names, (*fixed, None, 0, 0.0, 0.0, 0.0))))
-        # each with what stays the same bound: (traces, first, last, com, fr) and (first, last, com, fr)
+        # each with what stays the same bound: (traces, first, until, com, fr) and (first, until, com, fr)
         self._call = functools.partial(keeping, *fixed)
         self._call_without_traces = functools.partial(without, *fixed, None)
+
+    def __reduce__(self):
+        """A copy (``copy``, ``deepcopy``, ``pickle``) is a new stepper of the same
+        scenario set to this one's state: the compiled call is bound to its own memory."""
+        return _restored, (self.scenario, self.state)
 
     # ------------------------------------------------------------------ state
     @property
@@ -133,29 +148,22 @@ class Stepper:
 
     def reset(self) -> None:
         """Back to the scenario's initial state at t = 0."""
+        self._hold(*self._initial_memory(), step=0)
+
+    def _initial_memory(self):
         blocks = self._blocks
-        self._hold(
-            *kernel.loop_memory(
-                self._signals["command"],
-                self._signals["steps"],
-                self.dt,
-                blocks["method"],
-                blocks["digital"],
-                blocks["initial"],
-            ),
-            step=0,
+        return kernel.loop_memory(
+            self._signals["command"],
+            self._signals["steps"],
+            self.dt,
+            blocks["method"],
+            blocks["digital"],
+            blocks["initial"],
         )
 
     def _hold(self, memory, sensed, outputs, step: int) -> None:
-        """Keep the loop's memory and ring buffers in the one array the compiled call
-        takes (made once: the bound call keeps it)."""
-        if self._workspace is None:
-            self._workspace = kernel.stepper_workspace(memory, sensed, outputs, self._constants)
-            ends = np.cumsum([memory.size, sensed.size, outputs.size, len(kernel.TRACE_CHANNELS)])
-            self._memory = self._workspace[: ends[0]]
-            self._sensed = self._workspace[ends[0] : ends[1]]
-            self._outputs = self._workspace[ends[1] : ends[2]]
-            self._last_values = self._workspace[ends[2] : ends[3]]  # a call's last row, without traces
+        """Write the loop's memory and ring buffers into the workspace, in place: the
+        bound compiled call keeps it."""
         self._memory[:], self._sensed[:], self._outputs[:] = memory, sensed, outputs
         self._step = step
 
@@ -180,28 +188,49 @@ class Stepper:
                 if keys
             )
             raise ScenarioError(f"state: {listed}: must be a dict as Stepper.state gives", "state")
-        memory = np.array([state[name] for name in kernel.LOOP_MEMORY], dtype=float)
-        sensed, outputs = (np.array(state[name], dtype=float) for name in ("sensed", "outputs"))
-        if sensed.shape != self._sensed.shape or outputs.shape != self._outputs.shape:
-            raise argument_error("state", "ring buffers", "must have the sizes this scenario's delays give")
-        if not (np.all(np.isfinite(memory)) and np.all(np.isfinite(sensed)) and np.all(np.isfinite(outputs))):
-            raise argument_error("state", "non-finite values", "must be finite")
+        for name in kernel.LOOP_MEMORY:
+            value = state[name]
+            if not _is_finite_real(value):
+                raise argument_error(f"state[{name!r}]", value, "must be a finite number")
+        memory = np.array([float(state[name]) for name in kernel.LOOP_MEMORY])
+        sizes = {"sensed": self._sensed.size, "outputs": self._outputs.size}
+        rings = {}
+        for name, size in sizes.items():
+            ring = np.asarray(state[name])
+            if ring.shape != (size,) or ring.dtype.kind not in "iuf" or not np.all(np.isfinite(ring)):
+                allowed = f"must be {size} finite numbers (this scenario's delays)"
+                raise argument_error(f"state[{name!r}]", state[name], allowed)
+            rings[name] = ring.astype(float)
         step = state["step"]
-        if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or step < 0:
-            raise argument_error("state['step']", step, "must be a whole number ≥ 0")
-        for name, limit in self._index_limits(sensed.size, outputs.size).items():
+        if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or not 0 <= step < MAX_STEPS:
+            raise argument_error(
+                "state['step']", step, f"must be a whole number from 0 to under {MAX_STEPS:.4g}"
+            )
+        step = int(step)
+        for name, limit in self._index_limits(sizes["sensed"], sizes["outputs"]).items():
             value = state[name]
             if not (float(value).is_integer() and 0 <= value < limit):
                 allowed = f"must be a whole number from 0 to {limit - 1}"
                 raise argument_error(f"state[{name!r}]", value, allowed)
         if state["mode"] not in (-1, 0, 1):
             raise argument_error("state['mode']", state["mode"], "must be -1, 0 or 1")
-        self._hold(memory, sensed, outputs, int(step))
+        next_row = -(-step // self._every) * self._every  # what every call leaves
+        if state["next_row"] != next_row:
+            allowed = f"must be {next_row}, the first trace row at or after step {step} (solver.output_dt)"
+            raise argument_error("state['next_row']", state["next_row"], allowed)
+        diverged = state["diverged"]
+        if not (diverged == -1 or (float(diverged).is_integer() and 0 <= diverged < MAX_STEPS)):
+            raise argument_error("state['diverged']", diverged, "must be -1 (no divergence) or a step")
+        sensed, outputs = rings["sensed"], rings["outputs"]
+        self._hold(memory, sensed, outputs, step)
 
     def _index_limits(self, sensed: int, outputs: int) -> dict:
-        """The memory's indices into the ring buffers and the tables, and their bounds."""
+        """The memory's counters and indices (the controller's countdown to its next
+        sample, the ring buffers' slots, the tables' cursors) and their bounds."""
         command, load = self._signals["command"], self._signals["load_signal"]
+        digital = self._blocks["digital"]
         return {
+            "countdown": 1 if digital is None else digital.sample_every,
             "sensor_slot": sensed,
             "output_slot": outputs,
             "command_cursor": max(command.times.size, 1),
@@ -219,8 +248,8 @@ class Stepper:
         call where given, the scenario's signals where not; return the outputs at
         ``until`` (and the traces within the call with ``traces = True``)."""
         seconds = until if type(until) is float else _seconds(until)
-        com = math.nan if com is None else _held(com, "com")  # NaN: the scenario's own signal
-        fr = math.nan if fr is None else _held(fr, "fr")
+        com = math.nan if com is None else _input(com, "com")  # NaN: the scenario's own signal
+        fr = math.nan if fr is None else _input(fr, "fr")
         if traces:
             return self._advance_keeping_traces(until, seconds, com, fr)
         step = self._call_without_traces(self._step, seconds, com, fr)  # the compiled call checks it
@@ -230,10 +259,12 @@ class Stepper:
         return Outputs(step * self._dt, self._last_values.tolist(), self._column_of)
 
     def _advance_keeping_traces(self, until, seconds: float, com: float, fr: float) -> Outputs:
+        if self._memory[_DIVERGED] >= 0:
+            raise self._refusal(kernel.HAD_DIVERGED, until, seconds)
         first, last = self._step, kernel.grid_step(seconds, self._dt, self._step, MAX_STEPS)
         if last < 0:
             raise self._refusal(kernel.OFF_GRID, until, seconds)
-        steps = _row_steps(first, last, self._every)
+        steps = _row_steps(int(self._memory[_NEXT_ROW]), first, last, self._every)
         n_channels = len(kernel.TRACE_CHANNELS)
         require_memory(
             8 * steps.size * n_channels, f"a call of {last - first} steps", "advance in shorter calls"
@@ -245,7 +276,7 @@ class Stepper:
         self._step = step
         kept = {
             "t": steps * self._dt,
-            **{name: rows[:, column] for name, column in zip(self._channels, self._columns)},
+            **{name: rows[:, column].copy() for name, column in zip(self._channels, self._columns)},
         }
         return Outputs(step * self._dt, rows[-1].tolist(), self._column_of, kept)
 
@@ -268,9 +299,16 @@ class Stepper:
         return argument_error("until", until, f"must be a whole multiple of solver.dt = {self._dt!r}")
 
 
+def _is_real(value) -> bool:
+    """Whether ``value`` is a real number (Python's or numpy's, not a bool)."""
+    return not isinstance(value, (bool, np.bool_)) and isinstance(
+        value, (int, float, np.floating, np.integer)
+    )
+
+
 def _seconds(until) -> float:
-    """A time [s] given as any real number, as a float."""
-    if isinstance(until, bool) or not isinstance(until, (int, float, np.floating, np.integer)):
+    """A time [s] given as an int, a float or a numpy number, as a float."""
+    if not _is_real(until):
         raise argument_error("until", until, "must be a time in seconds")
     try:
         return float(until)
@@ -278,18 +316,31 @@ def _seconds(until) -> float:
         raise argument_error("until", until, f"must be under {MAX_STEPS:.4g} steps of solver.dt") from None
 
 
-def _held(value, name: str) -> float:
-    """An input held over a call, checked."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+def _is_finite_real(value) -> bool:
+    """Whether ``value`` is a real number that is finite as a float."""
+    try:
+        return _is_real(value) and math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
+def _input(value, name: str) -> float:
+    """An input held over a call (``com``, ``fr``), checked."""
+    if not _is_real(value):
         raise argument_error(name, value, "must be one number (held over the call)")
-    value = float(value)
-    if not math.isfinite(value):
+    if not _is_finite_real(value):
         raise argument_error(name, value, "must be finite")
-    return value
+    return float(value)
 
 
-def _row_steps(first: int, last: int, every: int) -> np.ndarray:
-    """The steps :func:`ehsa.core.stepping.advance_steps` keeps rows of in a call."""
-    below = first + (-first) % every
-    steps = np.arange(below, last + 1, every)
+def _row_steps(next_row: int, first: int, last: int, every: int) -> np.ndarray:
+    """The steps :func:`ehsa.core.stepping.advance_steps` keeps rows of in a call of
+    the steps ``first … last`` (:func:`ehsa.core.stepping.call_rows` of them)."""
+    steps = np.arange(max(next_row, first), last + 1, every)
     return steps if steps.size and steps[-1] == last else np.append(steps, last)
+
+
+def _restored(scenario: Scenario, state: dict) -> "Stepper":
+    stepper = Stepper(scenario)
+    stepper.state = state
+    return stepper

@@ -1522,10 +1522,9 @@ _SPECIALISED: dict = {}
 
 
 def call_specialised(loop, arguments: dict):
-    """``loop(**arguments)`` (:func:`run_steps`, :func:`run_batch` or
-    :func:`advance_steps`) through its specialisation for the arguments' method and
-    block ids (:func:`specialised`). With numba disabled (``NUMBA_DISABLE_JIT=1``) the
-    loop is a plain function, called as is."""
+    """``loop(**arguments)`` (:func:`run_steps` or :func:`run_batch`) through its
+    specialisation for the arguments' method and block ids (:func:`specialised`). With
+    numba disabled (``NUMBA_DISABLE_JIT=1``) the loop is a plain function, called as is."""
     if not hasattr(loop, "py_func"):
         return loop(**arguments)
     entry, names = specialised(loop, arguments)
@@ -1650,8 +1649,8 @@ def run_batch(
 #: The stepper's constants as floats (:func:`stepper_constants`, the tail of its
 #: :func:`stepper_workspace`), so that its calls unbox one array, not six records: the
 #: fields of the coefficient records, each signal's numbers (:class:`SignalCoeffs` but
-#: its table), ``dt``, the settling band, the trace grid's ``every``, the tables' sizes,
-#: then the command's table times and values and the load's.
+#: its table), ``dt``, the settling band, the trace grid's ``every``, the most steps a run
+#: counts, the tables' sizes, then the command's table times and values and the load's.
 N_SIGNAL = len(SignalCoeffs._fields) - 2
 _CTRL_AT = 0
 _VALVE_AT = _CTRL_AT + N_CONTROLLER
@@ -1703,7 +1702,7 @@ def stepper_workspace(memory, sensed, outputs, constants):
 
 
 @njit(cache=True)
-def _workspace_parts(workspace, n_sensed, n_outputs):
+def workspace_parts(workspace, n_sensed, n_outputs):
     """The memory, ring buffers, last row, samples and constants in a
     :func:`stepper_workspace`."""
     sensed_at = len(LOOP_MEMORY)
@@ -1730,9 +1729,11 @@ def stepper_constants(command, load_signal, ctrl, valve, fric, jack, dt, settlin
 
 
 @njit(cache=True)
-def _packed_signal(constants, at, samples_at, size):
+def _packed_signal(constants, at, table_at, size):
+    """The :class:`SignalCoeffs` packed at ``constants[at:]``, its table's ``size``
+    times and values at ``constants[table_at:]``."""
     c = constants
-    times, values = c[samples_at : samples_at + size], c[samples_at + size : samples_at + 2 * size]
+    times, values = c[table_at : table_at + size], c[table_at + size : table_at + 2 * size]
     return SignalCoeffs(
         int(c[at]), c[at + 1], c[at + 2], c[at + 3], c[at + 4], c[at + 5], c[at + 6], c[at + 7], c[at + 8],
         int(c[at + 9]), times, values,
@@ -1740,7 +1741,7 @@ def _packed_signal(constants, at, samples_at, size):
 
 
 @njit(cache=True)
-def _held(s, value):
+def _held_signal(s, value):
     """Signal ``s`` replaced by ``value`` at every step (zero-order hold), or ``s`` where
     ``value`` is NaN."""
     if np.isnan(value):
@@ -1791,7 +1792,7 @@ def advance_call(
     literally(stops)
     n_sensed = 1 if digital is None else digital.sensor_delay + 1
     n_outputs = 1 if digital is None else digital.delay + 1
-    memory, sensed, outputs, last_row, samples, c = _workspace_parts(unowned(workspace), n_sensed, n_outputs)
+    memory, sensed, outputs, last_row, samples, c = workspace_parts(unowned(workspace), n_sensed, n_outputs)
     if memory[_DIVERGED_AT] >= 0:
         return HAD_DIVERGED
     last = grid_step(until, c[_DT_AT], first, c[_MAX_STEPS_AT])
@@ -1801,6 +1802,7 @@ def advance_call(
     command_size, load_size = int(c[_SIZES_AT]), int(c[_SIZES_AT + 1])
     command = _packed_signal(c, _COMMAND_AT, _TABLES_AT, command_size)
     load_signal = _packed_signal(c, _LOAD_AT, _TABLES_AT + 2 * command_size, load_size)
+    next_row = memory[_NEXT_ROW_AT]
     if traces is None:
         rows_kept = last_row
         memory[_NEXT_ROW_AT] = last + 1  # no row before the last
@@ -1814,8 +1816,8 @@ def advance_call(
         rows_kept,
         first,
         last,
-        _held(command, com),
-        _held(load_signal, fr),
+        _held_signal(command, com),
+        _held_signal(load_signal, fr),
         c[_DT_AT],
         every,
         c[_BAND_AT],
@@ -1834,7 +1836,8 @@ def advance_call(
         stops,
         ActuatorCoeffs(*fixed_tuple(c[_JACK_AT:_COMMAND_AT], N_ACTUATOR)),
     )
-    if memory[_DIVERGED_AT] >= 0:
+    if memory[_DIVERGED_AT] >= 0:  # the memory stays at the call's start
+        memory[_NEXT_ROW_AT] = next_row
         return DIVERGES
     if traces is None:  # back on the grid: the first row at or after last, not yet kept
         memory[_NEXT_ROW_AT] = -(-last // every) * every
