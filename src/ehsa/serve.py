@@ -285,14 +285,20 @@ class Explorer:
 
     # -- results -------------------------------------------------------------------------
 
+    def result_file(self, path: str, name: str, missing: str) -> tuple[Path, Path]:
+        """The result folder at ``path`` and its file ``name``, both confined to the
+        root; ``missing`` says what the folder is not without that file."""
+        folder = self.confined(path, what="path")
+        file = self.confined(str(folder / name), what="path")
+        if not file.is_file():
+            raise Refused(f"path = {path!r}: {missing} (no {name})")
+        return folder, file
+
     def sweep(self, path: str) -> dict:
         """A sweep folder's runs table, its swept parameters and grid axes."""
         import pyarrow.parquet as pq
 
-        folder = self.confined(path, what="path")
-        table_path = self.confined(str(folder / "runs.parquet"), what="path")
-        if not table_path.is_file():
-            raise Refused(f"path = {path!r}: not a sweep folder (no runs.parquet)")
+        folder, table_path = self.result_file(path, "runs.parquet", "not a sweep folder")
         with _readable(path, "runs.parquet"):
             rows = pq.ParquetFile(table_path).metadata.num_rows
             if rows > LIMITS["table_rows"]:
@@ -319,10 +325,7 @@ class Explorer:
         """One run's kept traces from a sweep folder, ``{"t": […], name: […]}`` in SI."""
         from .sweep import read_traces
 
-        folder = self.confined(path, what="path")
-        traces_path = self.confined(str(folder / "traces.parquet"), what="path")
-        if not traces_path.is_file():
-            raise Refused(f"path = {path!r}: a sweep folder without kept traces (traces.parquet)")
+        folder, _ = self.result_file(path, "traces.parquet", "a sweep folder without kept traces")
         if not (isinstance(run, str) and run.isascii() and run.isdigit() and len(run) < 19):
             raise Refused(f"run = {run!r}: expected a run number")
         number = int(run)
@@ -334,10 +337,7 @@ class Explorer:
 
     def fit(self, path: str) -> dict:
         """An identification folder's ``fit.json`` and the path of its figure."""
-        folder = self.confined(path, what="path")
-        fit_path = self.confined(str(folder / "fit.json"), what="path")
-        if not fit_path.is_file():
-            raise Refused(f"path = {path!r}: not an identification folder (no fit.json)")
+        folder, fit_path = self.result_file(path, "fit.json", "not an identification folder")
         with _readable(path, "fit.json"):
             fit = json.loads(fit_path.read_text())
         figure = folder / "fit.png"

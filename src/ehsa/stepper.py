@@ -106,12 +106,8 @@ class Stepper:
         self._workspace = kernel.stepper_workspace(memory, sensed, outputs, constants)
         # views of the workspace, which the core lays out; a call's last row, without traces
         parts = kernel.workspace_parts(self._workspace, sensed.size, outputs.size)
-        self._memory, self._sensed, self._outputs, self._last_values = (
-            parts[0],
-            parts[1],
-            parts[2],
-            parts[3][0],
-        )
+        self._memory, self._sensed, self._outputs, last_row = parts[:4]
+        self._last_values = last_row[0]
         self._step = 0
         entry = kernel.stepper_entry(*(blocks[name] for name in kernel.LITERAL_ARGUMENTS))
         fixed = (self._workspace, blocks["digital"], blocks["noise"])
