@@ -48,14 +48,17 @@ def _settling(s, dt, steps):
 @dataclass(frozen=True)
 class Metric:
     """A metric: its SI ``unit``, its ``description``, the scenario ``kinds`` that
-    report it, whether it counts (``integer``), and ``read(summary, dt, steps)``, how it
-    comes out of the core's summary (None: from the traces)."""
+    report it, whether it counts (``integer``), ``read(summary, dt, steps)``, how it
+    comes out of the core's summary (None: from the traces), and whether it describes a
+    step response (``step_response``: None for a command that does not make one move
+    to a final value, such as a sine)."""
 
     unit: str
     description: str
     kinds: tuple[str, ...]
     read: Callable | None = None
     integer: bool = False
+    step_response: bool = False
 
 
 SERVO, BENCH, BOTH = ("ehsa",), ("mechanism",), ("ehsa", "mechanism")
@@ -75,7 +78,12 @@ METRICS: dict[str, Metric] = {
         _time("rest_step"),
     ),
     "velocity_reversals": Metric(
-        "-", "sign changes of the velocity", BOTH, _count("reversals"), integer=True
+        "-",
+        "changes of the direction of motion: a velocity of the sign opposite to the last "
+        "non-zero one, straight across zero or after a stop",
+        BOTH,
+        _count("reversals"),
+        integer=True,
     ),
     "friction_work": Metric(
         "J",
@@ -84,16 +92,27 @@ METRICS: dict[str, Metric] = {
         _value("friction_work"),
     ),
     "rise_time": Metric(
-        "s", "from 10 % to 90 % of the way from XJ(0) to the final command (None: no way to go)", SERVO, _rise
+        "s",
+        "from 10 % to 90 % of the way from XJ(0) to the final command (None: no way to go, "
+        "or a command that is not one move)",
+        SERVO,
+        _rise,
+        step_response=True,
     ),
     "overshoot": Metric(
-        "-", "the largest excursion beyond the final command, a fraction of the way", SERVO, _overshoot
+        "-",
+        "the largest excursion beyond the final command, a fraction of the way (None: as rise_time)",
+        SERVO,
+        _overshoot,
+        step_response=True,
     ),
     "settling_time": Metric(
         "s",
-        f"from when XJ stays within {SETTLING_BAND:.0%} of the way around the final command (None: never)",
+        f"from when XJ stays within {SETTLING_BAND:.0%} of the way around the final command "
+        "(None: never, or as rise_time)",
         SERVO,
         _settling,
+        step_response=True,
     ),
     "peak_velocity": Metric(
         "m/s", "the largest |DXJ|: the no-load velocity of a saturated step", SERVO, _value("peak_velocity")
@@ -118,17 +137,27 @@ INTEGER_METRICS = {name for name, metric in METRICS.items() if metric.integer}
 
 
 def from_summary(
-    kind: str, names: tuple[str, ...], summary, dt: float, steps: int, traced: Mapping[str, Any] | None = None
+    kind: str,
+    names: tuple[str, ...],
+    summary,
+    dt: float,
+    steps: int,
+    traced: Mapping[str, Any] | None = None,
+    one_move: bool = True,
 ) -> dict[str, Any]:
     """The metrics of a ``kind`` run from the core's summary (its values in the order of
     ``names``), its step ``dt`` [s] and its ``steps``; ``traced`` holds the metrics
-    that come from the traces (the bench's final position)."""
+    that come from the traces (the bench's final position); ``one_move``: whether the
+    command makes one move, without which the step-response metrics are None."""
     values = dict(zip(names, (float(x) for x in summary)))
-    read = {name: METRICS[name].read for name in KIND_METRICS[kind]}
-    return {
-        name: (traced or {})[name] if reader is None else reader(values, dt, steps)
-        for name, reader in read.items()
-    }
+    metrics = {}
+    for name in KIND_METRICS[kind]:
+        metric = METRICS[name]
+        if metric.step_response and not one_move:
+            metrics[name] = None
+        else:
+            metrics[name] = (traced or {})[name] if metric.read is None else metric.read(values, dt, steps)
+    return metrics
 
 
 def ordered(kind: str, values: Mapping[str, Any]) -> dict[str, Any]:
@@ -136,13 +165,16 @@ def ordered(kind: str, values: Mapping[str, Any]) -> dict[str, Any]:
     return {name: values[name] for name in KIND_METRICS[kind]}
 
 
-def step_response(final_command: float, t: np.ndarray, xj: np.ndarray, dxj: np.ndarray) -> dict:
+def step_response(
+    final_command: float, t: np.ndarray, xj: np.ndarray, dxj: np.ndarray, one_move: bool = True
+) -> dict:
     """``rise_time``, ``overshoot``, ``settling_time`` and ``peak_velocity`` of sampled
     traces, by the definitions the core applies on every step: the way runs from
-    ``XJ(0)`` to ``final_command``; the first three need a way to go."""
+    ``XJ(0)`` to ``final_command``; the first three need a way to go and a command that
+    makes ``one_move``."""
     peak = float(np.max(np.abs(dxj)))
     way = float(final_command - xj[0])
-    if way == 0.0:
+    if way == 0.0 or not one_move:
         return {"rise_time": None, "overshoot": None, "settling_time": None, "peak_velocity": peak}
     covered = (xj - xj[0]) / way
     low, high = np.flatnonzero(covered >= 0.1), np.flatnonzero(covered >= 0.9)

@@ -465,7 +465,7 @@ def _solve_events(scenario) -> Result:
     mode = plant.settle(t, y, Mode(slip=0, sides=(1,) * len(plant.kinks(Mode(0)))))
     if not mode.slip:
         y = plant.hold(y, mode)
-    segments, reversals, error_zeros, steps = [], 0, [], 0
+    segments, error_zeros, steps = [], [], 0
     for _ in range(MAX_TRANSITIONS):
         if t >= end:
             break
@@ -499,8 +499,7 @@ def _solve_events(scenario) -> Result:
             t_event, index = min(fired)
             y_event = solution.y_events[index][0]
             segments.append(_Segment(t, t_event, solution.sol, mode))
-            t, (y, mode, reversed_) = t_event, actions[index](t_event, y_event, mode)
-            reversals += reversed_
+            t, (y, mode) = t_event, actions[index](t_event, y_event, mode)
         else:
             segments.append(_Segment(t, horizon, solution.sol, mode))
             t, y = horizon, solution.y[:, -1]
@@ -514,7 +513,7 @@ def _solve_events(scenario) -> Result:
             "Zeno-like chatter); use the fixed-step method"
         )
 
-    return _result(scenario, plant, segments, y, mode, reversals, error_zeros, steps)
+    return _result(scenario, plant, segments, y, mode, error_zeros, steps)
 
 
 def _sides(plant: _Plant, t, y, mode: Mode) -> tuple:
@@ -542,7 +541,7 @@ def _armed_events(plant: _Plant, mode: Mode):
 
         def limit(t, y, m, handler=handler):
             y, m = handler(t, y, m)
-            return y, plant.settle(t, y, m) if not m.slip else m, 0
+            return y, plant.settle(t, y, m) if not m.slip else m
 
         add(function, direction, limit)
     for k, (function, side) in enumerate(zip(plant.kinks(mode), mode.sides)):
@@ -550,7 +549,7 @@ def _armed_events(plant: _Plant, mode: Mode):
         def crossed(t, y, m, k=k):
             sides = list(m.sides)
             sides[k] = -sides[k]
-            return y, replace(m, sides=tuple(sides)), 0
+            return y, replace(m, sides=tuple(sides))
 
         add(function, -side, crossed)
     return events, actions
@@ -565,17 +564,22 @@ def _event(function, direction, terminal=True):
 
 
 def _friction_transition(plant: _Plant, t, y, mode: Mode, kind: str):
-    """At a located stop or breakaway: the state held or released, the next mode, and
-    whether the velocity reversed without resting."""
+    """At a located stop or breakaway: the state held or released, and the next mode."""
     if kind == "stop":
         held = plant.hold(y, mode)
-        settled = plant.settle(t, held, replace(mode, slip=0))
-        return held, settled, int(settled.slip == -mode.slip)
+        return held, plant.settle(t, held, replace(mode, slip=0))
     fatt = plant.active_force(t, y, mode)
-    return y, replace(mode, slip=_sign(fatt), stop=0), 0
+    return y, replace(mode, slip=_sign(fatt), stop=0)
 
 
-def _result(scenario, plant, segments, y_end, mode_end, reversals, error_zeros, steps) -> Result:
+def _reversals(segments) -> int:
+    """The velocity reversals of the solution: sliding against the direction of the
+    last sliding segment, straight on or after a rest (as the fixed-step loops count)."""
+    directions = [segment.mode.slip for segment in segments if segment.mode.slip]
+    return sum(1 for before, after in zip(directions, directions[1:]) if before * after < 0)
+
+
+def _result(scenario, plant, segments, y_end, mode_end, error_zeros, steps) -> Result:
     solver = scenario.solver
     grid = trace_steps(solver.steps, solver.output_every) * solver.dt
     states, modes = np.empty((grid.size, y_end.size)), [None] * grid.size
@@ -604,13 +608,17 @@ def _result(scenario, plant, segments, y_end, mode_end, reversals, error_zeros, 
         metrics["error_sign_change_time"] = _first_sign_change(plant, segments, error_zeros)
     metrics.update(
         rest_time=rest_time,
-        velocity_reversals=reversals,
+        velocity_reversals=_reversals(segments),
         friction_work=float(y_end[plant.work_index]),
         steps=steps,
     )
     if not isinstance(scenario, MechanismScenario):
         final_command = scenario.command.value(channels["t"][-1])
-        metrics.update(step_response(final_command, channels["t"], channels["xj"], channels["dxj"]))
+        metrics.update(
+            step_response(
+                final_command, channels["t"], channels["xj"], channels["dxj"], scenario.command.one_move
+            )
+        )
     return Result(scenario=scenario, channels=channels, metrics=ordered(scenario.kind, metrics))
 
 

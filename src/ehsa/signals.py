@@ -33,6 +33,12 @@ class _Signal(Table):
         """How many breakpoints the signal has before ``until`` [s] (without making them)."""
         return len(self.breakpoints(until))
 
+    @property
+    def one_move(self) -> bool:
+        """Whether the signal makes a single monotone move to its final value, as a
+        step or a ramp does: a command the step-response metrics have a meaning for."""
+        return False
+
 
 class StepSignal(_Signal):
     """``initial`` before ``time`` [s], ``amplitude`` (the final value) from it on.
@@ -58,6 +64,10 @@ class StepSignal(_Signal):
 
     def breakpoints(self, until: float) -> list[float]:
         return [self.time]
+
+    @property
+    def one_move(self) -> bool:
+        return True
 
 
 class _ContinuousSignal(_Signal):
@@ -96,6 +106,10 @@ class RampSignal(_ContinuousSignal):
 
     def breakpoints(self, until: float) -> list[float]:
         return [self.time, self.time + self.duration]
+
+    @property
+    def one_move(self) -> bool:
+        return True
 
 
 class SineSignal(_ContinuousSignal):
@@ -271,6 +285,14 @@ class TableSignal(_ContinuousSignal):
 
     def breakpoints(self, until: float) -> list[float]:
         return list(self.data()[0])
+
+    @property
+    def one_move(self) -> bool:
+        """A table whose values never turn back (non-decreasing or non-increasing)."""
+        import numpy as np
+
+        rises = np.diff(self.data()[1])
+        return bool(np.all(rises >= 0) or np.all(rises <= 0))
 
 
 def _header_lines(lines) -> int:

@@ -106,7 +106,9 @@ def servo_metrics(scenario: Scenario, summary) -> dict:
     """The metrics of a servomechanism run (:data:`ehsa.metrics.METRICS`) from the
     kernel's summary (:data:`ehsa.core.stepping.SERVO_SUMMARY`)."""
     solver = scenario.solver
-    return metrics.from_summary("ehsa", kernel.SERVO_SUMMARY, summary, solver.dt, solver.steps)
+    return metrics.from_summary(
+        "ehsa", kernel.SERVO_SUMMARY, summary, solver.dt, solver.steps, one_move=scenario.command.one_move
+    )
 
 
 def mechanism_metrics(scenario: MechanismScenario, summary, traces) -> dict:

@@ -1027,6 +1027,20 @@ def trapezoidal_step(y, mode, k1, shown, dt, com0, com1, fr0, fr1, blocks):
 
 # ------------------------------------------------------------------- the loop (§4)
 @njit(cache=True)
+def direction_changes(reversals, direction, v_next):
+    """The velocity reversals counted so far and the direction of motion (±1, or 0
+    before the first motion) after a step to the velocity ``v_next`` [m/s]: a reversal
+    is a motion against the last non-zero velocity's sign, straight across zero (the
+    chatter of the sign-function law) or through a stop at rest (the stick-slip laws
+    stop on each reversal)."""
+    if v_next == 0.0:
+        return reversals, direction
+    if direction * v_next < 0.0:
+        reversals += 1
+    return reversals, _sign(v_next)
+
+
+@njit(cache=True)
 def trace_rows(n_steps, every):
     """Rows of a trace kept at steps ``0, every, 2·every, …`` and always ``N``."""
     return n_steps // every + 1 + (1 if n_steps % every else 0)
@@ -1082,6 +1096,7 @@ LOOP_MEMORY = (
     "peak_speed",
     "x0",
     "target",
+    "direction",
 )
 
 
@@ -1199,7 +1214,7 @@ def loop_memory(command, steps, dt, method, digital, initial):
     memory[10] = com - xj
     memory[11] = _sign(v)  # the trapezoidal method's mode: sliding direction, or 0 (held)
     memory[23], memory[27], memory[28], memory[29] = -1.0, -1.0, -1.0, -1.0
-    memory[33], memory[34] = xj, target
+    memory[33], memory[34], memory[35] = xj, target, _sign(v)
     sensed = np.full(1 if digital is None else digital.sensor_delay + 1, xj)
     outputs = np.zeros(1 if digital is None else digital.delay + 1)
     return memory, sensed, outputs
@@ -1285,6 +1300,7 @@ def advance_steps(
     reversals, power_sum, diverged = int(memory[25]), memory[26], int(memory[27])
     rise_start, rise_end, overshoot = int(memory[28]), int(memory[29]), memory[30]
     settled, peak_speed, x0, target = int(memory[31]), memory[32], memory[33], memory[34]
+    direction = memory[35]  # the sign of the last non-zero velocity: a reversal changes it
     way = 1.0 / (target - x0) if target != x0 else 0.0  # the step response's scale [1/m]
     band = settling_band * abs(target - x0)
 
@@ -1333,6 +1349,7 @@ def advance_steps(
             memory[28], memory[29], memory[30], memory[31], memory[32] = (
                 rise_start, rise_end, overshoot, settled, peak_speed
             )  # fmt: skip
+            memory[35] = direction
 
         if method == METHOD_TRAPEZOIDAL:
             state = (xs, dxs, xj, v, integral, derivative, p1, p2)
@@ -1403,8 +1420,7 @@ def advance_steps(
             if not np.isfinite(state[3]):
                 memory[27] = i
                 break
-            if v * state[3] < 0.0:
-                reversals += 1
+            reversals, direction = direction_changes(reversals, direction, state[3])
             power_sum += ff * v
             xs, dxs, xj, v, integral, derivative, p1, p2 = state
             continue
@@ -1417,8 +1433,7 @@ def advance_steps(
             v_next = 0.0
         xj_next, v_next = stop_motion(stops, xj + dt * v_next, v_next, XJM)
 
-        if v * v_next < 0.0:
-            reversals += 1
+        reversals, direction = direction_changes(reversals, direction, v_next)
         power_sum += ff * v
         z = friction_state(friction, z, v_next, dt, fric)
         p1, p2 = chamber_pressures(fluid, p1, p2, q1, q2, p12, v_next, xj, dt, jack, valve)
@@ -1451,6 +1466,7 @@ def run_mechanism(force_signal, steps, dt, every, mech, friction, stop_rule, fri
     forces = np.empty(SIGNAL_CHUNK)
     cursor, chunk_start = signal_chunk(force_signal, 0, forces, dt, 0), 0
     row, next_row, rest_start, reversals, power_sum, diverged = 0, 0, 0, 0, 0.0, -1
+    direction = _sign(v - mech.vb)
     for i in range(n_steps + 1):
         if i - chunk_start == SIGNAL_CHUNK:
             cursor, chunk_start = signal_chunk(force_signal, i, forces, dt, cursor), i
@@ -1479,8 +1495,7 @@ def run_mechanism(force_signal, steps, dt, every, mech, friction, stop_rule, fri
         if stop_rule and vr != 0.0 and vr_next * vr <= 0.0:
             v_next, vr_next = mech.vb, 0.0
         x = x + dt * v_next
-        if vr * vr_next < 0.0:
-            reversals += 1
+        reversals, direction = direction_changes(reversals, direction, vr_next)
         power_sum += ff * vr
         z = friction_state(friction, z, vr_next, dt, fric)
         v = v_next
