@@ -5,8 +5,6 @@ motion, whether the velocity jumps across zero or the jack stops on the way."""
 import numpy as np
 import pytest
 
-import ehsa
-
 #: A 50 Hz sine command of 0.2 mm from t = 0, three periods, every step kept.
 SINE = {
     "command.kind": "sine",

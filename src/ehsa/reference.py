@@ -22,6 +22,7 @@ grid, so they compare row by row with a fixed-step run; ``steps`` counts the
 integrator's accepted steps.
 """
 
+import itertools
 import warnings
 from dataclasses import dataclass, replace
 
@@ -576,7 +577,7 @@ def _reversals(segments) -> int:
     """The velocity reversals of the solution: sliding against the direction of the
     last sliding segment, straight on or after a rest (as the fixed-step loops count)."""
     directions = [segment.mode.slip for segment in segments if segment.mode.slip]
-    return sum(1 for before, after in zip(directions, directions[1:]) if before * after < 0)
+    return sum(1 for before, after in itertools.pairwise(directions) if before * after < 0)
 
 
 def _result(scenario, plant, segments, y_end, mode_end, error_zeros, steps) -> Result:
