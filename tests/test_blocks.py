@@ -49,6 +49,7 @@ DISPATCHERS = {
             k, 1.1e7, 1e7, 1e-6, 1e-6, 1e6, 0.0, 0.0, 1e-6, JACK, VALVE
         ),
         "chamber_rates": lambda k: kernel.chamber_rates(k, 1e-6, 1e-6, 1e6, 0.0, 0.0, JACK),
+        "algebraic_pressure": kernel.algebraic_pressure,
     },
     "stops": {
         "stop_contact": lambda k: kernel.stop_contact(k, 0.0, 0.0, 10.0, JACK),

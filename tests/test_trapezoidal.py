@@ -102,9 +102,72 @@ def test_the_valve_damping_is_implicit_so_the_step_may_exceed_the_explicit_limit
 
 
 def test_its_step_bound_names_what_sets_it():
-    with pytest.raises(ehsa.ScenarioError, match=r"2·c_v/\(K \+ k\): the valve's damping is implicit"):
+    with pytest.raises(
+        ehsa.ScenarioError,
+        match=r"^solver\.dt = 0\.02: must be below the stability limit 0\.004715 s of this scenario "
+        r"\(the second-order step's amplification on the linearised loop .* within the unit circle, the "
+        r"valve's pressure on the jack implicit: set by K = AJ·GP·GM·GAP/KFS = 1\.05e\+09 N/m, "
+        r"servovalve\.time_constant = 0\.0025\)$",
+    ):
         ehsa.load_scenario("pcomg2", {"solver.method": "trapezoidal", "solver.dt": 0.02, "solver.duration": 0.06,
                                       "solver.output_dt": 0.02})  # fmt: skip
+
+
+def unchecked(scenario, dt: float, steps: int):
+    """``scenario`` at the step ``dt`` over ``steps`` steps, without its checks: to see
+    what the method does beyond its bound."""
+    solver = scenario.solver.model_copy(update={"dt": dt, "output_dt": dt, "duration": steps * dt})
+    return scenario.model_copy(update={"solver": solver})
+
+
+#: Loops whose step bound is the coupled loop's (a 1 µm command step, no friction).
+COUPLED_LOOPS = {
+    "reference set": {},
+    "stiff position loop": {"controller.proportional_gain": 100.0},
+    "pid": {
+        "controller.kind": "pid",
+        "controller.integral_gain": 100.0,
+        "controller.derivative_gain": 0.01,
+        "controller.derivative_filter_time": 1e-3,
+    },
+    "orifice valve": {"servovalve.characteristic": "orifice"},
+    "load step": {"load.amplitude": 2000.0},
+}
+
+
+@pytest.mark.parametrize("case", list(COUPLED_LOOPS))
+def test_the_step_bound_is_where_the_coupled_loop_runs_away(case):
+    """The bound is the first step at which the method's amplification matrix on the
+    linearised loop leaves the unit circle: at 0.99 of it the run settles on the
+    command; at 1.01 it is refused, and run anyway it ends farther from the command than
+    it started."""
+    overrides = {"friction.model": "none", "command.amplitude": 1e-6, **COUPLED_LOOPS[case]}
+    scenario = ehsa.load_scenario("pcomg2", {**overrides, "solver.method": "trapezoidal"})
+    limit = scenario.dt_limit
+    target = ehsa.simulate(unchecked(scenario, limit / 50, 3000 * 50)).xj[-1]
+    below = ehsa.simulate(unchecked(scenario, 0.99 * limit, 3000)).xj
+    assert below[-1] == pytest.approx(target, abs=1e-12) and np.ptp(below[-100:]) < 1e-12
+    with pytest.raises(ehsa.ScenarioError, match=r"^solver\.dt = .*: must be below the stability limit"):
+        scenario.updated(
+            {
+                "solver.dt": 1.01 * limit,
+                "solver.output_dt": 1.01 * limit,
+                "solver.duration": 3000 * 1.01 * limit,
+            }
+        )
+    above = ehsa.simulate(unchecked(scenario, 1.01 * limit, 3000)).xj
+    assert abs(above[-1] - target) > abs(target)  # farther from the command than at the start
+
+
+def test_a_step_that_used_to_run_away_rests_where_the_exact_solution_rests():
+    """PCOMG2 at 0.7 ms and 2 ms: the valve saturates in the first step, where the old
+    scheme (trapezoidal rule on the valve's damping) rang and then ran the jack the wrong
+    way past the stroke; the L-stable step rests within a few micrometres of the exact rest."""
+    exact = ehsa.simulate(ehsa.load_scenario("pcomg2", {"solver.method": "event"})).metrics["final_error"]
+    for dt in (7e-4, 2e-3):
+        result = run("pcomg2", {"solver.dt": dt, "solver.output_dt": dt})
+        assert result.xj.min() >= 0.0 and result.metrics["rest_time"] is not None
+        assert result.metrics["final_error"] == pytest.approx(exact, abs=0.2e-6)
 
 
 @pytest.mark.parametrize(

@@ -20,8 +20,6 @@ imperfections are left out (they are not linear time-invariant).
 import numpy as np
 from scipy import signal
 
-from .blocks.base import scaled, summed
-
 
 def linear_system(scenario) -> signal.StateSpace:
     """The LTI system of a servomechanism scenario, from ``(Com, FR)`` to ``XJ``: each
@@ -39,23 +37,7 @@ def linear_system(scenario) -> signal.StateSpace:
         Inputs ``Com`` [m] and ``FR`` [N], output ``XJ`` [m], states by name (``xj``,
         ``v``, then each block's).
     """
-    scenario = scenario.effective()
-    blocks, v, a = scenario.blocks, scenario.servovalve, scenario.actuator
-    derivatives: dict[str, dict] = {}
-    error = {"com": 1.0, "xj": -1.0}
-    current = blocks.controller.current(scenario, error, derivatives)
-    target = scaled(current, v.torque_motor_gain / v.feedback_spring)
-    spool = blocks.spool.spool(v, target, derivatives)
-    pressure = blocks.fluid.pressure(scenario, spool, derivatives)
-    derivatives["xj"] = {"v": 1.0}
-    derivatives["v"] = scaled(
-        summed(
-            scaled(pressure, a.piston_area),
-            {"v": -a.viscous_coefficient, "fr": -1.0, "xj": -a.aerodynamic_stiffness},
-        ),
-        1 / a.mass,
-    )
-
+    derivatives, _ = scenario.effective().linear_loop()
     states = list(derivatives)
     A = np.zeros((len(states), len(states)))
     B = np.zeros((len(states), 2))

@@ -84,3 +84,57 @@ def heun_step_limit(mass: float, damping: float, stiffness: float, decay: float)
         middle = (low + high) / 2
         low, high = (middle, high) if stable(middle) else (low, middle)
     return low
+
+
+#: The implicit stage weight and the explicit weight of the second-order method's
+#: ARS(2,2,2) pair (as :data:`ehsa.core.stepping.IMEX_GAMMA` and ``IMEX_DELTA``).
+IMEX_GAMMA = 1.0 - math.sqrt(0.5)
+IMEX_DELTA = 1.0 - 0.5 / IMEX_GAMMA
+
+
+def imex_amplification(explicit, implicit, dt):
+    """The matrices ``M`` of one step ``y' = M·y`` of ARS(2,2,2) on ``dy/dt = (E + I)·y``
+    with ``E`` (``explicit``) and ``I`` (``implicit``) square arrays [1/s], for each step
+    of the array ``dt`` [s]: ``Y2 = (1 − γ·dt·I)⁻¹(1 + γ·dt·E)·y`` and
+    ``y' = (1 − γ·dt·I)⁻¹[(1 + δ·dt·E)·y + dt·((1 − δ)·E + (1 − γ)·I)·Y2]``."""
+    import numpy as np
+
+    h = np.asarray(dt, float).reshape(-1, 1, 1)
+    unit = np.eye(explicit.shape[0])
+    solve = unit - IMEX_GAMMA * h * implicit
+    stage = np.linalg.solve(solve, unit + IMEX_GAMMA * h * explicit)
+    coupling = h * ((1 - IMEX_DELTA) * explicit + (1 - IMEX_GAMMA) * implicit)
+    return np.linalg.solve(solve, unit + IMEX_DELTA * h * explicit + coupling @ stage)
+
+
+def imex_step_limit(explicit, implicit) -> float:
+    """Largest stable step [s] of ARS(2,2,2) on the linear system ``dy/dt = (E + I)·y``:
+    the first step at which the spectral radius of :func:`imex_amplification` exceeds
+    1 (``inf``: none up to a thousand times ``2/ρ(E)``, the reach of the explicit part's
+    fastest rate in Heun's stability interval, as where ``E`` vanishes, since the
+    implicit part is L-stable; and for a system unstable in itself, whose step no bound
+    keeps within the unit circle). Found on a logarithmic scan from a thousandth of that
+    reach, then on finer scans of the bracket, to 1e-9 of the step."""
+    import numpy as np
+
+    reach = 2 / np.max(np.abs(np.linalg.eigvals(explicit))) if explicit.size else math.inf
+    if not reach < math.inf or np.max(np.linalg.eigvals(explicit + implicit).real) > 0:
+        return math.inf  # nothing explicit moves; or an unstable system, which no step keeps within 1
+
+    def first_unstable(steps) -> int | None:
+        radii = np.max(np.abs(np.linalg.eigvals(imex_amplification(explicit, implicit, steps))), axis=1)
+        unstable = np.flatnonzero(~(radii <= 1 + 1e-12))
+        return int(unstable[0]) if unstable.size else None
+
+    steps = reach * np.logspace(-3, 3, 97)
+    first = first_unstable(steps)
+    if first is None:
+        return math.inf
+    if first == 0:
+        return 0.0
+    low, high = steps[first - 1], steps[first]
+    while high - low > 1e-9 * high:
+        steps = np.linspace(low, high, 65)
+        first = first_unstable(steps)
+        low, high = steps[first - 1], steps[first]
+    return float(low)

@@ -846,6 +846,23 @@ def breakaway_force(friction, direction, load, fric):
 
 
 @njit(cache=True)
+def valve_side(y, xj, v, com, blocks):
+    """The controller and the servovalve of the continuous servomechanism at the state
+    ``y`` with the jack at ``xj`` [m] moving at ``v`` [m/s]: the derivative's lag
+    ``(Err − W)/TF`` [m/s], ``Cor`` [A] and whether the integral integrates, the spool
+    position the valve sees [m] and its rates, the load pressure ``P12`` [Pa] and the
+    flows ``Q1``, ``Q2`` [m³/s] (``blocks`` as for :func:`servo_rates`)."""
+    controller, ctrl, spool, characteristic, valve = blocks[:5]
+    fluid, jack = blocks[7], blocks[9]
+    err = com - xj
+    lag = (err - y[5]) / ctrl.TF if ctrl.TF > 0.0 else 0.0
+    cor, integrating = controller_law(controller, err, v, y[4], ctrl.GD * lag, ctrl)
+    xs_seen, rate_xs, rate_dxs = spool_rates(spool, y[0], y[1], cor, valve)
+    p12, q1, q2 = load_pressure(fluid, characteristic, xs_seen, v, y[6], y[7], jack.AJ, jack.CL, valve)
+    return lag, cor, integrating, xs_seen, rate_xs, rate_dxs, p12, q1, q2
+
+
+@njit(cache=True)
 def servo_rates(y, mode, com, fr, blocks):
     """The continuous servomechanism (the blocks of :func:`run_steps` without their
     stepping): the rates of the state ``y = (XS, dXS, XJ, V, I, W, P1, P2)`` in
@@ -855,17 +872,14 @@ def servo_rates(y, mode, com, fr, blocks):
 
     ``W`` is the error filtered by the derivative's lag, ``dW/dt = (Err − W)/TF``, so
     that ``D = GD·(Err − W)/TF = GD·s/(1 + TF·s)·Err``; sliding, friction is the law's
-    for a velocity of sign ``mode`` (its dynamic force); held, ``XJ`` and ``V`` stay
-    and friction balances ``Fatt`` (zero where a stop carries it). ``blocks`` holds the
-    ids and coefficients ``(controller, ctrl, spool, characteristic, valve, friction,
-    fric, fluid, stops, jack)``, as :func:`run_steps` takes them."""
-    controller, ctrl, spool, characteristic, valve, friction, fric, fluid, stops, jack = blocks
-    xs, dxs, xj, v, integral, filtered, p1, p2 = y
-    err = com - xj
-    lag = (err - filtered) / ctrl.TF if ctrl.TF > 0.0 else 0.0
-    cor, integrating = controller_law(controller, err, v, integral, ctrl.GD * lag, ctrl)
-    xs_seen, rate_xs, rate_dxs = spool_rates(spool, xs, dxs, cor, valve)
-    p12, q1, q2 = load_pressure(fluid, characteristic, xs_seen, v, p1, p2, jack.AJ, jack.CL, valve)
+    for a velocity of sign ``mode`` (its dynamic force); held, ``XJ`` and ``V`` stay and
+    friction balances ``Fatt`` (zero where a stop carries it). ``blocks`` holds the ids
+    and coefficients ``(controller, ctrl, spool, characteristic, valve, friction, fric,
+    fluid, stops, jack)``, as :func:`run_steps` takes them."""
+    friction, fric, fluid, stops, jack = blocks[5], blocks[6], blocks[7], blocks[8], blocks[9]
+    ctrl = blocks[1]
+    xj, v = y[2], y[3]
+    lag, cor, integrating, xs_seen, rate_xs, rate_dxs, p12, q1, q2 = valve_side(y, xj, v, com, blocks)
     load = fr + jack.KA * xj
     fatt, on_stop = stop_contact(stops, xj, v, jack.AJ * p12 - load - jack.CJ * v, jack)
     if mode == 0:
@@ -875,7 +889,7 @@ def servo_rates(y, mode, com, fr, blocks):
         ff = friction_force(friction, float(mode), fatt, load, 0.0, fric)
         rate_x, rate_v = v, (fatt - ff) / jack.MJ
     rate_p1, rate_p2 = chamber_rates(fluid, q1, q2, p12, v, xj, jack)
-    rate_integral = ctrl.GI * err if integrating else 0.0
+    rate_integral = ctrl.GI * (com - xj) if integrating else 0.0
     rates = (rate_xs, rate_dxs, rate_x, rate_v, rate_integral, lag, rate_p1, rate_p2)
     return rates, (xs_seen, cor, p12, q1, load, fatt, ff, on_stop)
 
@@ -896,6 +910,21 @@ def _advanced(y, h, k):
 
 
 @njit(cache=True)
+def _blended(k1, k2, w):
+    """The rates ``w·k1 + (1 − w)·k2``."""
+    return (
+        w * k1[0] + (1.0 - w) * k2[0],
+        w * k1[1] + (1.0 - w) * k2[1],
+        w * k1[2] + (1.0 - w) * k2[2],
+        w * k1[3] + (1.0 - w) * k2[3],
+        w * k1[4] + (1.0 - w) * k2[4],
+        w * k1[5] + (1.0 - w) * k2[5],
+        w * k1[6] + (1.0 - w) * k2[6],
+        w * k1[7] + (1.0 - w) * k2[7],
+    )
+
+
+@njit(cache=True)
 def _bounded(y, pressures_move, valve):
     """A state after a stage: the spool within its stops (a velocity into them
     zeroed), moving chamber pressures within [PR, PS]."""
@@ -907,6 +936,18 @@ def _bounded(y, pressures_move, valve):
     if pressures_move:
         p1, p2 = _clamp(p1, valve.PR, valve.PS), _clamp(p2, valve.PR, valve.PS)
     return (xs, dxs, xj, v, integral, filtered, p1, p2)
+
+
+@njit(cache=True)
+def algebraic_pressure(fluid):
+    """Whether the load pressure follows from the jack's velocity at once
+    (incompressible: the second-order method takes its push on the jack implicitly),
+    not from the chamber pressures' states (compressible)."""
+    if fluid == FLUID_INCOMPRESSIBLE:
+        return True
+    if fluid == FLUID_COMPRESSIBLE:
+        return False
+    raise ValueError("algebraic_pressure: unknown fluid kernel id")
 
 
 @njit(cache=True)
@@ -933,39 +974,108 @@ def valve_damping_rate(fluid, characteristic, xs, p12, valve, jack):
     raise ValueError("valve_damping_rate: unknown valve characteristic kernel id")
 
 
+#: The second-order IMEX Runge–Kutta pair ARS(2,2,2) (U. M. Ascher, S. J. Ruuth,
+#: R. J. Spiteri, Appl. Numer. Math. 25 (1997) 151–167, §2.6): its implicit part is
+#: L-stable and stiffly accurate (the step ends on its last stage), its explicit part
+#: has Heun's amplification factor ``1 + z + z²/2``.
+IMEX_GAMMA = 1.0 - np.sqrt(0.5)
+IMEX_DELTA = 1.0 - 0.5 / IMEX_GAMMA
+#: Newton iterations an implicit stage's velocity takes at most (the linear
+#: characteristic needs two or three, the orifice a few more).
+STAGE_ITERATIONS = 60
+
+
 @njit(cache=True)
-def heun_step(y, mode, h, k1, rate, com, fr, blocks):
-    """Heun's method (the explicit trapezoidal rule) over ``h`` [s] from ``y`` with its
-    rates ``k1``, in ``mode``: predictor ``ŷ = y + h·k1``, corrector
-    ``y + h/2·(k1 + k(ŷ))`` with the inputs ``com``, ``fr`` at the step's end; the
-    spool and pressure limits apply to both. The valve's damping of the velocity,
-    ``−λ·V`` (``rate``, :func:`valve_damping_rate` at ``y``), is taken implicitly: by
-    backward Euler in the predictor, ``V̂ = V + h·k1_V/(1 + h·λ)``, and by the
-    trapezoidal rule in the corrector,
-    ``V' = (V + h/2·(k1_V + k2_V) + h·λ/2·V̂)/(1 + h·λ/2)`` (an IMEX pair, second order
-    and A-stable in that term, so the step is no longer bound by ``2·MJ/c``), and the
-    position by the trapezoidal rule on the velocities, ``XJ' = XJ + h/2·(V + V')``
-    (the predictor's ``V̂`` lags where the damping is stiff). Returns the state and
-    what the predictor shows (for the events)."""
-    valve = blocks[4]
+def stage_velocity(y, base, hg, x_base, com, blocks):
+    """The velocity [m/s] of an implicit stage: the root ``V`` of
+    ``V = base + hg·AJ·P12(V)/MJ``, with the valve's load pressure (saturated) at the
+    stage's state ``y``, the jack at ``XJ = x_base + hg·V`` moving at ``V`` (an
+    instantaneous spool follows the current there). The balance rises with ``V`` (the
+    valve's pressure falls as the jack takes its flow) and ``|P12| ≤ PS`` brackets the
+    root, so a Newton iteration kept in the bracket (slope ``1 + hg·λ``,
+    :func:`valve_damping_rate`) finds it; on a linear piece of the characteristic it
+    lands on it at once."""
+    valve, fluid, jack = blocks[4], blocks[7], blocks[9]
+    characteristic = blocks[3]
+    reach = hg * jack.AJ * valve.PS / jack.MJ
+    lo, hi = base - reach, base + reach
+    scale = abs(base) + reach
+    v = base
+    for _ in range(STAGE_ITERATIONS):
+        shown = valve_side(y, x_base + hg * v, v, com, blocks)
+        xs_seen, p12 = shown[3], shown[6]
+        balance = v - base - hg * jack.AJ * p12 / jack.MJ
+        if balance == 0.0:
+            return v
+        if balance > 0.0:
+            hi = v
+        else:
+            lo = v
+        slope = 1.0 + hg * valve_damping_rate(fluid, characteristic, xs_seen, p12, valve, jack)
+        step = v - balance / slope
+        if not lo < step < hi:
+            step = 0.5 * (lo + hi)
+        if abs(step - v) <= 4e-16 * scale:
+            return step
+        v = step
+    return v
+
+
+@njit(cache=True)
+def imex_step(y, mode, h, k1, shown, com0, com1, fr0, fr1, blocks):
+    """One step ``h`` [s] of the second-order method from ``y`` in ``mode``, its rates
+    ``k1`` and what it shows, ``shown``, given; the inputs linear from ``com0``, ``fr0``
+    to ``com1``, ``fr1`` over the step.
+
+    ARS(2,2,2) with ``γ = 1 − 1/√2``, ``δ = 1 − 1/(2γ)``: the valve's pressure on the
+    sliding jack through an incompressible fluid, ``AJ·P12(V)/MJ``, and the position's
+    rate ``V`` are the implicit part (stiff: the valve damps at ``λ``, up to 10⁶ s⁻¹);
+    everything else (spool, controller, chamber pressures, the other forces) is
+    explicit::
+
+        Y2 = y + γh·fE(y) + γh·fI(Y2)                     (at t + γh)
+        y' = y + h·(δ·fE(y) + (1 − δ)·fE(Y2)) + h·((1 − γ)·fI(Y2) + γ·fI(y'))
+
+    each implicit stage's velocity from :func:`stage_velocity` (exact through the
+    valve's saturation), the spool and pressure limits applied to each stage. Held
+    (``mode`` 0) or with a compressible fluid every part is explicit. Returns the state
+    at the step's end and what it shows there (held: for a breakaway)."""
+    valve, fluid, jack = blocks[4], blocks[7], blocks[9]
+    g, d = IMEX_GAMMA, IMEX_DELTA
+    implicit = algebraic_pressure(fluid) and mode != 0
     moving = k1[6] != 0.0 or k1[7] != 0.0
-    ahead = _bounded(_advanced(y, h, k1), moving, valve)
-    v_ahead = y[3] + h * k1[3] / (1.0 + h * rate)
-    ahead = (ahead[0], ahead[1], ahead[2], v_ahead, ahead[4], ahead[5], ahead[6], ahead[7])
-    k2, shown = servo_rates(ahead, mode, com, fr, blocks)
-    mean = _advanced(k1, 1.0, k2)
-    state = _bounded(_advanced(y, 0.5 * h, mean), moving or k2[6] != 0.0 or k2[7] != 0.0, valve)
-    v_next = (y[3] + 0.5 * h * (k1[3] + k2[3]) + 0.5 * h * rate * v_ahead) / (1.0 + 0.5 * h * rate)
-    x_next = y[2] + 0.5 * h * (y[3] + v_next) if mode != 0 else y[2]
-    return (state[0], state[1], x_next, v_next, state[4], state[5], state[6], state[7]), shown
+    push1 = jack.AJ * shown[2] / jack.MJ if implicit else 0.0  # fI's velocity rate at y
+
+    com, fr = com0 + g * (com1 - com0), fr0 + g * (fr1 - fr0)
+    stage = _bounded(_advanced(y, g * h, k1), moving, valve)
+    x2, v2 = stage[2], stage[3]
+    if implicit:
+        v2 = stage_velocity(stage, y[3] + g * h * (k1[3] - push1), g * h, y[2], com, blocks)
+        x2 = y[2] + g * h * v2
+    stage = (stage[0], stage[1], x2, v2, stage[4], stage[5], stage[6], stage[7])
+    k2, shown2 = servo_rates(stage, mode, com, fr, blocks)
+    push2 = jack.AJ * shown2[2] / jack.MJ if implicit else 0.0
+
+    moving = moving or k2[6] != 0.0 or k2[7] != 0.0
+    end = _bounded(_advanced(y, h, _blended(k1, k2, d)), moving, valve)
+    x3, v3 = end[2], end[3]
+    if implicit:
+        explicit_v = d * (k1[3] - push1) + (1.0 - d) * (k2[3] - push2)
+        x_base = y[2] + (1.0 - g) * h * v2
+        v3 = stage_velocity(end, y[3] + h * explicit_v + (1.0 - g) * h * push2, g * h, x_base, com1, blocks)
+        x3 = x_base + g * h * v3
+    end = (end[0], end[1], x3, v3, end[4], end[5], end[6], end[7])
+    if mode == 0:
+        _, shown2 = servo_rates(end, 0, com1, fr1, blocks)
+    return end, shown2
 
 
 @njit(cache=True)
 def trapezoidal_step(y, mode, k1, shown, dt, com0, com1, fr0, fr1, blocks):
     """One step of the second-order method from ``y`` in ``mode`` (its rates ``k1``
     and what it shows, ``shown``, at the step's start), the inputs linear from
-    ``com0``, ``fr0`` to ``com1``, ``fr1`` over the step: Heun's method mode by mode,
-    each event located inside the step (linear interpolation of the predictor's
+    ``com0``, ``fr0`` to ``com1``, ``fr1`` over the step: :func:`imex_step` mode by
+    mode, each event located inside the step (linear interpolation of the step's
     velocity, position or excess force, second-order accurate) and the step redone up
     to it, where the next mode is decided as the reference does:
 
@@ -977,12 +1087,12 @@ def trapezoidal_step(y, mode, k1, shown, dt, com0, com1, fr0, fr1, blocks):
 
     Returns the state at the step's end and its mode (``blocks`` as for
     :func:`servo_rates`)."""
-    characteristic, valve, friction, fric, fluid, stops, jack = blocks[3:]
+    friction, fric, stops, jack = blocks[5], blocks[6], blocks[8], blocks[9]
     done = 0.0  # the fraction of the step made
+    com_start, fr_start = com0, fr0  # the inputs where the rest of the step starts
     for _ in range(MAX_EVENTS_PER_STEP):
         h = (1.0 - done) * dt
-        rate = valve_damping_rate(fluid, characteristic, shown[0], shown[2], valve, jack)
-        ahead, shown_ahead = heun_step(y, mode, h, k1, rate, com1, fr1, blocks)
+        ahead, shown_ahead = imex_step(y, mode, h, k1, shown, com_start, com1, fr_start, fr1, blocks)
         event, fraction, direction, x_stop = EVENT_NONE, 1.0, 0.0, 0.0
         if mode != 0:
             v0, v1 = y[3], ahead[3]
@@ -1008,7 +1118,7 @@ def trapezoidal_step(y, mode, k1, shown, dt, com0, com1, fr0, fr1, blocks):
         at = done + fraction * (1.0 - done)
         com, fr = com0 + at * (com1 - com0), fr0 + at * (fr1 - fr0)
         if fraction > 0.0:
-            y, _ = heun_step(y, mode, fraction * h, k1, rate, com, fr, blocks)
+            y, _ = imex_step(y, mode, fraction * h, k1, shown, com_start, com, fr_start, fr, blocks)
         xj = x_stop if event == EVENT_END_STOP else y[2]
         y = (y[0], y[1], xj, 0.0, y[4], y[5], y[6], y[7])
         if event == EVENT_BREAKAWAY:
@@ -1018,10 +1128,9 @@ def trapezoidal_step(y, mode, k1, shown, dt, com0, com1, fr0, fr1, blocks):
             direction = _sign(held[5])
             away = direction * held[5] > breakaway_force(friction, direction, held[4], fric)
             mode = int(direction) if away and not held[7] else 0
-        done = at
+        done, com_start, fr_start = at, com, fr
         k1, shown = servo_rates(y, mode, com, fr, blocks)
-    rate = valve_damping_rate(fluid, characteristic, shown[0], shown[2], valve, jack)
-    ahead, _ = heun_step(y, mode, (1.0 - done) * dt, k1, rate, com1, fr1, blocks)
+    ahead, _ = imex_step(y, mode, (1.0 - done) * dt, k1, shown, com_start, com1, fr_start, fr1, blocks)
     return ahead, mode
 
 

@@ -25,9 +25,10 @@ from ..blocks import (
     FrictionLaw,
     SpoolDynamics,
 )
+from ..blocks.base import scaled, summed
 from ..errors import ScenarioError
 from ..signals import Signal
-from ..stability import explicit_step_limit, heun_step_limit
+from ..stability import explicit_step_limit, heun_step_limit, imex_step_limit
 from .keys import check_overrides, set_dotted, validate_tables
 from .tables import (
     MAX_STEPS,
@@ -40,6 +41,17 @@ from .tables import (
     ServoSolver,
     Servovalve,
     Solver,
+)
+
+#: The second-order method's bound on the coupled loop, as messages name it.
+LOOP_BOUND = (
+    "the second-order step's amplification on the linearised loop (spool, controller, jack "
+    "and fluid coupled) within the unit circle"
+)
+#: The bound while friction or a stop holds the jack.
+HELD_BOUND = (
+    "the second-order step's amplification on the held jack's spool, controller and fluid "
+    "within the unit circle"
 )
 
 
@@ -324,37 +336,85 @@ class Scenario(_Scenario):
 
     @property
     def trapezoidal_limits(self) -> dict[str, float]:
-        """The bounds [s] of the trapezoidal method's step, by formula.
+        """The bounds [s] of the second-order method's step.
 
-        Incompressible fluid: it takes the valve's damping ``c_v`` implicitly
-        (A-stable), the rest explicitly, where Heun's method is stable on the real
-        interval ``−2 ≤ h·λ ≤ 0``: the remaining damping's rate ``c/MJ`` and the slow
-        rate ``(K + k)/c_v`` at which the position loop's stiffness
-        ``K = AJ·GP·GM·GAP/KFS`` and the other stiffness ``k`` pull the damped jack.
-        Compressible fluid: every stage is explicit, and the bound is Heun's on the
-        jack–chamber mode at the stroke end (:func:`ehsa.stability.heun_step_limit`), a
-        lightly damped oscillation that Heun's method, unlike the reference stepping,
-        only follows with a step well inside its period."""
+        Its step (ARS(2,2,2)) takes the valve's pressure on the sliding jack and the
+        position's rate implicitly (L-stable) and the rest explicitly, so the bound is
+        where the step's amplification matrix on the linearised loop — spool,
+        controller, jack and fluid coupled, with the end stops' and the law's stiffness
+        and damping (:meth:`linear_loop`; :func:`ehsa.stability.imex_step_limit`) —
+        first has an eigenvalue beyond the unit circle. A compressible fluid is
+        explicit throughout, and its jack–chamber mode is stiffest at the stroke end:
+        there Heun's ``|R(dt·μ)| ≤ 1`` holds for its eigenvalues ``μ``
+        (:func:`ehsa.stability.heun_step_limit`). A held jack leaves the spool, the
+        controller's states and the chamber pressures to the explicit part alone: the
+        same bound on their own loop."""
+        explicit, implicit, moving = self._imex_parts()
+        held = [i for i, state in enumerate(moving) if state not in ("xj", "v")]
+        limits = {
+            LOOP_BOUND: imex_step_limit(explicit, implicit),
+            HELD_BOUND: imex_step_limit(explicit[held][:, held], implicit[held][:, held] * 0.0),
+        }
         fluid = self.blocks.fluid
         if fluid.compressible:
             damping, stiffness = sum(self.damping_terms().values()), sum(self.stiffness_terms().values())
-            decay = fluid.pressure_decay(self)
-            return {
-                "Heun's |R(dt·μ)| ≤ 1 on the jack–chamber mode": heun_step_limit(
-                    self.moving_mass, damping, stiffness, decay
-                )
-            }
-        valve = fluid.damping_terms(self)
-        c_valve = sum(valve.values())
-        rest = sum(value for label, value in self.damping_terms().items() if label not in valve)
-        loop = self.blocks.controller.stiffness_terms(self)  # K, counted once
-        pull = self.position_stiffness + sum(
-            v for label, v in self.stiffness_terms().items() if label not in loop
+            limits["Heun's |R(dt·μ)| ≤ 1 on the jack–chamber mode at the stroke end"] = heun_step_limit(
+                self.moving_mass, damping, stiffness, fluid.pressure_decay(self)
+            )
+        return limits
+
+    def _imex_parts(self):
+        """The linearised loop's matrix split as the second-order method steps it: the
+        explicit part ``E`` [1/s], the stops' and the law's stiffness and damping added
+        to it, the implicit part ``I`` (through an incompressible fluid the load
+        pressure's push on the jack, evaluated at each stage, and ``dXJ/dt = V``), and
+        the names of their states."""
+        import numpy as np
+
+        derivatives, pressure = self.linear_loop()
+        states = list(derivatives)
+        explicit = np.zeros((len(states), len(states)))
+        for row, state in enumerate(states):
+            for name, value in derivatives[state].items():
+                if name in states:
+                    explicit[row, states.index(name)] += value
+        blocks, a = self.blocks, self.actuator
+        xj, v = states.index("xj"), states.index("v")
+        for block in (blocks.stops, blocks.friction):
+            explicit[v, v] -= sum(block.damping_terms(self).values()) / a.mass
+            explicit[v, xj] -= sum(block.stiffness_terms(self).values()) / a.mass
+        implicit = np.zeros_like(explicit)
+        if not blocks.fluid.compressible:
+            for name, value in pressure.items():
+                if name in states:
+                    implicit[v, states.index(name)] = a.piston_area * value / a.mass
+            implicit[xj, v] = 1.0
+        return explicit - implicit, implicit, states
+
+    def linear_loop(self) -> tuple[dict[str, dict[str, float]], dict[str, float]]:
+        """The frictionless, unsaturated loop linearised (the valve's gains at null):
+        each state's derivative as a linear expression (name → coefficient) of the
+        states and the inputs ``com`` [m] and ``fr`` [N], each block's record giving its
+        part (the controller's current, the spool's position, the fluid's pressure,
+        with their states) and the jack closing the loop; and the load pressure
+        ``P12``'s expression. The parameters are the scenario's own: fold the
+        degradations in first (:meth:`effective`)."""
+        blocks, v, a = self.blocks, self.servovalve, self.actuator
+        derivatives: dict[str, dict[str, float]] = {}
+        error = {"com": 1.0, "xj": -1.0}
+        current = blocks.controller.current(self, error, derivatives)
+        target = scaled(current, v.torque_motor_gain / v.feedback_spring)
+        spool = blocks.spool.spool(v, target, derivatives)
+        pressure = blocks.fluid.pressure(self, spool, derivatives)
+        derivatives["xj"] = {"v": 1.0}
+        derivatives["v"] = scaled(
+            summed(
+                scaled(pressure, a.piston_area),
+                {"v": -a.viscous_coefficient, "fr": -1.0, "xj": -a.aerodynamic_stiffness},
+            ),
+            1 / a.mass,
         )
-        return {
-            "2·MJ/c (c the damping beside the valve's)": 2 * self.moving_mass / rest if rest else math.inf,
-            "2·c_v/(K + k)": 2 * c_valve / pull if pull else math.inf,
-        }
+        return derivatives, pressure
 
     @property
     def position_stiffness(self) -> float:
@@ -375,8 +435,14 @@ class Scenario(_Scenario):
         fluid = self.blocks.fluid
         if self.solver.method == "trapezoidal":
             formula = min(self.trapezoidal_limits.items(), key=lambda item: item[1])[0]
-            how = "every stage explicit" if fluid.compressible else "the valve's damping is implicit"
-            return f"{formula}: {how}, with {self._limit_terms()}"
+            if formula in (LOOP_BOUND, HELD_BOUND):
+                how = (
+                    "every stage explicit"
+                    if fluid.compressible
+                    else "the valve's pressure on the jack implicit"
+                )
+                return f"{formula}, {how}: set by {self._loop_terms()}"
+            return f"{formula}, with {self._limit_terms()}"
         damping = self.damping_terms()
         used = {label for label, value in {**damping, **self.stiffness_terms()}.items() if value}
         if not fluid.compressible and used <= {"AJ²·GP/GQ", "actuator.viscous_coefficient"}:
@@ -385,6 +451,17 @@ class Scenario(_Scenario):
                 f"{damping['AJ²·GP/GQ']:.4g} N·s/m and actuator.viscous_coefficient CJ"
             )
         return f"{fluid.limit_formula(self)} with {self._limit_terms()}"
+
+    def _loop_terms(self) -> str:
+        """What the loop's bound depends on: the position loop's stiffness and the
+        keys of the spool, controller and fluid in use, by key."""
+        terms = [f"K = AJ·GP·GM·GAP/KFS = {self.position_stiffness:.4g} N/m"]
+        blocks = self.blocks
+        for block in (blocks.spool, blocks.controller, blocks.fluid):
+            for key in block.keys:
+                table, name = key.split(".")
+                terms.append(f"{key} = {getattr(getattr(self, table), name):.4g}")
+        return ", ".join(terms)
 
     def check(self) -> None:
         self._valve_pressures()
@@ -428,8 +505,8 @@ class Scenario(_Scenario):
     def _spool_step(self) -> None:
         dt, spool = self.solver.dt, self.blocks.spool
         limit = spool.step_limit(self.servovalve)
-        if self.solver.method == "event" or limit is None:
-            return
+        if self.solver.method in ("event", "trapezoidal") or limit is None:
+            return  # the trapezoidal method's own bounds hold the spool's
         bound, formula = limit
         if dt >= bound:
             raise ValueError(
