@@ -9,6 +9,10 @@ column with a scale factor to SI::
 
     columns = {"t": "time_s", "xj": {"name": "pos_mm", "scale": 1e-3}}
 
+Column names compare without the blanks around them (a header ``t, com, xj`` names
+``xj``). A column the record does not read is ignored, whatever its name (empty, or
+the name of another); a column it reads must be the only one of its name.
+
 The times must be finite and increase strictly (the sampling may be non-uniform); no
 value may be NaN or infinite, unless ``drop_nan`` drops the rows that hold one. Every
 fault is one line naming the file, the column and the first bad row (rows count from
@@ -16,7 +20,7 @@ fault is one line naming the file, the column and the first bad row (rows count 
 """
 
 import hashlib
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -124,19 +128,19 @@ def read_measurement(
     table = {".csv": _csv_columns, ".mat": _mat_columns}.get(suffix, _parquet_columns)(path, name)
     sources = {channel: mapping.get(channel, (channel, 1.0)) for channel in CHANNELS}
     for channel, (column, _) in mapping.items():
-        if column not in table:
+        if column not in table.names:
             raise ScenarioError(
-                f"{name}: columns.{channel} = {column!r} is not a column of the file "
-                f"(it has {', '.join(list(table)[:12])}{'…' if len(table) > 12 else ''})"
+                f"{name}: columns.{channel} = {column!r} is not a column of the file (it has {table.listing})"
             )
-    if sources["t"][0] not in table:
+    if sources["t"][0] not in table.names:
         raise ScenarioError(
             f"{name}: no time column {sources['t'][0]!r} (map it with columns.t; the file has "
-            f"{', '.join(list(table)[:12])}{'…' if len(table) > 12 else ''})"
+            f"{table.listing})"
         )
-    found = {channel: source for channel, source in sources.items() if source[0] in table}
+    found = {channel: source for channel, source in sources.items() if source[0] in table.names}
     values = {
-        channel: _numbers(table[column], column, name) * scale for channel, (column, scale) in found.items()
+        channel: _scaled(_numbers(table.column(channel, column, name), column, name), channel, scale, name)
+        for channel, (column, scale) in found.items()
     }
     for channel, column in values.items():
         if column.size != values["t"].size:
@@ -169,7 +173,11 @@ def _mapping(columns: Mapping[str, Any]) -> dict[str, tuple[str, float]]:
             raise ScenarioError(f"{where}: {channel!r} is not a channel (allowed: {', '.join(CHANNELS)})")
         if isinstance(source, str):
             source = {"name": source}
-        if not isinstance(source, Mapping) or not isinstance(source.get("name"), str):
+        if (
+            not isinstance(source, Mapping)
+            or not isinstance(source.get("name"), str)
+            or not source["name"].strip()
+        ):
             raise ScenarioError(
                 f"{where} = {source!r}: must be a column name or {{name = COLUMN, scale = FACTOR}}"
             )
@@ -184,8 +192,22 @@ def _mapping(columns: Mapping[str, Any]) -> dict[str, tuple[str, float]]:
             or scale == 0
         ):
             raise ScenarioError(f"{where}.scale = {scale!r}: must be a finite number other than 0")
-        mapping[channel] = (source["name"], float(scale))
+        mapping[channel] = (source["name"].strip(), float(scale))
     return mapping
+
+
+def _scaled(values: np.ndarray, channel: str, scale: float, name: str) -> np.ndarray:
+    """``values`` times ``scale``; refuse a factor that makes a finite value overflow."""
+    with np.errstate(over="ignore"):
+        scaled = values * scale
+    overflow = np.isfinite(values) & ~np.isfinite(scaled)
+    if overflow.any():
+        row = int(np.argmax(overflow))
+        raise ScenarioError(
+            f"{name}: columns.{channel}.scale = {scale!r} makes row {row + 1}'s {float(values[row])!r} "
+            "overflow (must keep every value finite)"
+        )
+    return scaled
 
 
 def _numbers(values: Any, column: str, name: str) -> np.ndarray:
@@ -221,7 +243,38 @@ def _finite(values: dict, found: dict, name: str, drop_nan: bool) -> dict:
 
 
 # ---------------------------------------------------------------- the formats
-def _csv_columns(path: Path, name: str) -> dict[str, Any]:
+@dataclass(frozen=True)
+class _Columns:
+    """A file's columns: their names in the file's order, without the blanks around
+    them (a name may repeat, or be empty), and ``read(i)``, the values of the i-th
+    (numbers as an array, anything else as Python values); ``numbered`` when a
+    column's place in the file is its place here (a table's, not a MAT file's)."""
+
+    names: list[str]
+    read: Callable[[int], Any]
+    numbered: bool
+
+    @property
+    def listing(self) -> str:
+        """The first distinct names, for a message (an empty one as ``''``)."""
+        unique = list(dict.fromkeys(self.names))
+        shown = ", ".join(column or "''" for column in unique[:12])
+        return shown + ("…" if len(unique) > 12 else "")
+
+    def column(self, channel: str, column: str, name: str) -> Any:
+        """The values of the only column named ``column``, which ``channel`` reads."""
+        positions = [i for i, other in enumerate(self.names) if other == column]
+        if len(positions) > 1:
+            where = f" (columns {', '.join(str(i + 1) for i in positions)})" if self.numbered else ""
+            raise ScenarioError(
+                f"{name}: {len(positions)} columns are named {column!r}{where}, the name the "
+                f"channel {channel} reads; rename them in the file, or map {channel} to another "
+                f"column with columns.{channel}"
+            )
+        return self.read(positions[0])
+
+
+def _csv_columns(path: Path, name: str) -> _Columns:
     import pyarrow as pa
     import pyarrow.csv as csv
 
@@ -236,10 +289,10 @@ def _csv_columns(path: Path, name: str) -> dict[str, Any]:
     names = table.column_names
     if len(names) == 1 and any(sep in names[0] for sep in (";", "\t")):
         raise ScenarioError(f"{name}: its columns must be separated by commas (the header is {names[0]!r})")
-    return {column: _arrow_column(table.column(column)) for column in names}
+    return _arrow_columns(table)
 
 
-def _parquet_columns(path: Path, name: str) -> dict[str, Any]:
+def _parquet_columns(path: Path, name: str) -> _Columns:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -248,12 +301,18 @@ def _parquet_columns(path: Path, name: str) -> dict[str, Any]:
         require_memory(
             16 * metadata.num_rows * metadata.num_columns, name, "read a shorter record or fewer columns"
         )
-        table = pq.read_table(path)
+        table = pq.ParquetFile(path).read()  # as stored: read_table refuses a repeated name
     except (pa.ArrowException, OSError) as error:
         raise ScenarioError(
             f"{name}: not a readable Parquet file ({' '.join(str(error).split())[:160]})"
         ) from None
-    return {column: _arrow_column(table.column(column)) for column in table.column_names}
+    return _arrow_columns(table)
+
+
+def _arrow_columns(table) -> _Columns:
+    """An Arrow table's columns, by position (its names may repeat)."""
+    names = [column.strip() for column in table.column_names]
+    return _Columns(names, lambda i: _arrow_column(table.column(i)), numbered=True)
 
 
 def _arrow_column(column) -> Any:
@@ -267,7 +326,7 @@ def _arrow_column(column) -> Any:
     return column.to_pylist()
 
 
-def _mat_columns(path: Path, name: str) -> dict[str, Any]:
+def _mat_columns(path: Path, name: str) -> _Columns:
     """The vectors of a MAT file by variable name (a struct's fields as
     ``variable.field``)."""
     import scipy.io
@@ -283,26 +342,26 @@ def _mat_columns(path: Path, name: str) -> dict[str, Any]:
         raise ScenarioError(
             f"{name}: not a readable MAT file ({' '.join(str(error).split())[:160]})"
         ) from None
-    columns = {}
+    columns = []
     for variable, value in content.items():
         if variable.startswith("__"):
             continue
         if isinstance(value, scipy.io.matlab.mat_struct):
             for field in value._fieldnames:
-                columns[f"{variable}.{field}"] = np.asarray(getattr(value, field))
+                columns.append((f"{variable}.{field}", np.asarray(getattr(value, field))))
         else:
-            columns[variable] = np.asarray(value)
-    return {column: value for column, value in columns.items() if _is_vector(value)}
+            columns.append((variable, np.asarray(value)))
+    return _vectors(columns)
 
 
-def _mat73_columns(path: Path, name: str) -> dict[str, Any]:
+def _mat73_columns(path: Path, name: str) -> _Columns:
     try:
         import h5py
     except ImportError:
         raise ScenarioError(
             f"{name}: a MATLAB v7.3 file needs h5py (pip install 'ehsa[mat]'), or save it with -v7"
         ) from None
-    columns = {}
+    columns = []
     try:
         with h5py.File(path, "r") as content:
             for variable, item in content.items():
@@ -310,14 +369,33 @@ def _mat73_columns(path: Path, name: str) -> dict[str, Any]:
                     continue
                 fields = item.items() if isinstance(item, h5py.Group) else [(None, item)]
                 for field, dataset in fields:
-                    if isinstance(dataset, h5py.Dataset) and dataset.dtype.kind in "fiu":
+                    if _mat73_numbers(dataset):
                         key = variable if field is None else f"{variable}.{field}"
-                        columns[key] = np.asarray(dataset[()]).squeeze()
+                        columns.append((key, np.asarray(dataset[()]).squeeze()))
     except OSError as error:
         raise ScenarioError(
             f"{name}: not a readable MAT v7.3 file ({' '.join(str(error).split())[:160]})"
         ) from None
-    return {column: value for column, value in columns.items() if _is_vector(value)}
+    return _vectors(columns)
+
+
+def _mat73_numbers(dataset) -> bool:
+    """A v7.3 dataset that holds numbers: not text (class ``char``, stored as uint16)
+    and not an empty array (stored as its dimensions, with ``MATLAB_empty``)."""
+    import h5py
+
+    if not isinstance(dataset, h5py.Dataset) or dataset.dtype.kind not in "fiu":
+        return False
+    matlab_class = dataset.attrs.get("MATLAB_class", b"")
+    matlab_class = matlab_class.decode() if isinstance(matlab_class, bytes) else str(matlab_class)
+    return matlab_class != "char" and not dataset.attrs.get("MATLAB_empty", 0)
+
+
+def _vectors(columns: list[tuple[str, np.ndarray]]) -> _Columns:
+    """The vectors of numbers among a MAT file's named values (``variable.field`` may
+    also be a variable's name in a v7.3 file: both are kept, as a repeated name)."""
+    kept = [(column.strip(), value) for column, value in columns if _is_vector(value)]
+    return _Columns([column for column, _ in kept], lambda i: kept[i][1], numbered=False)
 
 
 def _is_vector(value: np.ndarray) -> bool:

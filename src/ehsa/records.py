@@ -2,11 +2,15 @@
 outputs compared with the measured channels at the measured times.
 
 The record's first sample is the model's ``t = 0``; the model runs on its own grid
-``t[i] = i·dt`` to the last sample, the measured command and load linearly
-interpolated between samples (table signals), and keeps its traces every ``k·dt``, the
-largest multiple of its step no longer than the record's shortest interval: where the
-sampling is uniform and a whole number of steps, every measured time is a kept row, and
-otherwise the traces are interpolated linearly to the measured times.
+``t[i] = i·dt`` to the last sample, with the scenario's ``solver.method`` (the
+reference stepping or the trapezoidal one; the event-located solution would restart
+at every sample, and is refused), the measured command and load linearly interpolated
+between samples (table signals). It keeps its traces every ``k·dt``, the largest
+multiple of its step no longer than the record's typical interval (the shortest but
+for :data:`GLITCH_SHARE` of them, so that a glitch, two samples a microsecond apart,
+does not make it keep every step): where the sampling is uniform and a whole number of
+steps, every measured time but a glitch's is a kept row, and otherwise the traces are
+interpolated linearly to the measured times.
 """
 
 from collections.abc import Mapping
@@ -24,6 +28,21 @@ from .scenario import Scenario, load_scenario
 #: A jack at rest stays within this fraction of its segment's command change of where
 #: the segment ends (for the measured and the model's position alike).
 REST_FRACTION = 1e-3
+
+#: The share of a record's intervals that may be shorter than the interval its traces
+#: are kept at: isolated glitches, not the sampling.
+GLITCH_SHARE = 0.1
+
+#: A hold of the command stays within this many times its noise σ of its level.
+HOLD_SIGMAS = 6.0
+
+#: The fewest samples a hold of the command spans: fewer cannot show the jack come to
+#: rest, and a smooth command turns (a sine's crest) within its noise band for a few.
+MIN_HOLD_SAMPLES = 10
+
+#: The solver methods that run on a record (the event-located solution restarts at
+#: every kink of its signals: a record's every sample).
+RECORD_METHODS = ("fixed-step", "trapezoidal")
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,10 +81,18 @@ def on_record(
     scenario: Scenario, measurement: Measurement, command: str = "com", load: str | None = None
 ) -> Record:
     """``scenario`` driven by ``measurement``'s channel ``command`` [m] (and ``load`` [N],
-    when given), over its span, with traces kept no coarser than its sampling."""
+    when given), over its span, with its solver method, traces kept no coarser than
+    its typical sampling interval."""
     measurement.require([command] + ([load] if load else []), "driving the model")
     if not isinstance(scenario, Scenario):
         raise ScenarioError(f"scenario: a {scenario.kind!r} scenario; a record drives the servomechanism")
+    method = scenario.solver.method
+    if method not in RECORD_METHODS:
+        raise ScenarioError(
+            f"solver.method = {method!r}: a record's {measurement.t.size} samples drive the model "
+            f"as a table, each a restart of the event-located solution; on a record use "
+            f"{' or '.join(map(repr, RECORD_METHODS))}"
+        )
     dt = scenario.solver.dt
     duration = measurement.duration
     if duration < 2 * dt:
@@ -73,12 +100,12 @@ def on_record(
             f"measurement {measurement.path!r}: spans {duration:.6g} s, shorter than two steps "
             f"of the model (solver.dt = {dt!r})"
         )
-    every = max(int(np.floor(measurement.shortest_interval / dt * (1 + 1e-9))), 1)
+    typical = float(np.quantile(np.diff(measurement.t), GLITCH_SHARE, method="lower"))
+    every = max(int(np.floor(typical / dt * (1 + 1e-9))), 1)
     times = (measurement.t - measurement.t[0]).tolist()
     overrides: dict[str, Any] = {
         "solver.duration": duration,
         "solver.output_dt": every * dt,
-        "solver.method": "fixed-step",
         **_table_signal("command", times, measurement[command]),
     }
     if load is not None:
@@ -126,6 +153,21 @@ class Replay:
     @property
     def measurement(self) -> Measurement:
         return self.record.measurement
+
+    @property
+    def segments_note(self) -> str:
+        """Why :attr:`segments` is empty (``""`` when it is not)."""
+        if self.segments:
+            return ""
+        if "xj" not in self.measurement:
+            return "no rest segments: the record has no measured jack position xj"
+        command = self.record.command
+        sigma = noise_level(self.measurement[command])
+        return (
+            f"no rest segments: the command {command!r} holds nowhere after a move for "
+            f"{MIN_HOLD_SAMPLES} samples or more within ±{HOLD_SIGMAS:g}σ of its level "
+            f"(σ = {sigma:.3g} m, its noise estimated from the record)"
+        )
 
     def plot(self, path: str | Path | None = None):
         """The measured and modelled channels and their differences (a matplotlib
@@ -208,33 +250,76 @@ def replay(
 
 
 def rest_segments(t: np.ndarray, com: np.ndarray, measured: np.ndarray, model: np.ndarray) -> list[Segment]:
-    """The holds of the command after each of its moves (a jump, or a ramp's run of
-    changing samples) until the next, and in each when the measured and the modelled
-    jack come to rest: from then to the hold's end they stay within
-    :data:`REST_FRACTION` of the move of where they end."""
-    changes = np.flatnonzero(np.diff(com) != 0.0)  # com changes from sample i to i + 1
-    if not changes.size:
-        return []
-    gaps = np.flatnonzero(np.diff(changes) > 1)
-    starts = np.r_[changes[0], changes[gaps + 1]]
-    ends = np.r_[changes[gaps], changes[-1]] + 1  # the first sample of each hold
+    """The holds of the command (:func:`command_holds`) that follow a move, and in each
+    when the measured and the modelled jack come to rest: from then to the hold's end
+    they stay within :data:`REST_FRACTION` of the move of where they end."""
+    holds = command_holds(com)
     segments = []
-    for k, a in enumerate(ends):
-        b = starts[k + 1] if k + 1 < starts.size else com.size - 1
-        if b - a < 2:
-            continue
-        band = max(REST_FRACTION * abs(com[a] - com[starts[k]]), 1e-12)
-        segments.append(
-            Segment(
-                float(t[a]),
-                float(t[b]),
-                _rest_time(t[a : b + 1], measured[a : b + 1], band),
-                _rest_time(t[a : b + 1], model[a : b + 1], band),
-                float(com[b] - measured[b]),
-                float(com[b] - model[b]),
+    before = com[0]  # the command's level before the next move
+    for a, b in holds:
+        level = float(np.median(com[a : b + 1]))
+        if a > 0:
+            band = max(REST_FRACTION * abs(level - before), 1e-12)
+            segments.append(
+                Segment(
+                    float(t[a]),
+                    float(t[b]),
+                    _rest_time(t[a : b + 1], measured[a : b + 1], band),
+                    _rest_time(t[a : b + 1], model[a : b + 1], band),
+                    float(com[b] - measured[b]),
+                    float(com[b] - model[b]),
+                )
             )
-        )
+        before = level
     return segments
+
+
+def command_holds(com: np.ndarray) -> list[tuple[int, int]]:
+    """The holds of a sampled command, as the first and last sample of each: runs of
+    :data:`MIN_HOLD_SAMPLES` or more samples of its running median
+    (:func:`running_median`) whose changes from sample to sample stay within ``√2·nσ``
+    and whose values within a band ``2·nσ`` wide, ``n =`` :data:`HOLD_SIGMAS` and ``σ``
+    the command's noise (:func:`noise_level`); a clean command (``σ = 0``) holds where
+    it does not change."""
+    level = running_median(com)
+    band = HOLD_SIGMAS * noise_level(com, level)
+    still = np.abs(np.diff(level)) <= np.sqrt(2.0) * band  # still[i]: from sample i to i + 1
+    edges = np.flatnonzero(np.diff(np.r_[0, still.astype(np.int8), 0]))
+    return [
+        (int(a), int(b))
+        for a, b in zip(edges[::2], edges[1::2])  # still[a:b]: the samples a … b
+        if b - a + 1 >= MIN_HOLD_SAMPLES and np.ptp(level[a : b + 1]) <= 2.0 * band
+    ]
+
+
+def running_median(x: np.ndarray) -> np.ndarray:
+    """The median of each ``MIN_HOLD_SAMPLES + 1`` samples around each sample: it keeps
+    a hold of :data:`MIN_HOLD_SAMPLES` and the edges of the moves where they are, and
+    removes the excursions less than half as long (a spike, a quantised command's
+    flicker between two levels)."""
+    from scipy.ndimage import median_filter
+
+    return median_filter(x, size=MIN_HOLD_SAMPLES + 1, mode="nearest")
+
+
+def noise_level(x: np.ndarray, level: np.ndarray | None = None) -> float:
+    """The σ of white noise on a sampled signal [its unit], from its second differences
+    ``Δ²x``, which a ramp leaves at zero and a jump changes at two samples only: their
+    variance is ``6σ²``, and their median absolute deviation (MAD) times 1.4826
+    estimates their standard deviation robustly (Rousseeuw & Croux, J. Am. Stat. Assoc.
+    88 (1993) 1273, doi:10.1080/01621459.1993.10476408). Where most of them are zero
+    (a clean signal, or a quantised one that flickers now and then), the MAD is zero, or
+    the rounding of the values: then their RMS where the running median ``level`` is flat (none for a clean
+    signal, the flicker of a quantised one)."""
+    if x.size < 3:
+        return 0.0
+    second = np.diff(x, 2)
+    deviation = float(np.median(np.abs(second - np.median(second))))
+    if deviation > 64 * np.finfo(float).eps * np.max(np.abs(x)):  # beyond the rounding of x
+        return 1.4826 * deviation / np.sqrt(6.0)
+    level = running_median(x) if level is None else level
+    flat = (level[:-2] == level[1:-1]) & (level[1:-1] == level[2:])
+    return float(np.sqrt(np.mean(second[flat] ** 2) / 6.0)) if flat.any() else 0.0
 
 
 def _rest_time(t: np.ndarray, x: np.ndarray, band: float) -> float:
