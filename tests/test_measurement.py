@@ -121,6 +121,16 @@ def test_a_mat_v73_file_without_h5py_names_the_extra(tmp_path, monkeypatch):
             r"columns\.xj\.gain: unknown key \(allowed: name, scale\)",
         ),
         ({"t": [0.0]}, {}, r"needs at least two rows of data, it has 1"),
+        (
+            {"t": [0.0, 1e-4], "xj": [1e300, 1.0]},
+            {"columns": {"xj": {"name": "xj", "scale": 1e10}}},
+            r"columns\.xj\.scale = 10000000000\.0 makes row 1's 1e\+300 overflow \(must keep every value finite\)",
+        ),
+        (
+            {"t": [0.0, 1e-4]},
+            {"columns": {"xj": " "}},
+            r"columns\.xj = ' ': must be a column name or \{name = COLUMN, scale = FACTOR\}",
+        ),
     ],
 )
 def test_each_fault_is_one_line_naming_the_column_and_row(tmp_path, columns, options, message):
@@ -137,6 +147,86 @@ def test_drop_nan_drops_the_rows_that_hold_one(tmp_path):
     )
     record = ehsa.read_measurement(path, drop_nan=True)
     assert np.array_equal(record.t, [0.0, 2e-4, 3e-4]) and np.array_equal(record["xj"], [0.0, 2.0, 3.0])
+
+
+def write_table(path: Path, names: list[str], columns: list) -> Path:
+    """A CSV or Parquet file whose column names may repeat or be empty."""
+    table = pa.Table.from_arrays([pa.array(np.asarray(c, float)) for c in columns], names=names)
+    if path.suffix == ".csv":
+        pacsv.write_csv(table, path)
+    else:
+        pq.write_table(table, path)
+    return path
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_a_repeated_or_empty_column_name_is_ignored_unless_read(tmp_path, suffix):
+    """Columns the record does not read may repeat a name or have none; a read column
+    that repeats its name is one line naming it, where it is and how to choose."""
+    xj = POSITION_MM * 1e-3
+    plain = ehsa.read_measurement(write_table(tmp_path / f"plain{suffix}", ["t", "xj"], [T, xj]))
+    odd = write_table(tmp_path / f"odd{suffix}", ["t", "note", "", "xj", "note", ""], [T, T, T, xj, T, T])
+    assert ehsa.read_measurement(odd).digest == plain.digest
+    twice = write_table(tmp_path / f"twice{suffix}", ["t", "xj", "pos", "xj"], [T, xj, xj, xj])
+    message = (
+        rf"^measurement '.*twice\{suffix}': 2 columns are named 'xj' \(columns 2, 4\), the name "
+        r"the channel xj reads; rename them in the file, or map xj to another column with columns\.xj$"
+    )
+    with pytest.raises(ehsa.ScenarioError, match=message):
+        ehsa.read_measurement(twice)
+    assert np.array_equal(ehsa.read_measurement(twice, {"xj": "pos"})["xj"], xj)  # the way out it names
+    with pytest.raises(ehsa.ScenarioError, match=r"2 columns are named 't' \(columns 1, 2\)"):
+        ehsa.read_measurement(write_table(tmp_path / f"times{suffix}", ["t", "t"], [T, T]))
+
+
+def test_names_compare_without_the_blanks_around_them(tmp_path):
+    path = tmp_path / "spaced.csv"
+    path.write_text("t, com , xj\n0, 0.0, 0.5\n1e-4, 1e-3, 0.25\n")
+    record = ehsa.read_measurement(path)
+    assert set(record.channels) == {"com", "xj"} and np.array_equal(record["xj"], [0.5, 0.25])
+    assert np.array_equal(ehsa.read_measurement(path, {"xj": " com"})["xj"], [0.0, 1e-3])
+
+
+def test_a_mat_v73_file_reads_only_its_numbers_and_each_name_once(tmp_path):
+    """MATLAB v7.3 stores text as uint16 (class char) and an empty array as its
+    dimensions: neither is a column. A dataset named ``run.xj`` and the field ``xj``
+    of a struct ``run`` are two columns of one name."""
+    import h5py
+
+    path = write_mat73(tmp_path / "r73.mat", {"t": T, "xj": POSITION_MM * 1e-3})
+    with h5py.File(path, "r+") as content:
+        content.create_dataset("com", data=np.frombuffer(b"label", np.uint8).astype(np.uint16).reshape(1, -1))
+        content["com"].attrs["MATLAB_class"] = np.bytes_("char")
+        content.create_dataset("p12", data=np.array([1, 0], np.uint64))
+        content["p12"].attrs["MATLAB_class"] = np.bytes_("double")
+        content["p12"].attrs["MATLAB_empty"] = np.uint8(1)
+        content.create_dataset("run.xj", data=T.reshape(1, -1))
+        content.create_dataset("run/xj", data=T.reshape(1, -1))
+    assert T.size == 5 and set(ehsa.read_measurement(path).channels) == {"xj"}
+    with pytest.raises(ehsa.ScenarioError, match=r"2 columns are named 'run\.xj', the name the channel xj"):
+        ehsa.read_measurement(path, {"xj": "run.xj"})
+
+
+def test_a_fleet_writes_a_row_for_a_record_with_an_ambiguous_column(tmp_path):
+    """A fleet runs through a record whose read column repeats its name (a row with
+    the reason) and fits one whose unread columns do."""
+    record = synthetic.record({"friction.dynamic_force": 1400.0})
+    channels = [record.t, *record.channels.values()]
+    names = ["t", *record.channels]
+    write_table(tmp_path / "odd.csv", [*names, "note", "", "note"], [*channels, record.t, record.t, record.t])
+    write_table(tmp_path / "twice.csv", [*names, "xj"], [*channels, record["xj"]])
+    fit = synthetic.fit_file(
+        {"friction.dynamic_force": {"min": 300.0, "max": 1990.0, "start": 1300.0}}, "local"
+    )
+    plan = ehsa.fleet(fit, [tmp_path / "odd.csv", tmp_path / "twice.csv"])
+    rows = {
+        Path(r["file"]).name: r
+        for r in pq.read_table(ehsa.identify_fleet(plan, tmp_path / "out", 1)).to_pylist()
+    }
+    assert rows["odd.csv"]["status"] == "ok"
+    assert rows["odd.csv"]["friction.dynamic_force"] == pytest.approx(1400.0, rel=1e-6)
+    assert rows["twice.csv"]["status"] == "invalid"
+    assert "2 columns are named 'xj' (columns 4, 6)" in rows["twice.csv"]["message"]
 
 
 @pytest.mark.parametrize(

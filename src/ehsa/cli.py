@@ -594,9 +594,11 @@ def replay(
         "final error, measured [µm]",
         "final error, model [µm]",
     ]
+    typer.echo("")
     if segments:
-        typer.echo("")
         _print_table(segment_header, segments)
+    else:
+        typer.echo(done.segments_note)
     png = out / "replay.png"
     done.plot(png)  # first: a figure that cannot be drawn leaves no half of the outputs
     _write_table(out / "errors.csv", done.result.scenario, header, rows)

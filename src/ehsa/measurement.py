@@ -171,15 +171,14 @@ def _mapping(columns: Mapping[str, Any]) -> dict[str, tuple[str, float]]:
         where = f"columns.{channel}"
         if channel not in CHANNELS:
             raise ScenarioError(f"{where}: {channel!r} is not a channel (allowed: {', '.join(CHANNELS)})")
-        if isinstance(source, str):
-            source = {"name": source}
+        given, source = source, {"name": source} if isinstance(source, str) else source
         if (
             not isinstance(source, Mapping)
             or not isinstance(source.get("name"), str)
             or not source["name"].strip()
         ):
             raise ScenarioError(
-                f"{where} = {source!r}: must be a column name or {{name = COLUMN, scale = FACTOR}}"
+                f"{where} = {given!r}: must be a column name or {{name = COLUMN, scale = FACTOR}}"
             )
         unknown = set(source) - {"name", "scale"}
         if unknown:
