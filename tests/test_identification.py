@@ -115,16 +115,18 @@ def test_a_stall_where_the_jacobian_jumps_is_reported_not_fitted(clean, monkeypa
         "the Jacobian jumps for friction.dynamic_force" in found.message
         and "use method = 'global'" in found.message
     )
-    assert found.parameters["friction.dynamic_force"].reason.startswith("its derivative jumps")
+    reason = found.parameters["friction.dynamic_force"].reason
+    assert reason.startswith("the fit did not converge") and "its derivative jumps" in reason
 
 
 def test_a_fit_stopped_by_its_budget_is_not_converged(clean):
     fit = synthetic.fit_file(
-        parameters(LOCAL_START), "local", optimizer={"method": "local", "max_evaluations": 10}
+        parameters(LOCAL_START), "local", optimizer={"method": "local", "max_evaluations": 20}
     )
     found = ehsa.identify(fit, measurement=clean)
-    assert not found.converged and "far above 1" in found.message
-    assert found.evaluations <= 10 + 2 * len(TRUTH) + 3  # the budget, the final Jacobian and runs
+    assert not found.converged and "stopped: evaluation budget of 20 runs spent" in found.message
+    assert found.evaluations <= 20  # every run counted: the final Jacobian and reported runs too
+    assert not any(e.identifiable for e in found.parameters.values())
 
 
 def test_the_default_differences_step_below_the_staircase(clean):

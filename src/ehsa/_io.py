@@ -1,10 +1,30 @@
 """Output files that appear whole or not at all, and errors that name them (never the
-temporary file they were written to)."""
+temporary file they were written to); folders that belong to one writer at a time.
+
+A file is written to a temporary beside it, ``.NAME.XXXXXXXX.tmp``, then renamed to
+``NAME``. A writer killed (``kill -9``) before the rename leaves its temporary: the
+next writer of the folder, holding its lock (:func:`locked_folder`), knows that no
+write is under way there and removes the temporaries of its own files
+(:func:`remove_temporaries`).
+"""
 
 import os
+import re
 import tempfile
-from collections.abc import Callable, Mapping
+import threading
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from fnmatch import fnmatchcase
 from pathlib import Path
+
+from .errors import ScenarioError, argument_error
+
+#: The file of a folder whose lock its writer holds (see :func:`locked_folder`).
+LOCK = ".lock"
+#: A temporary of :func:`write_all_atomically`: ``.NAME.XXXXXXXX.tmp`` for the file ``NAME``.
+TEMPORARY = re.compile(r"\.(?P<target>.+)\.[^.]+\.tmp")
+#: The folders this process holds, each with the thread holding it.
+_held: set[tuple[str, int]] = set()
 
 
 def _umask() -> int:
@@ -89,3 +109,86 @@ def check_writable_folder(folder: str | Path) -> Path:
     except OSError as error:
         raise _named(error, folder) from None
     return folder
+
+
+# ------------------------------------------------------------ folders of one writer
+@contextmanager
+def locked_folder(out: Path, noun: str) -> Iterator[None]:
+    """Hold ``out/.lock`` (``out`` created if need be) for the block: a second writer,
+    in this process or another, gets a clear error naming the holder, not a folder of
+    interleaved results. The lock ends with the process, however it ends; a folder
+    this block created is removed if it fails before anything but the lock is in it.
+    The thread that holds the folder may enter the block again (a writer called by the
+    job that holds it)."""
+    out = Path(out)
+    if str(out) in ("", "."):
+        raise argument_error("out", str(out), f"must name the {noun}'s own folder")
+    held = (str(out.resolve()), threading.get_ident())
+    if held in _held:
+        yield
+        return
+    created = not out.exists()
+    if out.exists() and not out.is_dir():
+        raise OSError(20, "Not a folder", str(out))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        handle = open(out / LOCK, "a+")  # noqa: SIM115 (held open while the job writes)
+    except OSError as error:
+        raise _named(error, out) from None
+    with handle:
+        if not _try_lock(handle):
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            raise ScenarioError(
+                f"out = {str(out)!r}: in use by another ehsa {noun} ({holder}); "
+                "wait for it to end or choose another folder",
+                "out",
+            )
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"pid {os.getpid()}\n")
+        handle.flush()
+        _held.add(held)
+        try:
+            yield
+        except BaseException:
+            if created and [p.name for p in out.iterdir()] == [LOCK]:  # refused before any work
+                (out / LOCK).unlink()
+                out.rmdir()
+            raise
+        finally:
+            _held.discard(held)
+
+
+def _try_lock(handle) -> bool:
+    try:
+        import fcntl
+    except ImportError:  # Windows
+        import msvcrt
+
+        try:
+            msvcrt.locking(handle.fileno(), msvcrt.LK_NBLCK, 1)
+            return True
+        except OSError:
+            return False
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return True
+    except OSError:
+        return False
+
+
+def remove_temporaries(folder: Path, *targets: str) -> set[str]:
+    """Remove the temporaries that writes of files named like ``targets`` (glob
+    patterns, such as ``"part-*.arrow"``) left in ``folder``, and return the names of
+    the files they were for. Call it holding the folder's lock: no write of its own is
+    then under way, and a temporary is a killed writer's."""
+    removed: set[str] = set()
+    if not Path(folder).is_dir():
+        return removed
+    for entry in Path(folder).iterdir():
+        match = TEMPORARY.fullmatch(entry.name)
+        if match and any(fnmatchcase(match["target"], target) for target in targets) and entry.is_file():
+            entry.unlink(missing_ok=True)
+            removed.add(match["target"])
+    return removed

@@ -631,7 +631,7 @@ def identify(
 ) -> None:
     """Fit a model's parameters to a measured record (OUT/fit.json, identified.toml,
     fit.png, report.md), or to every record of a fleet (OUT/identified.parquet)."""
-    from .identification import check_folder, fleet, identify_fleet, load_fit
+    from .identification import fleet, identification_folder, identify_fleet, load_fit
     from .identification import identify as fit_record
 
     overrides = _overrides(set_)
@@ -639,33 +639,12 @@ def identify(
         for name, given in (("--workers", workers), ("--resume", resume), ("--scheduler", scheduler)):
             if given:
                 raise ScenarioError(f"{name}: only with --measurements (a fleet)")
-        from ._io import check_writable_folder
-
         fit = load_fit(path, overrides)
         record = fit.read()
-        check_writable_folder(out)
-        check_folder(out, fit, record)  # before the work, not after it
-        found = fit_record(fit, measurement=record)
-        rows = [
-            [
-                key,
-                _g(e.value, 6),
-                _g(e.std, 3),
-                f"[{e.ci95[0]:.6g}, {e.ci95[1]:.6g}]",
-                "yes" if e.identifiable else "no: " + e.reason,
-            ]
-            for key, e in found.parameters.items()
-        ]
-        _print_table(["parameter", "value", "std", "95 % interval", "identifiable"], rows, numbers=False)
-        typer.echo(f"χ²/N = {found.chi2_per_point:.4g}; {found.evaluations} runs in {found.wall_time:.1f} s")
-        for key, d in found.diagnosis.items():
-            verdict = "FAULT" if d["exceeded"] else "healthy"
-            typer.echo(
-                f"{key}: {verdict} ({d['direction']} {d['threshold']:g}: probability {d['probability']:.3f})"
-            )
-        if not found.converged:
-            typer.echo(f"warning: not converged: {found.message}", err=True)
-        written = found.write(out)
+        with identification_folder(out, fit, record):  # the folder is ours before the work
+            found = fit_record(fit, measurement=record)
+            _print_identification(found)
+            written = found.write(out)
         typer.echo(f"wrote {', '.join(str(p) for p in written.values())}")
         return
     from rich.console import Console
@@ -678,6 +657,32 @@ def identify(
         task = bar.add_task("fleet", total=plan.runs)
         table = identify_fleet(plan, out, workers, resume, lambda n: bar.advance(task, n), scheduler, timeout)
     typer.echo(f"{plan.runs} records in {table}")
+
+
+def _print_identification(found) -> None:
+    """The estimates, the fit's figures and each threshold's verdict; on stderr, why the
+    fit is not converged."""
+    rows = [
+        [
+            key,
+            _g(e.value, 6),
+            _g(e.std, 3),
+            f"[{e.ci95[0]:.6g}, {e.ci95[1]:.6g}]",
+            "yes" if e.identifiable else "no: " + e.reason,
+        ]
+        for key, e in found.parameters.items()
+    ]
+    _print_table(["parameter", "value", "std", "95 % interval", "identifiable"], rows, numbers=False)
+    typer.echo(f"χ²/N = {found.chi2_per_point:.4g}; {found.evaluations} runs in {found.wall_time:.1f} s")
+    for key, d in found.diagnosis.items():
+        limit = f"{d['direction']} {d['threshold']:g}"
+        if d["verdict"] == "inconclusive":
+            typer.echo(f"{key}: inconclusive ({limit}: {d['reason']})")
+        else:
+            said = "FAULT" if d["verdict"] == "fault" else d["verdict"]
+            typer.echo(f"{key}: {said} ({limit}: probability {d['probability']:.3f})")
+    if not found.converged:
+        typer.echo(f"warning: not converged: {found.message}", err=True)
 
 
 @app.command("valve-curves")

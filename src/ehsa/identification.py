@@ -4,37 +4,48 @@ uncertainty, and a diagnosis from them.
 A fit file (TOML) names the ``scenario`` (a preset or a file) and the ``measurement``
 (relative paths start at the fit file's folder), how the file's ``[columns]`` map to
 ehsa's channels, the ``[inputs]`` that drive the model (``command``, and ``load`` when
-recorded), the ``[outputs]`` compared, each with its noise σ [SI], the
-``[parameters]`` to fit (dotted scenario keys with ``min``, ``max`` and an optional
-``start``), the ``[optimizer]`` and optional ``[thresholds]`` for the diagnosis; an
-``[overrides]`` table sets scenario keys for every run.
+recorded: their measured channels replace the scenario's ``[command]`` and ``[load]``,
+whose keys can then be neither fitted nor overridden), the ``[outputs]`` compared, each
+with its noise σ [SI], the ``[parameters]`` to fit (dotted scenario keys with ``min``,
+``max`` and an optional ``start``), the ``[optimizer]`` and optional ``[thresholds]``
+for the diagnosis; an ``[overrides]`` table sets scenario keys for every run.
 
 The cost is ``χ² = Σ ((model − measured)/σ)²`` over every output at every measured
 time. ``method = "global"``: differential evolution over the bounds (scipy's, one
 generation per batch-core call) until its population has shrunk to
 :data:`GLOBAL_XTOL` of the bounds, then a local polish kept only where it lowers the
 cost; ``"local"``: bounded least squares (trust-region reflective) from the start, its
-Jacobian's perturbed runs one batch-core call. The uncertainty is the Jacobian's at the
-optimum, ``C = (JᵀJ)⁻¹·max(χ²/(N − p), 1)`` (the residual variance, never below what the
-stated σ imply: a fit closer than the noise is not more certain), ``N`` the points and
-``p`` the parameters; the 95 % interval is ``value ± 1.96·std``.
+Jacobian's perturbed runs one batch-core call. ``optimizer.max_evaluations`` bounds
+every run of the fit: the optimizer's, the final Jacobian's and the two reported runs
+(the fitted one and the start's); an optimizer that spends its share stops there, not
+converged. The uncertainty is the Jacobian's at the optimum,
+``C = (JᵀJ)⁻¹·max(χ²/(N − p), 1)`` (the residual variance, never below what the stated
+σ imply: a fit closer than the noise is not more certain), ``N`` the points and ``p``
+the parameters; the 95 % interval is ``value ± 1.96·std``.
 
-A parameter is reported as not identifiable (never as a confident number) when its
+A fit is converged only when its optimizer ended on its own criterion (the
+population's spread, or least squares' tolerances), never on its budget; and not when
+``χ²/N`` exceeds :data:`CHI2_LIMIT` (a model that cannot follow the record, or a false
+minimum), or, for the local method, when the Jacobian jumps and the cost is lower
+nearby (friction events moving by whole steps make the cost a staircase: finite
+differences then stall with small, false errors). A parameter is reported as not
+identifiable (never as a confident number) when the fit did not converge, when its
 relative std exceeds :data:`RELATIVE_STD_LIMIT`, when its correlation with another
 exceeds :data:`CORRELATION_LIMIT`, when its interval spans its bounds, or when the
-outputs do not depend on it. A fit is not converged when the optimizer did not end
-well, when ``χ²/N`` exceeds :data:`CHI2_LIMIT` (a model that cannot follow the record,
-or a false minimum), or, for the local method, when the Jacobian jumps (friction events
-moving by whole steps make the cost a staircase: finite differences then stall with
-small, false errors).
+outputs do not depend on it (its std is then infinite, ``null`` in ``fit.json``). Each
+threshold's verdict is ``fault`` or ``healthy`` only for an identifiable parameter,
+``inconclusive`` (with the reason) otherwise.
 """
 
 import json
 import math
+import sys
 import time
 import tomllib
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections import Counter
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
@@ -43,7 +54,7 @@ import numpy as np
 from pydantic import Field, ValidationError, model_validator
 from scipy.special import ndtr
 
-from ._io import write_all_atomically
+from ._io import LOCK, locked_folder, remove_temporaries, write_all_atomically
 from ._table import Table, clause
 from .errors import ScenarioError
 from .measurement import CHANNELS, Measurement, read_measurement
@@ -89,6 +100,11 @@ class ParameterBounds(Table):
     def _ordered(self):
         if not self.min < self.max:
             raise ValueError(f"min = {self.min!r}, max = {self.max!r}: min must be below max")
+        if not math.isfinite(self.max - self.min):
+            raise ValueError(
+                f"min = {self.min!r}, max = {self.max!r}: the span max − min overflows; "
+                "bound the parameter by the values it can physically take"
+            )
         if self.start is not None and not self.min <= self.start <= self.max:
             raise ValueError(f"start = {self.start!r}: must lie within [{self.min!r}, {self.max!r}]")
         return self
@@ -119,8 +135,8 @@ class Inputs(Table):
 
 
 class Optimizer(Table):
-    """The method, the global method's seed, and the most runs the optimizer makes (the
-    final Jacobian and the reported runs come on top)."""
+    """The method, the global method's seed, and the most runs the fit makes in all
+    (:func:`minimum_evaluations` at least)."""
 
     method: Literal["global", "local"] = "global"
     seed: int = Field(default=0, ge=0, lt=2**63)
@@ -173,6 +189,25 @@ class FitFile(Table):
             if key in self.overrides:
                 raise ValueError(f"parameters.{key}: also in [overrides]; give it in one place")
         return self
+
+
+def final_runs(parameters: int) -> int:
+    """The runs a fit makes after its optimizer: the fitted and the start runs, and the
+    final Jacobian's two per parameter."""
+    return 2 + 2 * parameters
+
+
+def population(parameters: int) -> int:
+    """The candidates of a generation of the differential evolution."""
+    return POPULATION_PER_PARAMETER * parameters
+
+
+def minimum_evaluations(method: str, parameters: int) -> int:
+    """The fewest runs a fit can be given: the global method's first population and
+    one generation, or the local method's run and Jacobian for one step; and the
+    :func:`final_runs`."""
+    first = 2 * population(parameters) if method == "global" else 1 + 2 * parameters
+    return first + final_runs(parameters)
 
 
 @dataclass(frozen=True, eq=False)
@@ -233,7 +268,8 @@ class Fit:
 
     def check(self) -> None:
         """The checks that need the scenario: every parameter is a numeric key of it,
-        the local method starts within the bounds, every output is a channel it makes."""
+        none a key of a signal the record replaces, the budget allows a step, the local
+        method starts within the bounds, every output is a channel it makes."""
         from .simulation import servo_channels
 
         base = self.base
@@ -244,6 +280,21 @@ class Fit:
                 raise ScenarioError(
                     f"parameters.{key}: not a number in the scenario ({value!r}); it cannot be fitted"
                 )
+        self._check_replaced_signals()
+        optimizer = self.spec.optimizer
+        needed = minimum_evaluations(optimizer.method, len(self.keys))
+        if optimizer.max_evaluations < needed:
+            p = len(self.keys)
+            step = (
+                f"a first population of {population(p)} candidates and one generation of as many"
+                if optimizer.method == "global"
+                else f"a run and a Jacobian of {2 * p} runs for one step"
+            )
+            raise ScenarioError(
+                f"optimizer.max_evaluations = {optimizer.max_evaluations}: a {optimizer.method} fit of "
+                f"{p} parameter{'s' * (p > 1)} needs at least {needed} runs ({step}, then the "
+                f"final Jacobian's {2 * p} and the 2 reported runs)"
+            )
         if self.spec.optimizer.method == "local":
             for key, start, b in zip(self.keys, self.start, self.spec.parameters.values()):
                 if not b.min <= start <= b.max:
@@ -258,6 +309,25 @@ class Fit:
                     f"outputs.{name}: the model does not make it (it makes {', '.join(made)})"
                 )
 
+    def _check_replaced_signals(self) -> None:
+        """Refuse a parameter or an override of a signal the measured inputs replace: the
+        record would silently undo it."""
+        inputs = self.spec.inputs
+        replaced = {"command": f"inputs.command = {inputs.command!r}"}
+        if inputs.load is not None:
+            replaced["load"] = f"inputs.load = {inputs.load!r}"
+        for where, keys, verb in (
+            ("parameters", self.keys, "fitted"),
+            ("overrides", list(self.spec.overrides), "set"),
+        ):
+            for key in keys:
+                table = key.partition(".")[0]
+                if table in replaced:
+                    raise ScenarioError(
+                        f"{where}.{key}: the measured {table} ({replaced[table]}) drives the model "
+                        f"in place of [{table}]; its keys cannot be {verb}"
+                    )
+
     def resolved(self) -> dict[str, Any]:
         """The fit file resolved: its keys with their defaults."""
         return self.spec.model_dump(exclude_none=True)
@@ -268,14 +338,16 @@ def _value_of(scenario: Scenario, key: str) -> Any:
     return getattr(getattr(scenario, table), name)
 
 
-def load_fit(source: str | Path | Mapping[str, Any], overrides: Mapping[str, Any] | None = None) -> Fit:
+def load_fit(
+    source: "str | Path | Mapping[str, Any] | Fit", overrides: Mapping[str, Any] | None = None
+) -> Fit:
     """Read and validate a fit file (see the module for its keys).
 
     Parameters
     ----------
-    source : str, pathlib.Path or mapping
-        The fit file (TOML), or its content (relative paths then start at the
-        working folder).
+    source : str, pathlib.Path, mapping or Fit
+        The fit file (TOML), its content (relative paths then start at the working
+        folder), or a loaded fit (its paths still start at its file's folder).
     overrides : mapping, optional
         Dotted keys: of the fit file (``optimizer.method``, ``outputs.xj``…), or of the
         scenario (``friction.model``…), which join its ``[overrides]``.
@@ -289,7 +361,9 @@ def load_fit(source: str | Path | Mapping[str, Any], overrides: Mapping[str, Any
     ScenarioError
         Naming the key, the value and what is allowed.
     """
-    if isinstance(source, Mapping):
+    if isinstance(source, Fit):
+        data, folder = source.resolved(), source.folder
+    elif isinstance(source, Mapping):
         data, folder = dict(source), Path.cwd()
     elif isinstance(source, (str, Path)):
         path = Path(source)
@@ -302,7 +376,7 @@ def load_fit(source: str | Path | Mapping[str, Any], overrides: Mapping[str, Any
         folder = path.resolve().parent
     else:
         raise TypeError(
-            f"identify(source): expected a fit file path or its tables, got {type(source).__name__}"
+            f"identify(source): expected a fit file path, its tables or a Fit, got {type(source).__name__}"
         )
     data = _with_overrides(data, overrides or {})
     try:
@@ -357,36 +431,66 @@ def _describe(errors: list) -> str:
 
 
 # ------------------------------------------------------------ the objective
+class BudgetSpent(Exception):
+    """The runs an optimizer may make are spent: it stops there."""
+
+
 @dataclass(eq=False)
 class Objective:
     """The σ-weighted residuals of candidates: each a vector of parameter values,
-    run through the batch core with the others of its call."""
+    run through the batch core with the others of its call; at most ``budget`` runs in
+    all (``limit`` while an optimizer spends its share), the lowest cost seen and its
+    candidate (``best``), and why candidates had no finite cost (runs that could not be
+    made, χ² that overflows in an output)."""
 
     record: Record
     keys: list[str]
     sigma: dict[str, float]
+    budget: int = sys.maxsize
     evaluations: int = 0
-    failures: int = 0
+    limit: int = field(init=False)
+    best: tuple[float, np.ndarray | None] = (math.inf, None)
+    unrunnable: int = 0
+    first_error: str = ""
+    overflows: Counter = field(default_factory=Counter)
     measured: np.ndarray = field(init=False)
 
     def __post_init__(self):
+        self.limit = self.budget
         self.measured = np.concatenate([self.record.measurement[name] / s for name, s in self.sigma.items()])
 
     @property
     def points(self) -> int:
         return self.measured.size
 
+    @property
+    def left(self) -> int:
+        """The runs that may still be made."""
+        return self.limit - self.evaluations
+
+    @contextmanager
+    def capped(self, runs: int) -> Iterator[None]:
+        """At most ``runs`` more runs within the block (:class:`BudgetSpent` beyond)."""
+        saved, self.limit = self.limit, min(self.limit, self.evaluations + runs)
+        try:
+            yield
+        finally:
+            self.limit = saved
+
     def scenario(self, x: Sequence[float]) -> Scenario:
         """The model with the parameter values ``x``."""
         return self.record.scenario.updated(dict(zip(self.keys, map(float, x))))
 
     def results(self, X: np.ndarray) -> list:
-        """A run per row of ``X`` (a ``ScenarioError`` where it cannot be made)."""
+        """A run per row of ``X`` (a ``ScenarioError`` where it cannot be made), or
+        :class:`BudgetSpent` if they would go beyond the limit."""
         import warnings
 
         from .errors import StabilityWarning
         from .simulation import simulate_many
 
+        if self.evaluations + len(X) > self.limit:
+            raise BudgetSpent
         scenarios: list = []
         for x in X:
             try:
@@ -400,22 +504,56 @@ class Objective:
         self.evaluations += len(X)
         return [s if isinstance(s, ScenarioError) else next(runs) for s in scenarios]
 
+    def weighted(self, result: Result) -> np.ndarray:
+        """``(model − measured)/σ`` of a run, every output at every measured time."""
+        model = self.record.sampled(result, list(self.sigma))
+        return np.concatenate([model[name] / s for name, s in self.sigma.items()]) - self.measured
+
     def residuals(self, X: np.ndarray) -> np.ndarray:
-        """``(model − measured)/σ`` of each row of ``X``, a row each (NaN where the run
-        cannot be made)."""
+        """:meth:`weighted` of each row of ``X``, a row each (NaN where the run cannot
+        be made or its χ² reaches :data:`FAILED_COST`)."""
         R = np.full((len(X), self.points), np.nan)
         for k, result in enumerate(self.results(X)):
             if isinstance(result, ScenarioError):
-                self.failures += 1
+                self.unrunnable += 1
+                self.first_error = self.first_error or str(result)
                 continue
-            model = self.record.sampled(result, list(self.sigma))
-            R[k] = np.concatenate([model[name] / s for name, s in self.sigma.items()]) - self.measured
+            r = self.weighted(result)
+            with np.errstate(over="ignore", invalid="ignore"):
+                parts = {name: float(np.sum(part**2)) for name, part in self._by_output(r)}
+            cost = sum(parts.values())
+            if not cost < FAILED_COST:
+                self.overflows[max(parts, key=lambda name: np.nan_to_num(parts[name], nan=math.inf))] += 1
+                continue
+            R[k] = r
+            if cost < self.best[0]:
+                self.best = (cost, np.array(X[k], float))
         return R
+
+    def _by_output(self, r: np.ndarray) -> Iterator[tuple[str, np.ndarray]]:
+        size = self.record.measurement.t.size
+        for k, name in enumerate(self.sigma):
+            yield name, r[k * size : (k + 1) * size]
 
     def costs(self, X: np.ndarray) -> np.ndarray:
         R = self.residuals(X)
         cost = np.sum(R**2, axis=1)
         return np.where(np.isfinite(cost), cost, FAILED_COST)
+
+    def why_unfit(self) -> str:
+        """Why no candidate has had a finite cost."""
+        reasons = []
+        if self.unrunnable:
+            reasons.append(
+                f"{self.unrunnable} of the {self.evaluations} candidates could not be run "
+                f"(the first: {self.first_error})"
+            )
+        for name, count in self.overflows.items():
+            reasons.append(
+                f"{count} run{'s' * (count > 1)} made, but χ² overflows (beyond {FAILED_COST:g}) in "
+                f"{name}: its σ = {self.sigma[name]:g} [SI] is far below the model's errors"
+            )
+        return "; ".join(reasons) or "no candidate was run"
 
 
 # ---------------------------------------------------------------- optimizers
@@ -427,23 +565,27 @@ class _Optimum:
     message: str
 
 
-def _global(objective: Objective, fit: Fit) -> _Optimum:
+def _budget_spent(objective: Objective, where: str) -> str:
+    return f"stopped: evaluation budget of {objective.budget} runs spent {where}"
+
+
+def _global(objective: Objective, fit: Fit, budget: int) -> _Optimum:
     """Differential evolution over the bounds, a generation per batch-core call, then a
-    local polish kept where it lowers the cost."""
+    local polish kept where it lowers the cost; at most ``budget`` runs in all (a fifth
+    for the polish, unless the evolution then has less than a generation)."""
     from scipy.optimize import differential_evolution
 
     lower, upper = fit.lower, fit.upper
     p = len(lower)
-    budget = fit.spec.optimizer.max_evaluations
-    population = POPULATION_PER_PARAMETER * p
+    began = objective.evaluations
+    members = population(p)
     polish = min(budget // 5, 30 * (2 * p + 1))
-    generations = max((budget - polish - population) // population, 1)
+    if budget - polish < 2 * members:
+        polish = 0
+    spread = np.ones(p)  # the population's spread, as fractions of the bounds
 
-    def stop(intermediate_result) -> bool:
-        members = getattr(intermediate_result, "population", None)
-        if members is None:
-            return False
-        spread = np.ptp(members, axis=0) / (upper - lower)
+    def watch(intermediate_result) -> bool:
+        spread[:] = np.ptp(intermediate_result.population, axis=0) / (upper - lower)
         return bool(np.all(spread < GLOBAL_XTOL))
 
     found = differential_evolution(
@@ -452,31 +594,50 @@ def _global(objective: Objective, fit: Fit) -> _Optimum:
         vectorized=True,
         updating="deferred",
         popsize=POPULATION_PER_PARAMETER,
-        maxiter=generations,
+        maxiter=(budget - polish - members) // members,
         tol=0.0,
         atol=0.0,
         mutation=(0.5, 1.0),
         recombination=0.9,
         seed=np.random.default_rng(fit.spec.optimizer.seed),
         polish=False,
-        callback=stop,
+        callback=watch,
     )
-    best = _Optimum(
-        np.asarray(found.x, float), float(found.fun), True, "differential evolution: " + found.message
-    )
+    shrunk = bool(np.all(spread < GLOBAL_XTOL))
+    generations = f"{found.nit} generation{'s' * (found.nit != 1)}"
+    if shrunk:
+        message = (
+            f"differential evolution: the population shrank within {GLOBAL_XTOL:g} of the bounds "
+            f"in {generations}"
+        )
+    elif found.success:  # its own criterion: every candidate has the same cost
+        message = f"differential evolution: every candidate had the same cost after {generations}"
+    else:
+        widest = int(np.argmax(spread))
+        message = _budget_spent(
+            objective,
+            f"after {generations} of differential evolution, the population still "
+            f"spanning {spread[widest]:.2g} of the bounds of {fit.keys[widest]}",
+        )
+    ended = (shrunk or found.success) and found.fun < FAILED_COST
+    best = _Optimum(np.asarray(found.x, float), float(found.fun), ended, message)
     if found.fun >= FAILED_COST:
-        return _Optimum(best.x, best.cost, False, "no candidate within the bounds could be run")
-    left = max(budget - objective.evaluations, 2 * p + 2)
-    polished = _local(objective, best.x, lower, upper, min(left, polish))
-    if polished.cost < best.cost:
-        best = _Optimum(polished.x, polished.cost, True, best.message + "; polished by least squares")
+        return best
+    left = budget - (objective.evaluations - began)
+    if left >= 1 + 2 * p:
+        polished = _local(objective, best.x, lower, upper, left)
+        if polished.cost < best.cost:
+            best = replace(
+                best, x=polished.x, cost=polished.cost, message=best.message + "; polished by least squares"
+            )
     return best
 
 
 def _local(
     objective: Objective, start: np.ndarray, lower: np.ndarray, upper: np.ndarray, budget: int
 ) -> _Optimum:
-    """Bounded least squares from ``start``; each Jacobian one batch-core call."""
+    """Bounded least squares from ``start``, each Jacobian one batch-core call, until
+    its tolerances or ``budget`` runs (then its lowest cost so far)."""
     from scipy.optimize import least_squares
 
     cache: dict[bytes, np.ndarray] = {}
@@ -495,20 +656,25 @@ def _local(
             r0 = fun(x)
         return jacobian(objective, x, r0, lower, upper)[0]
 
-    p = len(start)
     try:
-        found = least_squares(
-            fun,
-            np.clip(start, lower, upper),
-            jac=jac,
-            bounds=(lower, upper),
-            x_scale=upper - lower,
-            method="trf",
-            xtol=1e-10,
-            ftol=1e-10,
-            gtol=1e-10,
-            max_nfev=max(budget // (2 * p + 1), 1),
-        )
+        with objective.capped(budget):
+            found = least_squares(
+                fun,
+                np.clip(start, lower, upper),
+                jac=jac,
+                bounds=(lower, upper),
+                x_scale=upper - lower,
+                method="trf",
+                xtol=1e-10,
+                ftol=1e-10,
+                gtol=1e-10,
+                max_nfev=budget,  # the budget stops it: every evaluation is a run at least
+            )
+    except BudgetSpent:
+        cost, x = objective.best
+        if x is None:
+            return _Optimum(start, FAILED_COST, False, _budget_spent(objective, "in least squares"))
+        return _Optimum(x, cost, False, _budget_spent(objective, "in least squares"))
     except ValueError as error:  # a start the runs cannot follow
         return _Optimum(start, FAILED_COST, False, f"least squares failed ({error})")
     cost = float(np.sum(found.fun**2))
@@ -574,15 +740,31 @@ def probe(
 # ---------------------------------------------------------------- uncertainty
 def covariance(J: np.ndarray, chi2: float, points: int, span: np.ndarray) -> np.ndarray:
     """``(JᵀJ)⁻¹·max(χ²/(N − p), 1)``, inverted in the bounds' scale with the smallest
-    eigenvalues held at 10⁻¹⁴ of the largest (a direction the data do not see gets a
-    huge, finite variance and its parameters a correlation of ±1)."""
+    eigenvalues held at 10⁻¹⁴ of the largest (a combination the data do not see gets a
+    huge, finite variance and its parameters a correlation of ±1). A parameter the
+    outputs do not depend on at all (a zero column of ``J``) has an infinite variance
+    and no covariance with the others."""
     p = J.shape[1]
-    scaled = J * span
-    values, vectors = np.linalg.eigh(scaled.T @ scaled)
-    floor = max(values.max(), 1e-300) * 1e-14
-    inverse = (vectors / np.maximum(values, floor)) @ vectors.T
-    variance = max(chi2 / max(points - p, 1), 1.0)
-    return inverse * np.outer(span, span) * variance
+    seen = np.any(J != 0, axis=0)
+    C = np.diag(np.where(seen, 0.0, math.inf))
+    if seen.any():
+        scaled = J[:, seen] * span[seen]
+        values, vectors = np.linalg.eigh(scaled.T @ scaled)
+        inverse = (vectors / np.maximum(values, values.max() * 1e-14)) @ vectors.T
+        variance = max(chi2 / max(points - p, 1), 1.0)
+        with np.errstate(over="ignore"):  # bounds of a huge span: an infinite variance
+            C[np.ix_(seen, seen)] = inverse * np.outer(span[seen], span[seen]) * variance
+    return C
+
+
+def correlation(C: np.ndarray) -> np.ndarray:
+    """The correlation matrix of the covariance ``C``; NaN where a variance is infinite."""
+    std = np.sqrt(np.diag(C))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        R = C / np.outer(std, std)
+    R = np.where(np.isfinite(R), R, np.nan)
+    np.fill_diagonal(R, np.where(np.isfinite(std) & (std > 0), 1.0, np.nan))
+    return R
 
 
 @dataclass(frozen=True)
@@ -621,27 +803,29 @@ def estimates(
     C: np.ndarray,
     J: np.ndarray,
     jumps: np.ndarray,
+    converged: bool,
 ) -> dict[str, Estimate]:
-    """Each parameter's :class:`Estimate`, judged by the rules of the module."""
+    """Each parameter's :class:`Estimate`, judged by the rules of the module (none is
+    identifiable where the fit did not converge)."""
     std = np.sqrt(np.diag(C))
-    correlation = C / np.outer(std, std) if np.all(std > 0) else np.eye(len(keys))
+    correlated = correlation(C)
     found = {}
     for k, key in enumerate(keys):
         low, high = x[k] - Z95 * std[k], x[k] + Z95 * std[k]
         scale = max(abs(x[k]), 0.01 * (upper[k] - lower[k]))
-        reasons = []
+        reasons = [] if converged else ["the fit did not converge"]
+        partners = [
+            f"{other} ({correlated[k, j]:+.4f})"
+            for j, other in enumerate(keys)
+            if j != k and abs(correlated[k, j]) > CORRELATION_LIMIT
+        ]
         if not np.any(J[:, k]):
             reasons.append("the outputs do not depend on it")
-        if std[k] / scale > RELATIVE_STD_LIMIT:
+        elif std[k] / scale > RELATIVE_STD_LIMIT:
             reasons.append(f"relative std {std[k] / scale:.3g} above {RELATIVE_STD_LIMIT:g}")
-        partners = [
-            f"{other} ({correlation[k, j]:+.4f})"
-            for j, other in enumerate(keys)
-            if j != k and abs(correlation[k, j]) > CORRELATION_LIMIT
-        ]
         if partners:
             reasons.append(f"correlated above {CORRELATION_LIMIT:g} with {', '.join(partners)}")
-        if low <= lower[k] and high >= upper[k]:
+        if np.any(J[:, k]) and low <= lower[k] and high >= upper[k]:
             reasons.append("its 95 % interval spans its bounds")
         if jumps[k] > JUMP_LIMIT:
             reasons.append(f"its derivative jumps ({jumps[k]:.2g}): the interval is not reliable")
@@ -658,10 +842,19 @@ def estimates(
     return found
 
 
+def verdict(estimate: Estimate, beyond: float) -> tuple[str, str]:
+    """A threshold's verdict from its parameter's estimate, ``beyond`` the limit by
+    ``beyond`` (negative: within it): ``"fault"`` or ``"healthy"`` where the estimate is
+    identifiable, else ``"inconclusive"``; and why, where it is inconclusive."""
+    if not estimate.identifiable:
+        return "inconclusive", f"not identifiable: {estimate.reason}"
+    return ("fault" if beyond > 0 else "healthy"), ""
+
+
 def diagnosis(fit: Fit, found: Mapping[str, Estimate]) -> dict[str, dict[str, Any]]:
-    """Each threshold's verdict: exceeded (the value beyond the limit) and the
-    probability that the true value is, ``Φ((value − limit)/std)`` (or its mirror for a
-    lower limit)."""
+    """Each threshold's :func:`verdict` (and its ``reason`` where inconclusive),
+    whether the estimate is beyond the limit (``exceeded``) and the probability that
+    the true value is, ``Φ((value − limit)/std)`` (or its mirror for a lower limit)."""
     verdicts = {}
     for key, threshold in fit.spec.thresholds.items():
         if not isinstance(threshold, Threshold):
@@ -673,9 +866,12 @@ def diagnosis(fit: Fit, found: Mapping[str, Estimate]) -> dict[str, dict[str, An
             else threshold.limit - estimate.value
         )
         probability = float(ndtr(beyond / estimate.std)) if estimate.std > 0 else float(beyond > 0)
+        said, reason = verdict(estimate, beyond)
         verdicts[key] = {
             "threshold": threshold.limit,
             "direction": "above" if threshold.above is not None else "below",
+            "verdict": said,
+            **({"reason": reason} if reason else {}),
             "exceeded": bool(beyond > 0),
             "probability": probability,
         }
@@ -688,8 +884,8 @@ class Identification:
     """A finished fit: ``parameters`` (each an :class:`Estimate`), their
     ``covariance`` and ``correlation`` (in the order of the fit file), the cost
     ``χ²`` and ``χ²/N``, the RMS error per output [SI], the run count and wall time, the
-    verdict (``converged``, and ``message`` saying why not), the
-    ``diagnosis``, the identified ``scenario`` and its run ``result``
+    verdict (``converged``, and ``message`` saying why not), why the optimizer stopped
+    (``stopped``), the ``diagnosis``, the identified ``scenario`` and its run ``result``
     (with ``start_result``, the run from where the optimizer started)."""
 
     fit: Fit
@@ -705,6 +901,7 @@ class Identification:
     wall_time: float
     converged: bool
     message: str
+    stopped: str
     diagnosis: dict[str, dict[str, Any]]
     scenario: Scenario
     result: Result
@@ -726,6 +923,7 @@ class Identification:
             "wall_time": self.wall_time,
             "converged": self.converged,
             "message": self.message,
+            "stopped": self.stopped,
             "diagnosis": self.diagnosis,
             "measurement": {"path": self.record.measurement.path, "sha256": self.record.measurement.digest},
             "ehsa_version": __version__,
@@ -733,7 +931,8 @@ class Identification:
         }
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict(), indent=1, allow_nan=False, default=_finite_or_text)
+        """:meth:`to_dict` as JSON, an infinite or undefined number as ``null``."""
+        return json.dumps(_json_numbers(self.to_dict()), indent=1, allow_nan=False, default=str)
 
     def plot(self, path: str | Path | None = None):
         """Measured, start and fitted responses of each output and the fit's residuals
@@ -772,19 +971,21 @@ class Identification:
 
     def write(self, out: str | Path) -> dict[str, Path]:
         """``out/fit.json``, ``out/identified.toml`` (with its signal tables),
-        ``out/fit.png`` and ``out/report.md``, all whole or none."""
+        ``out/fit.png`` and ``out/report.md``, all whole or none, in a folder that
+        belongs to this fit (:func:`identification_folder`)."""
         from .plotting import figure_writer
 
         out = Path(out)
-        toml, signals = self.identified_toml()
-        writes = {
-            out / "fit.json": lambda tmp: tmp.write_text(self.to_json() + "\n", encoding="utf-8"),
-            out / "identified.toml": lambda tmp: tmp.write_text(toml, encoding="utf-8"),
-            **{out / name: _csv_writer(table) for name, table in signals.items()},
-            out / "fit.png": figure_writer(self.plot(), self.result.header()),
-            out / "report.md": lambda tmp: tmp.write_text(self.report(), encoding="utf-8"),
-        }
-        write_all_atomically(writes)
+        with identification_folder(out, self.fit, self.record.measurement):
+            toml, signals = self.identified_toml()
+            writes = {
+                out / "fit.json": lambda tmp: tmp.write_text(self.to_json() + "\n", encoding="utf-8"),
+                out / "identified.toml": lambda tmp: tmp.write_text(toml, encoding="utf-8"),
+                **{out / name: _csv_writer(table) for name, table in signals.items()},
+                out / "fit.png": figure_writer(self.plot(), self.result.header()),
+                out / "report.md": lambda tmp: tmp.write_text(self.report(), encoding="utf-8"),
+            }
+            write_all_atomically(writes)
         return {path.name: path for path in writes}
 
 
@@ -797,8 +998,15 @@ def _csv_writer(table: np.ndarray):
     return write
 
 
-def _finite_or_text(value: Any) -> Any:
-    return str(value)
+def _json_numbers(value: Any) -> Any:
+    """``value`` with every infinite or NaN float as None: JSON has no such numbers."""
+    if isinstance(value, dict):
+        return {key: _json_numbers(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_numbers(item) for item in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def _chi2_meaning(chi2: float) -> str:
@@ -816,6 +1024,14 @@ def _chi2_meaning(chi2: float) -> str:
     return "close to 1: the residuals are as large as the stated noise."
 
 
+def _verdict(fit: Identification) -> str:
+    """Whether the fit converged, and how its optimizer ended, in words."""
+    if fit.converged:
+        return f"**Converged**: {fit.stopped}."
+    ended = "" if fit.stopped in fit.message else f" The optimizer ended: {fit.stopped}."
+    return f"**Not converged**: {fit.message}.{ended}"
+
+
 def _report(fit: Identification) -> str:
     from . import __version__
 
@@ -826,11 +1042,8 @@ def _report(fit: Identification) -> str:
         f"({fit.points} points), method `{fit.fit.spec.optimizer.method}`, {fit.evaluations} runs in "
         f"{fit.wall_time:.1f} s.",
         "",
-        f"**{'Converged' if fit.converged else 'Not converged'}.** χ²/N = {fit.chi2_per_point:.4g}: "
-        + _chi2_meaning(fit.chi2_per_point),
+        _verdict(fit) + f" χ²/N = {fit.chi2_per_point:.4g}: " + _chi2_meaning(fit.chi2_per_point),
     ]
-    if fit.message:
-        lines += ["", fit.message]
     lines += [
         "",
         "| parameter | value | std | 95 % interval | start | bounds | identifiable |",
@@ -849,13 +1062,14 @@ def _report(fit: Identification) -> str:
             "",
             "## Diagnosis",
             "",
-            "| parameter | limit | value | fault | probability |",
+            "| parameter | limit | value | verdict | probability |",
             "|---|---|---|---|---|",
         ]
         for key, d in fit.diagnosis.items():
+            said = f"{d['verdict']}: {d['reason']}" if "reason" in d else d["verdict"]
             lines.append(
                 f"| `{key}` | {d['direction']} {d['threshold']:.6g} | {fit.parameters[key].value:.6g} | "
-                f"{'yes' if d['exceeded'] else 'no'} | {d['probability']:.3f} |"
+                f"{said} | {d['probability']:.3f} |"
             )
     lines += ["", "![fit](fit.png)", ""]
     return "\n".join(lines)
@@ -885,80 +1099,114 @@ def identify(
         scenario and its run.
     """
     began = time.perf_counter()
-    fit = (
-        source
-        if isinstance(source, Fit) and not overrides
-        else load_fit(source.spec.model_dump() if isinstance(source, Fit) else source, overrides)
-    )
+    fit = source if isinstance(source, Fit) and not overrides else load_fit(source, overrides)
     if not isinstance(measurement, Measurement):
         measurement = fit.read(measurement)
     spec = fit.spec
     measurement.require(list(spec.outputs), "comparing the outputs")
     record = on_record(fit.base, measurement, spec.inputs.command, spec.inputs.load)
-    objective = Objective(record, fit.keys, dict(spec.outputs))
+    objective = Objective(record, fit.keys, dict(spec.outputs), spec.optimizer.max_evaluations)
     lower, upper, start = fit.lower, fit.upper, np.clip(fit.start, fit.lower, fit.upper)
+    share = objective.budget - final_runs(len(start))
     if spec.optimizer.method == "global":
-        optimum = _global(objective, fit)
+        optimum = _global(objective, fit, share)
     else:
-        optimum = _local(objective, start, lower, upper, spec.optimizer.max_evaluations)
-    if optimum.cost >= FAILED_COST:
-        raise ScenarioError(
-            f"identify: {optimum.message}; no run could be made near the start or within the bounds"
-        )
-    r0 = objective.residuals(optimum.x[None, :])[0]
-    J, jumps = jacobian(objective, optimum.x, r0, lower, upper)
-    cost = float(np.sum(r0**2))
-    chi2 = cost / objective.points
-    C = covariance(J, cost, objective.points, upper - lower)
-    found = estimates(fit.keys, optimum.x, start, lower, upper, C, J, jumps)
-    std = np.sqrt(np.diag(C))
-    problems = [] if optimum.ended_well else [optimum.message]
-    if chi2 > CHI2_LIMIT:
-        problems.append(
-            f"χ²/N = {chi2:.4g}, far above 1: the model cannot follow the record with these "
-            "parameters, or the minimum is false"
-        )
-    if spec.optimizer.method == "local" and np.any(jumps > JUMP_LIMIT):
-        stalled = probe(objective, optimum.x, cost, np.flatnonzero(jumps > JUMP_LIMIT), lower, upper)
-        if stalled is not None:
-            key, value, lower_cost = fit.keys[stalled[0]], stalled[1], stalled[2]
-            problems.append(
-                f"the Jacobian jumps for {key} (a staircase cost: friction events move by whole "
-                f"steps) and least squares stalled there: {key} = {value:.6g} has χ² = "
-                f"{lower_cost:.6g}, below the {cost:.6g} found; use method = 'global'"
-            )
-    scenario = objective.scenario(optimum.x)
+        optimum = _local(objective, start, lower, upper, share)
+    if not optimum.cost < FAILED_COST:
+        raise ScenarioError(f"identify: no candidate has a finite χ²: {objective.why_unfit()}")
     fitted, started = objective.results(np.array([optimum.x, start]))
+    r0 = objective.weighted(fitted)
+    cost = float(np.sum(r0**2))
+    J, jumps = jacobian(objective, optimum.x, r0, lower, upper)
+    problems = _problems(objective, fit, optimum, cost, jumps)
+    C = covariance(J, cost, objective.points, upper - lower)
+    found = estimates(fit.keys, optimum.x, start, lower, upper, C, J, jumps, not problems)
     residual = {name: record.sampled(fitted, [name])[name] - measurement[name] for name in spec.outputs}
     return Identification(
         fit,
         record,
         found,
         C,
-        C / np.outer(std, std) if np.all(std > 0) else np.eye(len(std)),
+        correlation(C),
         cost,
-        chi2,
+        cost / objective.points,
         objective.points,
         {name: float(np.sqrt(np.mean(e**2))) for name, e in residual.items()},
         objective.evaluations,
         time.perf_counter() - began,
         not problems,
         "; ".join(problems),
+        optimum.message,
         diagnosis(fit, found),
-        scenario,
+        objective.scenario(optimum.x),
         fitted,
         None if isinstance(started, ScenarioError) else started,
     )
 
 
-def check_folder(out: Path, fit: Fit, measurement: Measurement) -> None:
-    """Refuse a folder that holds another identification's results (of another fit
-    file or record), or a fleet's."""
+def _problems(objective: Objective, fit: Fit, optimum: _Optimum, cost: float, jumps: np.ndarray) -> list[str]:
+    """Why the fit at ``optimum`` (its χ² ``cost``, its Jacobian's ``jumps``) is not
+    converged; none where it is."""
+    problems = [] if optimum.ended_well else [optimum.message]
+    chi2 = cost / objective.points
+    if chi2 > CHI2_LIMIT:
+        problems.append(
+            f"χ²/N = {chi2:.4g}, far above 1: the model cannot follow the record with these "
+            "parameters, or the minimum is false"
+        )
+    jumping = np.flatnonzero(jumps > JUMP_LIMIT)
+    if fit.spec.optimizer.method != "local" or not jumping.size:
+        return problems
+    names = ", ".join(fit.keys[k] for k in jumping)
+    needed = 2 * len(PROBE_STEPS) * jumping.size
+    if objective.left < needed:
+        problems.append(
+            f"the Jacobian jumps for {names} (a staircase cost: friction events move by whole steps) "
+            f"and the evaluation budget leaves too few runs ({objective.left} of the {needed} needed) "
+            "to probe the cost along them for a stall; raise optimizer.max_evaluations or use "
+            "method = 'global'"
+        )
+        return problems
+    stalled = probe(objective, optimum.x, cost, jumping, fit.lower, fit.upper)
+    if stalled is not None:
+        key, value, lower_cost = fit.keys[stalled[0]], stalled[1], stalled[2]
+        problems.append(
+            f"the Jacobian jumps for {key} (a staircase cost: friction events move by whole "
+            f"steps) and least squares stalled there: {key} = {value:.6g} has χ² = "
+            f"{lower_cost:.6g}, below the {cost:.6g} found; use method = 'global'"
+        )
+    return problems
+
+
+#: The files :meth:`Identification.write` makes; the first, ``fit.json``, is put in
+#: place last, so that a folder without it holds no finished fit.
+OUTPUT_FILES = ("fit.json", "identified.toml", "command.csv", "load.csv", "fit.png", "report.md")
+
+
+@contextmanager
+def identification_folder(out: str | Path, fit: Fit, measurement: Measurement) -> Iterator[Path]:
+    """Hold the folder ``out`` (its lock, :func:`ehsa._io.locked_folder`) for the
+    identification of ``measurement`` under ``fit``: a second identification gets one
+    clear line. Refuse a folder that holds another identification's results (of
+    another fit file or record), a fleet's, or anything else; clear what a killed write
+    of this kind left there (its temporaries and, without ``fit.json``, the files it
+    had put in place)."""
+    out = Path(out)
+    with locked_folder(out, "identification"):
+        _claim(out, fit, measurement)
+        yield out
+
+
+def _claim(out: Path, fit: Fit, measurement: Measurement) -> None:
     if (out / FLEET_MANIFEST).exists():
         raise ScenarioError(f"out = {str(out)!r}: holds a fleet's results; choose another folder", "out")
+    interrupted = remove_temporaries(out, *OUTPUT_FILES)
     previous = out / "fit.json"
     if not previous.exists():
-        others = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
+        if "fit.json" in interrupted:  # a write killed before its last file: none is a result
+            for name in OUTPUT_FILES:
+                (out / name).unlink(missing_ok=True)
+        others = sorted(p.name for p in out.iterdir() if p.name != LOCK)
         if others:
             raise ScenarioError(
                 f"out = {str(out)!r}: not empty and not an identification's folder (it holds "
@@ -1015,7 +1263,9 @@ class Fleet:
             types.update({key: "float64", f"{key}.std": "float64", f"{key}.identifiable": "bool_"})
         types.update(cost="float64", chi2_per_point="float64", converged="bool_", evaluations="int64")
         for key in self.fit.spec.thresholds:
-            types.update({f"{key}.exceeded": "bool_", f"{key}.probability": "float64"})
+            types.update(
+                {f"{key}.verdict": "string", f"{key}.exceeded": "bool_", f"{key}.probability": "float64"}
+            )
         return types
 
     @cached_property
@@ -1050,7 +1300,13 @@ class Fleet:
             for key, e in found.parameters.items():
                 row.update({key: e.value, f"{key}.std": e.std, f"{key}.identifiable": e.identifiable})
             for key, d in found.diagnosis.items():
-                row.update({f"{key}.exceeded": d["exceeded"], f"{key}.probability": d["probability"]})
+                row.update(
+                    {
+                        f"{key}.verdict": d["verdict"],
+                        f"{key}.exceeded": d["exceeded"],
+                        f"{key}.probability": d["probability"],
+                    }
+                )
             row.update(
                 status="ok" if found.converged else "not converged",
                 message=found.message,
@@ -1113,7 +1369,8 @@ def identify_fleet(
     pathlib.Path
         ``out/identified.parquet``: a row per record (``file``, ``status``,
         ``message``, each parameter's value, std and identifiability, the cost, ``χ²/N``,
-        the verdict and each threshold's verdict and probability).
+        the verdict, and each threshold's verdict, whether the estimate is beyond it and
+        the probability).
     """
     import os
 

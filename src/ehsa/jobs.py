@@ -21,15 +21,14 @@ import os
 import shutil
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
-from ._io import write_atomically, write_text_atomically
+from ._io import LOCK, locked_folder, remove_temporaries, write_atomically, write_text_atomically
 from ._memory import require_memory, size_text
 from .errors import ScenarioError, argument_error
 
@@ -116,7 +115,7 @@ def run_job(
     if scheduler is not None:
         check_scheduler(scheduler)
     out = Path(out)
-    with _locked(out, job.noun):
+    with locked_folder(out, job.noun):
         fresh = _claim(out, job, resume)
         pending = _missing(job.runs, [] if fresh else finished_ranges(out, job))
         _check_sizes(job, out, pending, chunk)
@@ -148,60 +147,6 @@ def check_options(workers: int = 1, chunk: int | None = None, timeout: float = C
 
 
 # ------------------------------------------------------ the folder of a job
-@contextmanager
-def _locked(out: Path, noun: str) -> Iterator[None]:
-    """Hold ``out/.lock`` for the block: a second writer gets a clear error, not a
-    folder of interleaved runs. The lock ends with the process, however it ends."""
-    created = not out.exists()
-    if out.exists() and not out.is_dir():
-        raise OSError(20, "Not a folder", str(out))
-    if str(out) in ("", "."):
-        raise argument_error("out", str(out), f"must name the {noun}'s own folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        handle = open(out / ".lock", "a+")  # noqa: SIM115 (held open while the job writes)
-    except OSError as error:
-        raise OSError(error.errno, error.strerror, str(out)) from None
-    with handle:
-        if not _try_lock(handle):
-            handle.seek(0)
-            holder = handle.read().strip() or "another process"
-            raise ScenarioError(
-                f"out = {str(out)!r}: in use by another ehsa {noun} ({holder}); "
-                "wait for it to end or choose another folder",
-                "out",
-            )
-        handle.seek(0)
-        handle.truncate()
-        handle.write(f"pid {os.getpid()}\n")
-        handle.flush()
-        try:
-            yield
-        except BaseException:
-            if created and [p.name for p in out.iterdir()] == [".lock"]:  # refused before any work
-                (out / ".lock").unlink()
-                out.rmdir()
-            raise
-
-
-def _try_lock(handle) -> bool:
-    try:
-        import fcntl
-    except ImportError:  # Windows
-        import msvcrt
-
-        try:
-            msvcrt.locking(handle.fileno(), msvcrt.LK_NBLCK, 1)
-            return True
-        except OSError:
-            return False
-    try:
-        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        return True
-    except OSError:
-        return False
-
-
 def _manifest(job: "Job") -> dict[str, Any]:
     from . import __version__
 
@@ -211,7 +156,11 @@ def _manifest(job: "Job") -> dict[str, Any]:
 def _claim(out: Path, job: "Job", resume: bool) -> bool:
     """Whether ``out`` is free for this job (True), or is this job's to resume
     (False); refuse another job's results, a folder of something else, or this job
-    again without ``resume``."""
+    again without ``resume``. The temporaries of a killed job's files (its manifest,
+    tables and parts) are removed first: the lock is ours, no write is under way."""
+    remove_temporaries(out, job.manifest_name, job.table_name, "traces.parquet")
+    for kind in ("parts", "trace-parts"):
+        remove_temporaries(out / kind, "part-*.arrow")
     noun = job.noun
     manifest = out / job.manifest_name
     mine = _manifest(job)
@@ -233,11 +182,8 @@ def _claim(out: Path, job: "Job", resume: bool) -> bool:
             raise ScenarioError(
                 f"out = {str(out)!r}: holds this {noun} already; resume it or choose another folder", "out"
             )
-        for folder in (out / "parts", out / "trace-parts"):  # a kill may leave a part being written
-            for unfinished in folder.glob(".part-*.tmp"):
-                unfinished.unlink()
         return False
-    others = [p.name for p in out.iterdir() if p.name != ".lock"]
+    others = [p.name for p in out.iterdir() if p.name != LOCK]
     if others:
         raise ScenarioError(
             f"out = {str(out)!r}: not empty and not a {noun}'s folder (it holds "
