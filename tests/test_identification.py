@@ -47,6 +47,8 @@ def test_global_recovers_the_truth_from_the_bounds(clean):
         assert found.parameters[key].value == pytest.approx(value, rel=1e-4), key
         assert found.parameters[key].identifiable, found.parameters[key].reason
     assert found.converged and found.message == ""
+    assert found.stopped.startswith("differential evolution: the population shrank within 1e-06")
+    assert found.evaluations <= 20000
     assert found.chi2_per_point < 1e-6
 
 
