@@ -61,6 +61,13 @@ def test_a_fleet_fills_one_row_per_record_and_isolates_the_faults(fleet_files, t
     for name, truth in FAULTS.items():
         for key in ("degradation.torque_motor_loss", "degradation.friction_growth"):
             assert found[name][f"{key}.exceeded"] == (key in truth), (name, key)
+            said = (
+                ("fault" if key in truth else "healthy")
+                if found[name][f"{key}.identifiable"]
+                else "inconclusive"
+            )
+            assert found[name][f"{key}.verdict"] == said, (name, key)  # a verdict only where identifiable
+            assert key not in truth or said == "fault", (name, key)  # every fault found
             assert found[name][key] == pytest.approx(
                 truth.get(key, 0.0), abs=4 * found[name][f"{key}.std"] + 1e-9
             )
@@ -106,6 +113,7 @@ def test_ehsa_identify_writes_the_fit_and_refuses_another_into_its_folder(fleet_
     assert "degradation.torque_motor_loss: FAULT" in done.stdout
     assert "degradation.friction_growth: healthy" in done.stdout
     assert {p.name for p in out.iterdir()} == {
+        ".lock",  # held while it fits and writes
         "fit.json",
         "identified.toml",
         "command.csv",
