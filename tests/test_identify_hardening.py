@@ -192,7 +192,7 @@ def test_a_parameter_the_outputs_ignore_is_written_as_valid_json(tmp_path):
     found.write(tmp_path / "out")
     written = strict_json((tmp_path / "out" / "fit.json").read_text())
     entry = written["parameters"]["controller.speed_gain"]
-    assert entry["std"] is None and entry["ci95"] == [None, None] and entry["value"] == 0.02
+    assert entry["std"] is None and entry["ci95"] is None and entry["value"] == 0.02
     assert entry["identifiable"] is False and written["covariance"] == [[None]]
 
 

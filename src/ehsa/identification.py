@@ -782,10 +782,11 @@ class Estimate:
     reason: str = ""
 
     def to_dict(self) -> dict[str, Any]:
+        """The estimate by name; no interval (None) where the std is infinite."""
         return {
             "value": self.value,
             "std": self.std,
-            "ci95": list(self.ci95),
+            "ci95": list(self.ci95) if all(map(math.isfinite, self.ci95)) else None,
             "start": self.start,
             "min": self.min,
             "max": self.max,

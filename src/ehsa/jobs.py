@@ -5,7 +5,8 @@ A job numbers its runs ``0 … runs − 1`` and makes the rows (and, optionally,
 traces) of a chunk of consecutive runs. Each finished chunk is written as an Arrow IPC
 part file under ``DIR/parts/`` (and ``DIR/trace-parts/``), whole or not at all, and the
 parts are compacted into the job's Parquet table at the end, a part at a time; an
-interrupted job keeps every finished chunk and ``resume`` runs only the missing ones.
+interrupted job keeps every finished chunk and ``resume`` runs only the missing ones
+(the temporaries a killed job leaves are removed by the next run into its folder).
 The folder belongs to its job: ``DIR/<manifest>`` records the resolved job and ehsa's
 version, a resume with anything else is refused, and while a job writes, ``DIR/.lock``
 keeps any other out. Chunks run in this process (the batch core's threads), in local

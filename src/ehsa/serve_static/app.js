@@ -451,7 +451,9 @@ function drawFit(answer) {
     el("h2", { text: `identification: ${fit.converged ? "converged" : "not converged"}` }),
     el("table", {}, el("tr", {}, ...["parameter", "value", "std", "95 % interval", "identifiable"].map((h) => el("th", { text: h }))), ...rows));
   for (const [key, d] of Object.entries(fit.diagnosis || {})) {
-    out.append(el("p", { text: `${key}: ${d.exceeded ? "FAULT" : "healthy"} (${d.direction} ${d.threshold}: probability ${d.probability.toFixed(3)})` }));
+    const limit = `${d.direction} ${d.threshold}`;   // a verdict only on an identifiable estimate
+    out.append(el("p", { text: d.verdict === "inconclusive" ? `${key}: inconclusive (${limit}: ${d.reason})`
+      : `${key}: ${d.verdict === "fault" ? "FAULT" : d.verdict} (${limit}: probability ${d.probability.toFixed(3)})` }));
   }
   if (answer.figure) out.append(el("img", { class: "figure", alt: "the fit", src: `/api/image?path=${encodeURIComponent(answer.figure)}` }));
 }
