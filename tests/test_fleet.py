@@ -89,6 +89,25 @@ def test_a_record_that_cannot_be_fitted_is_a_row_with_its_reason(fleet_files, tm
     assert "must increase strictly" in found[1]["message"] and found[1]["degradation.friction_growth"] is None
 
 
+def test_a_record_that_fails_unforeseen_is_a_row_and_the_fleet_goes_on(fleet_files, tmp_path, monkeypatch):
+    """Any failure of one record, not only a refusal, is its row: the fleet completes
+    (and so can be resumed) instead of aborting on that record every time."""
+    from ehsa import identification
+
+    fitted = identification.identify
+
+    def failing(fit, measurement):
+        if Path(measurement).name == "magnet.csv":
+            raise RuntimeError("the solver lost its way")
+        return fitted(fit, measurement=measurement)
+
+    monkeypatch.setattr(identification, "identify", failing)
+    plan = ehsa.fleet(fleet_files / "fit.toml", [fleet_files / "healthy.csv", fleet_files / "magnet.csv"])
+    found = rows(ehsa.identify_fleet(plan, tmp_path / "out", workers=1))
+    assert [r["status"] for r in found] == ["ok", "failed"]
+    assert "RuntimeError: the solver lost its way" in found[1]["message"]
+
+
 def test_a_dask_cluster_gives_the_local_table(fleet_files, tmp_path):
     """A real scheduler and a worker process on 127.0.0.1, started here."""
     from distributed import LocalCluster

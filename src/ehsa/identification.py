@@ -1298,6 +1298,12 @@ class Fleet:
                 row.update(status="invalid", message=str(error))
                 rows.append(row)
                 continue
+            except Exception as error:  # one record's unforeseen failure must not stop the fleet
+                from .simulation import run_failure
+
+                row.update(status="failed", message=str(run_failure(error)))
+                rows.append(row)
+                continue
             for key, e in found.parameters.items():
                 row.update({key: e.value, f"{key}.std": e.std, f"{key}.identifiable": e.identifiable})
             for key, d in found.diagnosis.items():
