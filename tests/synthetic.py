@@ -24,10 +24,24 @@ def profile(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return command, np.where(t >= 0.105, 5e3, 0.0)
 
 
+#: The profile's jumps, each made one rounding step long in its table: a true step,
+#: whose value at its time is the new one and just before it the old one.
+EDGES = (0.002, 0.04, 0.105)
+
+
+def profile_table() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The profile as tables (times, command, load): at the record's times and one
+    rounding step before each jump."""
+    times = np.sort(np.r_[TIMES, np.nextafter(np.array(EDGES), -np.inf)])
+    return (times, *profile(times))
+
+
 def driven(overrides: dict | None = None, preset: str = "pcomg2") -> ehsa.Scenario:
-    """The preset driven by the profile, as a tabulated command and load."""
-    command, load = profile(TIMES)
-    times = TIMES.tolist()
+    """The preset driven by the profile, as a tabulated command and load with true
+    steps (a record of it holds the sampled steps, and a model driven by the record
+    holds them at their jumps, the fit files' default)."""
+    times, command, load = profile_table()
+    times = times.tolist()
     return ehsa.load_scenario(
         preset,
         {

@@ -265,7 +265,8 @@ def test_the_model_replayed_on_its_own_record_has_no_error(own_record):
 
 def test_a_non_uniform_record_is_compared_at_its_own_times():
     """A record sampled at 0.1 and 0.2 ms by turns: the model, driven by the command as
-    sampled, is read at the record's own times."""
+    sampled and interpolated linearly (as the truth was), is read at the record's own
+    times."""
     keep = np.flatnonzero(np.arange(synthetic.TIMES.size) % 3 != 1)
     times = synthetic.TIMES[keep]
     command, load = synthetic.profile(times)
@@ -282,7 +283,7 @@ def test_a_non_uniform_record_is_compared_at_its_own_times():
     channels = {name: truth.channels[name][keep] for name in ("com", "fr", "xj", "p12")}
     sparse = ehsa.Measurement("sparse", truth.t[keep], channels, {name: name for name in channels})
     assert set(np.round(np.diff(sparse.t), 9)) == {1e-4, 2e-4}
-    done = ehsa.replay(synthetic.driven(), sparse)
+    done = ehsa.replay(synthetic.driven(), sparse, hold="linear")
     assert done.max_error == {"xj": 0.0, "p12": 0.0}
 
 

@@ -560,6 +560,16 @@ def replay(
         str | None, typer.Option(help="the measured channel that is the load (default: fr, if recorded)")
     ] = None,
     drop_nan: Annotated[bool, typer.Option(help="drop the rows where a channel is NaN or infinite")] = False,
+    hold: Annotated[
+        str,
+        typer.Option(
+            help="how the inputs go between samples: steps (held at their jumps, linear elsewhere), "
+            "previous (held: a digital command) or linear"
+        ),
+    ] = "steps",
+    delay: Annotated[
+        float, typer.Option(help="the inputs reach the model this long after measured [s]")
+    ] = 0.0,
 ) -> None:
     """Drive a scenario with a measured record: the error of each channel, the rest
     times and final errors side by side, a figure and the tables (OUT/replay.png,
@@ -572,7 +582,7 @@ def replay(
     resolved = load_scenario(scenario, _overrides(set_))
     record = read_measurement(measurement, _columns(column), drop_nan)
     check_writable_folder(out)
-    done = run_replay(resolved, record, command=command, load=load)
+    done = run_replay(resolved, record, command=command, load=load, hold=hold, delay=delay)
     header, rows = done.table()
     _print_table(header, [[name, unit, _g(float(rms)), _g(float(top))] for name, unit, rms, top in rows])
     segments = [

@@ -128,10 +128,29 @@ class Threshold(Table):
 
 
 class Inputs(Table):
-    """The measured channels that drive the model."""
+    """The measured channels that drive the model, how each is held between its
+    samples (:data:`ehsa.records.HOLDS`: one for all, or a table by channel) and the
+    delay [s] after which the model sees them (a parameter ``inputs.delay`` fits it)."""
 
     command: str = "com"
     load: str | None = None
+    hold: str | dict[str, str] = "steps"
+    delay: float = 0.0
+
+    @model_validator(mode="after")
+    def _known_hold(self):
+        from .records import HOLDS
+
+        given = self.hold.items() if isinstance(self.hold, dict) else [(None, self.hold)]
+        for channel, hold in given:
+            if hold not in HOLDS:
+                where = "inputs.hold" if channel is None else f"inputs.hold.{channel}"
+                raise ValueError(f"{where} = {hold!r}: allowed: {', '.join(map(repr, HOLDS))}")
+        return self
+
+
+#: The fitted parameter that delays the measured inputs (not a scenario key).
+DELAY_KEY = "inputs.delay"
 
 
 class Optimizer(Table):
@@ -173,6 +192,11 @@ class FitFile(Table):
         for role, name in zip(("inputs.command", "inputs.load"), inputs):
             if name not in CHANNELS or name == "t":
                 raise ValueError(f"{role} = {name!r}: not a channel (allowed: {', '.join(CHANNELS)})")
+        for name in self.inputs.hold if isinstance(self.inputs.hold, dict) else ():
+            if name not in inputs:
+                raise ValueError(
+                    f"inputs.hold.{name}: not an input channel (the inputs: {', '.join(inputs)})"
+                )
         for name, sigma in self.outputs.items():
             if name not in CHANNELS or name == "t":
                 raise ValueError(f"outputs.{name}: not a channel (allowed: {', '.join(CHANNELS)})")
@@ -250,7 +274,7 @@ class Fit:
         """Each parameter's ``start``, or its value in the scenario."""
         return np.array(
             [
-                b.start if b.start is not None else _value_of(self.base, key)
+                b.start if b.start is not None else self._value_of(key)
                 for key, b in self.spec.parameters.items()
             ]
         )
@@ -274,8 +298,10 @@ class Fit:
 
         base = self.base
         for key in self.keys:
+            if key == DELAY_KEY:
+                continue
             check_key(base, key, f"parameters.{key}")
-            value = _value_of(base, key)
+            value = self._value_of(key)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ScenarioError(
                     f"parameters.{key}: not a number in the scenario ({value!r}); it cannot be fitted"
@@ -332,10 +358,13 @@ class Fit:
         """The fit file resolved: its keys with their defaults."""
         return self.spec.model_dump(exclude_none=True)
 
-
-def _value_of(scenario: Scenario, key: str) -> Any:
-    table, _, name = key.partition(".")
-    return getattr(getattr(scenario, table), name)
+    def _value_of(self, key: str) -> Any:
+        """A parameter's value before the fit: the scenario's (the inputs' delay: the
+        fit file's)."""
+        if key == DELAY_KEY:
+            return self.spec.inputs.delay
+        table, _, name = key.partition(".")
+        return getattr(getattr(self.base, table), name)
 
 
 def load_fit(
@@ -478,8 +507,13 @@ class Objective:
             self.limit = saved
 
     def scenario(self, x: Sequence[float]) -> Scenario:
-        """The model with the parameter values ``x``."""
-        return self.record.scenario.updated(dict(zip(self.keys, map(float, x))))
+        """The model with the parameter values ``x`` (the inputs' delay moves the
+        measured inputs' tables)."""
+        values = dict(zip(self.keys, map(float, x)))
+        delay = values.pop(DELAY_KEY, None)
+        return self.record.scenario.updated(
+            values if delay is None else {**values, **self.record.input_overrides(delay)}
+        )
 
     def results(self, X: np.ndarray) -> list:
         """A run per row of ``X`` (a ``ScenarioError`` where it cannot be made), or
@@ -1105,7 +1139,8 @@ def identify(
         measurement = fit.read(measurement)
     spec = fit.spec
     measurement.require(list(spec.outputs), "comparing the outputs")
-    record = on_record(fit.base, measurement, spec.inputs.command, spec.inputs.load)
+    inputs = spec.inputs
+    record = on_record(fit.base, measurement, inputs.command, inputs.load, inputs.hold, inputs.delay)
     objective = Objective(record, fit.keys, dict(spec.outputs), spec.optimizer.max_evaluations)
     lower, upper, start = fit.lower, fit.upper, np.clip(fit.start, fit.lower, fit.upper)
     share = objective.budget - final_runs(len(start))

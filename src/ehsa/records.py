@@ -4,8 +4,10 @@ outputs compared with the measured channels at the measured times.
 The record's first sample is the model's ``t = 0``; the model runs on its own grid
 ``t[i] = i·dt`` to the last sample, with the scenario's ``solver.method`` (the
 reference stepping or the trapezoidal one; the event-located solution would restart
-at every sample, and is refused), the measured command and load linearly interpolated
-between samples (table signals). It keeps its traces every ``k·dt``, the largest
+at every sample, and is refused), the measured command and load as table signals,
+each held between its samples as the record says (:data:`HOLDS`: by default held at
+its jumps, a step command's edges where they were, and linear elsewhere) and delayed
+as it says. It keeps its traces every ``k·dt``, the largest
 multiple of its step no longer than the record's typical interval (the shortest but
 for :data:`GLITCH_SHARE` of them, so that a glitch, two samples a microsecond apart,
 does not make it keep every step): where the sampling is uniform and a whole number of
@@ -13,8 +15,9 @@ steps, every measured time but a glitch's is a kept row, and otherwise the trace
 interpolated linearly to the measured times.
 """
 
+import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +47,16 @@ MIN_HOLD_SAMPLES = 10
 #: every kink of its signals: a record's every sample).
 RECORD_METHODS = ("fixed-step", "trapezoidal")
 
+#: How a measured input goes between its samples: ``linear`` interpolation;
+#: ``previous``, held until the next sample (a zero-order hold: a digital command);
+#: ``steps``, held where it jumps (:func:`jumps`) and linear elsewhere (a step command's
+#: edges where they were, its ramps as they were).
+HOLDS = ("linear", "previous", "steps")
+
+#: A jump of an input stands out of its sample-to-sample changes by this many times
+#: the σ of their noise.
+JUMP_SIGMAS = 8.0
+
 
 @dataclass(frozen=True, eq=False)
 class Record:
@@ -55,10 +68,22 @@ class Record:
     measurement: Measurement
     command: str
     load: str | None
+    hold: Mapping[str, str]
+    delay: float = 0.0
 
     @property
     def times(self) -> np.ndarray:
         return self.measurement.t - self.measurement.t[0]
+
+    def input_overrides(self, delay: float) -> dict[str, Any]:
+        """The table signals of the measured inputs, each held between its samples as
+        :attr:`hold` says, reaching the model ``delay`` [s] after they were measured."""
+        overrides: dict[str, Any] = {}
+        for table, name in (("command", self.command), ("load", self.load)):
+            if name is not None:
+                times, values = held_table(self.times, self.measurement[name], self.hold[name])
+                overrides.update(_table_signal(table, (times + delay).tolist(), values))
+        return overrides
 
     @property
     def inputs(self) -> tuple[str, ...]:
@@ -78,12 +103,22 @@ class Record:
 
 
 def on_record(
-    scenario: Scenario, measurement: Measurement, command: str = "com", load: str | None = None
+    scenario: Scenario,
+    measurement: Measurement,
+    command: str = "com",
+    load: str | None = None,
+    hold: str | Mapping[str, str] = "steps",
+    delay: float = 0.0,
 ) -> Record:
     """``scenario`` driven by ``measurement``'s channel ``command`` [m] (and ``load`` [N],
     when given), over its span, with its solver method, traces kept no coarser than
-    its typical sampling interval."""
+    its typical sampling interval; each input held between its samples as ``hold`` says
+    (one of :data:`HOLDS`, or one per channel) and reaching the model ``delay`` [s]
+    after it was measured."""
     measurement.require([command] + ([load] if load else []), "driving the model")
+    holds = input_holds(hold, [command] + ([load] if load else []))
+    if not (isinstance(delay, (int, float)) and not isinstance(delay, bool) and math.isfinite(delay)):
+        raise ScenarioError(f"inputs.delay = {delay!r}: must be a finite number of seconds")
     if not isinstance(scenario, Scenario):
         raise ScenarioError(f"scenario: a {scenario.kind!r} scenario; a record drives the servomechanism")
     method = scenario.solver.method
@@ -102,15 +137,54 @@ def on_record(
         )
     typical = float(np.quantile(np.diff(measurement.t), GLITCH_SHARE, method="lower"))
     every = max(int(np.floor(typical / dt * (1 + 1e-9))), 1)
-    times = (measurement.t - measurement.t[0]).tolist()
-    overrides: dict[str, Any] = {
-        "solver.duration": duration,
-        "solver.output_dt": every * dt,
-        **_table_signal("command", times, measurement[command]),
-    }
-    if load is not None:
-        overrides.update(_table_signal("load", times, measurement[load]))
-    return Record(scenario.updated(overrides), measurement, command, load)
+    record = Record(scenario, measurement, command, load, holds, float(delay))
+    overrides = {"solver.duration": duration, "solver.output_dt": every * dt, **record.input_overrides(delay)}
+    return replace(record, scenario=scenario.updated(overrides))
+
+
+def input_holds(hold: str | Mapping[str, str], channels: list[str]) -> dict[str, str]:
+    """Each input channel's hold from one for all or one per channel (``steps`` for a
+    channel not named), refusing what is not one of :data:`HOLDS`."""
+    given = dict(hold) if isinstance(hold, Mapping) else dict.fromkeys(channels, hold)
+    for name in given:
+        if name not in channels:
+            raise ScenarioError(
+                f"inputs.hold.{name}: not an input channel (the inputs: {', '.join(channels)})"
+            )
+    holds = {name: given.get(name, "steps") for name in channels}
+    for name, value in holds.items():
+        if value not in HOLDS:
+            where = f"inputs.hold.{name}" if isinstance(hold, Mapping) else "inputs.hold"
+            raise ScenarioError(f"{where} = {value!r}: allowed: {', '.join(map(repr, HOLDS))}")
+    return holds
+
+
+def jumps(values: np.ndarray) -> np.ndarray:
+    """Which intervals of a sampled input hold a jump (``jumps[k]``: from sample ``k`` to
+    ``k + 1``): a change larger than twice its neighbours' and than :data:`JUMP_SIGMAS`
+    times the σ of the changes' noise (``√2·σ`` of the input's, :func:`noise_level`) or
+    the rounding of the values. A ramp changes as its neighbours do and is no jump; a
+    jump that the sampling caught half-way spreads over two intervals and is left linear
+    through its middle sample."""
+    change = np.abs(np.diff(values))
+    floor = max(
+        JUMP_SIGMAS * np.sqrt(2.0) * noise_level(values), 64 * np.finfo(float).eps * np.max(np.abs(values))
+    )
+    neighbours = np.maximum(np.r_[0.0, change[:-1]], np.r_[change[1:], 0.0])
+    return change > np.maximum(2.0 * neighbours, floor)
+
+
+def held_table(times: np.ndarray, values: np.ndarray, hold: str) -> tuple[np.ndarray, np.ndarray]:
+    """A sampled input as the table signal the model interpolates linearly: each held
+    interval (all of them for ``previous``, the :func:`jumps` for ``steps``, none for
+    ``linear``) keeps its first sample's value up to one rounding step before the next
+    sample, where it jumps."""
+    held = {"linear": np.zeros(values.size - 1, bool), "previous": np.ones(values.size - 1, bool)}.get(hold)
+    held = jumps(values) if held is None else held
+    before = np.nextafter(times[1:], -np.inf)
+    held &= before > times[:-1]
+    k = np.flatnonzero(held)
+    return np.insert(times, k + 1, before[k]), np.insert(values, k + 1, values[k])
 
 
 def _table_signal(table: str, times: list, values: np.ndarray) -> dict[str, Any]:
@@ -193,6 +267,8 @@ def replay(
     overrides: Mapping[str, Any] | None = None,
     command: str = "com",
     load: str | None = None,
+    hold: str | Mapping[str, str] = "steps",
+    delay: float = 0.0,
 ) -> Replay:
     """Drive ``scenario`` with a measured record and compare it with what was measured.
 
@@ -209,6 +285,12 @@ def replay(
     load : str, optional
         The measured channel that is the external load ``FR`` [N]; by default ``fr``
         when the record has it, else the scenario's load.
+    hold : str or mapping, optional
+        How the inputs go between their samples (:data:`HOLDS`; one for all, or one
+        per channel): ``steps`` (default) holds them where they jump and interpolates
+        them linearly elsewhere.
+    delay : float, optional
+        The inputs reach the model this long [s] after they were measured.
 
     Returns
     -------
@@ -227,7 +309,7 @@ def replay(
         measurement = read_measurement(measurement)
     if load is None and "fr" in measurement and command != "fr":
         load = "fr"
-    record = on_record(scenario, measurement, command, load)
+    record = on_record(scenario, measurement, command, load, hold, delay)
     compared = record.comparable()
     if not compared:
         raise ScenarioError(
