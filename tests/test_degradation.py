@@ -94,6 +94,103 @@ def test_contamination_lowers_the_flow(run):
     assert np.max(dirty.dxj) / np.max(healthy.dxj) == pytest.approx(0.75, rel=0.01)
 
 
+def test_the_wear_modes_act_on_their_own_parameters():
+    s = ehsa.load_scenario(
+        "pcomg2",
+        {
+            "degradation.static_friction_growth": 0.25,
+            "degradation.dynamic_friction_growth": 0.1,
+            "degradation.friction_growth": 0.2,
+            "degradation.viscous_growth": 0.3,
+            "degradation.piston_leakage": 2e-12,
+            "degradation.spool_slowdown": 0.5,
+            "degradation.dead_band": 2e-4,
+        },
+    )
+    e = s.effective()
+    assert (e.friction.static_force, e.friction.dynamic_force) == pytest.approx(
+        (2000 * 1.2 * 1.25, 1400 * 1.2 * 1.1)
+    )
+    assert e.actuator.viscous_coefficient == pytest.approx(1300.0)
+    assert e.actuator.leakage_coefficient == pytest.approx(2e-12)
+    assert e.servovalve.time_constant == pytest.approx(2.5e-3 * 1.5)
+    assert e.servovalve.threshold == pytest.approx(2e-4)
+    second = ehsa.load_scenario(
+        "pcomg2", {"servovalve.dynamics": "second-order", "degradation.spool_slowdown": 0.5}
+    )
+    assert second.effective().servovalve.natural_frequency == pytest.approx(
+        second.servovalve.natural_frequency / 1.5
+    )
+
+
+def test_a_static_friction_growth_alone_delays_the_breakaway_under_a_ramp(run):
+    """A jack at rest under a slowly rising load breaks away when the load passes FSJ
+    (the position loop's pull aside): 25 % more static friction, a later breakaway;
+    the dynamic force, which sets the sliding, is left as it was."""
+    ramp = {"load.kind": "ramp", "load.initial": 0.0, "load.amplitude": 6000.0, "load.time": 0.0,
+            "load.duration": 0.05, "solver.duration": 0.05, "solver.output_dt": 1e-5}  # fmt: skip
+
+    def breakaway(result):
+        return result.t[np.flatnonzero(result.dxj != 0.0)[0]]
+
+    healthy = run("pcarg2", ramp)
+    stuck = run("pcarg2", {**ramp, "degradation.static_friction_growth": 0.25})
+    assert breakaway(stuck) > breakaway(healthy) * 1.1
+    assert stuck.scenario.effective().friction.dynamic_force == healthy.scenario.friction.dynamic_force
+
+
+def test_a_grown_viscous_coefficient_slows_the_saturated_jack(run):
+    """At full opening the jack runs at the speed where the valve's flow meets its
+    piston's: more viscous friction, a little slower (the valve's stiff damping)."""
+    big = {
+        "command.amplitude": 0.01,
+        "controller.current_limit": 0.1,
+        "friction.model": "none",
+        "solver.duration": 0.05,
+    }
+    healthy = run("pcomg2", big)
+    sticky = run("pcomg2", {**big, "degradation.viscous_growth": 2.0})
+    c_valve = 7e6  # AJ²·GP/GQ [N·s/m]
+    v_free = np.max(healthy.dxj)
+    # v = GQ·XS/AJ·c_v/(c_v + CJ): the damping ratio sets the speed
+    assert np.max(sticky.dxj) / v_free == pytest.approx((c_valve + 1000.0) / (c_valve + 3000.0), rel=1e-3)
+
+
+def test_cross_piston_leakage_needs_a_valve_opening_to_hold_a_load(run):
+    """Under a load the leakage flow CL·P12 must be fed: the spool stays open by
+    CL·P12/GQ, so the frictionless rest error grows by CL·P12·KFS/(GQ·GM·GAP)."""
+    leak = 1e-12
+    healthy = run("pcarg2", FRICTIONLESS_LOAD)
+    worn = run("pcarg2", {**FRICTIONLESS_LOAD, "degradation.piston_leakage": leak})
+    p12 = 8000 / 1e-3
+    extra = leak * p12 * 1000 / (0.2 * 50 * 15)
+    assert worn.metrics["final_error"] - healthy.metrics["final_error"] == pytest.approx(extra, rel=2e-3)
+
+
+@pytest.mark.parametrize("slowdown", [0.0, 1.0])
+def test_a_slowed_spool_rings_as_its_loop_says(run, slowdown):
+    """Frictionless and unsaturated, XJ/Com = ω²/(s² + s/TS + ω²) with ω² = GQ·GM·GAP/(AJ·KFS·TS):
+    doubling TS drops the damping ratio from 0.816 to 0.577, and the step's overshoot is
+    exp(−πζ/√(1 − ζ²)), from 1.2 % to 10.8 %."""
+    ts = 2.5e-3 * (1 + slowdown)
+    omega = math.sqrt(0.2 * 50 * 15 / (1e-3 * 1000 * ts))
+    zeta = 1 / (2 * ts * omega)
+    r = run("pcomg2", {"friction.model": "none", "degradation.spool_slowdown": slowdown})
+    expected = math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
+    assert r.metrics["overshoot"] == pytest.approx(expected, rel=0.03)
+
+
+def test_a_dead_band_leaves_the_jack_short_of_the_command(run):
+    """Below the dead band the torque motor gives nothing: without friction the jack
+    comes to rest inside the band of errors where the current GAP·Err falls into it,
+    short of the command (it coasts a little in, as the spool closes)."""
+    band = 3e-4
+    edge = band / 15.0  # threshold/GAP [m]
+    healthy = run("pcomg2", {"friction.model": "none", "solver.duration": 0.1})
+    r = run("pcomg2", {"friction.model": "none", "degradation.dead_band": band, "solver.duration": 0.1})
+    assert 0.5 * edge < r.metrics["final_error"] <= edge and abs(healthy.metrics["final_error"]) < 1e-3 * edge
+
+
 def test_degradations_are_sweepable(tmp_path):
     import pyarrow.parquet as pq
 
@@ -193,6 +290,19 @@ def test_backlash_is_sweepable_and_refused_by_the_event_solver(tmp_path):
             r"degradation\.spool_leakage = -1e-13: Input should be greater than or equal to 0",
         ),
         ({"degradation.rust": 0.1}, r"degradation\.rust: unknown key \(allowed: friction_growth"),
+        (
+            {"degradation.dynamic_friction_growth": 0.5},
+            r"^degradation\.dynamic_friction_growth = 0\.5: the grown FDJ = 2100 N passes the grown FSJ = "
+            r"2000 N \(degradation\.static_friction_growth = 0\.0\); the dynamic force cannot exceed",
+        ),
+        (
+            {"degradation.spool_slowdown": 0.2, "servovalve.dynamics": "instantaneous"},
+            r"^degradation\.spool_slowdown = 0\.2: the instantaneous spool has no time constant to slow",
+        ),
+        (
+            {"degradation.dead_band": 1e-4, "solver.method": "trapezoidal"},
+            r"^degradation\.dead_band = 0\.0001: solver\.method = 'trapezoidal' needs it 0",
+        ),
     ],
 )
 def test_degradation_errors(overrides, message):

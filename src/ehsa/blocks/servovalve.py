@@ -31,6 +31,16 @@ class SpoolDynamics(Block):
             return 2 / w / (math.hypot(1, z) + z), "2·(√(1 + ζS²) − ζS)/ωS"  # without cancellation
         return None
 
+    def slowed(self, servovalve: Any, growth: float) -> dict[str, float]:
+        """The ``servovalve`` keys a spool slowed by ``growth`` (a fraction) changes:
+        ``TS × (1 + growth)`` (first order), ``ωS/(1 + growth)`` (second order); an
+        instantaneous spool has no time to grow."""
+        if self.order == 1:
+            return {"servovalve.time_constant": servovalve.time_constant * (1 + growth)}
+        if self.order == 2:
+            return {"servovalve.natural_frequency": servovalve.natural_frequency / (1 + growth)}
+        return {}
+
     def spool(self, servovalve: Any, target: Expression, derivatives: dict[str, Expression]) -> Expression:
         """``XS`` of the linearised model for the target ``XS∞`` (an expression), adding
         the spool's states' derivatives to ``derivatives``."""

@@ -261,26 +261,59 @@ class Scenario(_Scenario):
 
     def effective(self) -> "Scenario":
         """The scenario with its degradations folded into the parameters they act on
-        (and the degradation table back at 0): ``FSJ, FDJ × (1 + growth)``,
-        ``GM × (1 − loss)``, the supply ``PS × (1 − drop)``, the transducer's play ``BL +
-        backlash``, and what the flow loss, the
-        supply drop and the spool–sleeve leakage do to the valve, which its
-        characteristic says (:meth:`~ehsa.blocks.Characteristic.degraded`)."""
+        (and the degradation table back at 0): ``FSJ × (1 + growth)(1 + static
+        growth)``, ``FDJ × (1 + growth)(1 + dynamic growth)``, ``CJ × (1 + viscous
+        growth)``, ``CL`` + the piston leakage, ``GM × (1 − loss)``, the supply ``PS × (1
+        − drop)``, the torque motor's threshold + the dead band, the transducer's play
+        ``BL`` + backlash, the spool slowed as its dynamics say
+        (:meth:`~ehsa.blocks.SpoolDynamics.slowed`), and what the flow loss, the supply
+        drop and the spool–sleeve leakage do to the valve, which its characteristic says
+        (:meth:`~ehsa.blocks.Characteristic.degraded`)."""
         d = self.degradation
         if not any(d.model_dump().values()):
             return self
-        v, f = self.servovalve, self.friction
+        v, a = self.servovalve, self.actuator
+        static, dynamic = self._grown_friction()
         return self.updated(
             {
-                "friction.static_force": f.static_force * (1 + d.friction_growth),
-                "friction.dynamic_force": f.dynamic_force * (1 + d.friction_growth),
+                "friction.static_force": static,
+                "friction.dynamic_force": dynamic,
+                "actuator.viscous_coefficient": a.viscous_coefficient * (1 + d.viscous_growth),
+                "actuator.leakage_coefficient": a.leakage_coefficient + d.piston_leakage,
                 "servovalve.torque_motor_gain": v.torque_motor_gain * (1 - d.torque_motor_loss),
                 "servovalve.supply_pressure": v.supply_pressure * (1 - d.supply_pressure_drop),
-                "actuator.transducer_play": self.actuator.transducer_play + d.backlash,
+                "servovalve.threshold": v.threshold + d.dead_band,
+                "actuator.transducer_play": a.transducer_play + d.backlash,
+                **self.blocks.spool.slowed(v, d.spool_slowdown),
                 **self.blocks.characteristic.degraded(v, d),
                 **{f"degradation.{key}": 0.0 for key in Degradation.model_fields},
             }
         )
+
+    def _grown_friction(self) -> tuple[float, float]:
+        """``FSJ`` and ``FDJ`` [N] with their growths."""
+        d, f = self.degradation, self.friction
+        return (
+            f.static_force * (1 + d.friction_growth) * (1 + d.static_friction_growth),
+            f.dynamic_force * (1 + d.friction_growth) * (1 + d.dynamic_friction_growth),
+        )
+
+    def _degradations(self) -> None:
+        """Degradations that the blocks in use can take: the grown dynamic friction not
+        above the grown static one, a spool with a time constant to slow."""
+        d = self.degradation
+        static, dynamic = self._grown_friction()
+        if dynamic > static and "friction.static_force" in self.keys_in_use():
+            raise ValueError(
+                f"degradation.dynamic_friction_growth = {d.dynamic_friction_growth!r}: the grown FDJ = "
+                f"{dynamic:.6g} N passes the grown FSJ = {static:.6g} N (degradation.static_friction_growth "
+                f"= {d.static_friction_growth!r}); the dynamic force cannot exceed the static one"
+            )
+        if d.spool_slowdown and not self.blocks.spool.slowed(self.servovalve, d.spool_slowdown):
+            raise ValueError(
+                f"degradation.spool_slowdown = {d.spool_slowdown!r}: the {self.servovalve.dynamics} spool "
+                "has no time constant to slow (servovalve.dynamics = 'first-order' or 'second-order')"
+            )
 
     @property
     def moving_mass(self) -> float:
@@ -466,12 +499,13 @@ class Scenario(_Scenario):
     def check(self) -> None:
         self._valve_pressures()
         self._chambers()
+        self._degradations()
+        self._trapezoidal_structure()  # before the bound, which steps the degradations' own scenario
         super().check()
         self._spool_step()
         self._whole_steps()
         self._trim_or_given()
         self._event_structure()
-        self._trapezoidal_structure()
 
     def _valve_pressures(self) -> None:
         v = self.servovalve
@@ -571,6 +605,7 @@ class Scenario(_Scenario):
             "sensor.delay": self.sensor.delay,
             "actuator.transducer_play": self.actuator.transducer_play,
             "degradation.backlash": self.degradation.backlash,
+            "degradation.dead_band": self.degradation.dead_band,
         }
         method = self.solver.method
         for key, value in imperfect.items():

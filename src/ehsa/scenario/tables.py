@@ -110,7 +110,21 @@ class Degradation(Table):
     (all 0 for a healthy servo; see ``Scenario.effective``)."""
 
     friction_growth: float = key("FSJ and FDJ grow by this fraction (seal wear)", unit="-", gt=-1)
+    static_friction_growth: float = key(
+        "FSJ alone grows by this fraction (seal swell, stiction)", unit="-", gt=-1
+    )
+    dynamic_friction_growth: float = key("FDJ alone grows by this fraction (seal wear)", unit="-", gt=-1)
+    viscous_growth: float = key("CJ grows by this fraction (oil, seals)", unit="-", gt=-1)
+    piston_leakage: float = key(
+        "leakage across the piston added (seal wear): CL grows by it", unit="m³/(s·Pa)", ge=0
+    )
     torque_motor_loss: float = key("GM falls by this fraction (magnet or coil)", unit="-", ge=0, lt=1)
+    spool_slowdown: float = key(
+        "the spool's time constant TS grows by this fraction (ωS falls by it: silting, a tired pilot stage)",
+        unit="-",
+        ge=0,
+    )
+    dead_band: float = key("torque-motor dead band added: the threshold grows by it", unit="A", ge=0)
     spool_leakage: float = key(
         "spool–sleeve leakage added at null (wear): the pressure gain falls", unit="m³/(s·Pa)", ge=0
     )
