@@ -123,6 +123,8 @@ def set_state(stepper, **changed):
         (lambda s: set_state(s, xj=10**400), r"^state\['xj'\] = 1000\d*: must be a finite number$"),
         (lambda s: set_state(s, sensed=["0.0"]), r"^state\['sensed'\] = \['0\.0'\]: must be 1 finite numbers"),
         (lambda s: set_state(s, countdown=-3.0), r"^state\['countdown'\] = -3\.0: must be a whole number from 0 to 0$"),
+        (lambda s: set_state(s, xj=1.0), r"^state\['xj'\] = 1\.0: must lie within ±actuator\.stroke_limit = 0\.05$"),
+        (lambda s: set_state(s, xs=-0.01), r"^state\['xs'\] = -0\.01: must lie within ±servovalve\.spool_limit = 0\.0005$"),
         (lambda s: s.advance(0.02, fr=[1.0, 2.0]), r"^fr = \[1\.0, 2\.0\]: must be one number \(held over the call\)$"),
         (lambda s: setattr(s, "state", [0.0]), r"^state = list: must be a dict as Stepper\.state gives$"),
         (lambda s: setattr(s, "state", {"xj": 0.0}), r"^state: missing command_before, command_cursor, countdown, derivative, …: must be a dict as Stepper\.state gives$"),
@@ -238,3 +240,36 @@ def test_a_state_with_indices_out_of_range_is_refused():
         stepper.state = {**state, "sensor_slot": 5.0}
     with pytest.raises(ehsa.ScenarioError, match=r"^state\['mode'\] = 0\.5: must be -1, 0 or 1$"):
         stepper.state = {**state, "mode": 0.5}
+
+
+def test_positions_are_bounded_in_a_state_as_in_the_scenario():
+    """The jack and the spool are checked as the scenario checks its initial state, with
+    the same words; a state pressed into elastic end stops (which the loop reaches)
+    still restores."""
+    stepper, state = ehsa.Stepper("pcomg2"), ehsa.Stepper("pcomg2").state
+    for name, key, value in (
+        ("xj", "actuator.initial_position", 1.0),
+        ("xs", "servovalve.initial_position", 0.01),
+    ):
+        with pytest.raises(ehsa.ScenarioError) as refused_state:
+            stepper.state = {**state, name: value}
+        with pytest.raises(ehsa.ScenarioError) as refused_key:
+            ehsa.load_scenario("pcomg2", {key: value})
+        assert (
+            str(refused_state.value)
+            == f"state[{name!r}] = {value!r}: " + str(refused_key.value).split(": ", 1)[1]
+        )
+    pressed = ehsa.Stepper(
+        "pcomg2",
+        {"actuator.end_stops": "elastic", "actuator.initial_position": 0.05, "command.amplitude": 0.08},
+    )
+    pressed.advance(0.005)
+    snapshot = pressed.state
+    assert snapshot["xj"] > 0.05  # into the stop
+    ahead = pressed.advance(0.006).values
+    pressed.state = snapshot
+    assert pressed.advance(0.006).values == ahead
+    with pytest.raises(
+        ehsa.ScenarioError, match=r"^state\['xj'\] = 1\.0: must lie within ±2·actuator\.stroke_limit = 0\.1"
+    ):
+        pressed.state = {**snapshot, "xj": 1.0}

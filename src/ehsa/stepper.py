@@ -188,6 +188,9 @@ class Stepper:
             value = state[name]
             if not _is_finite_real(value):
                 raise argument_error(f"state[{name!r}]", value, "must be a finite number")
+        for name, (limit, allowed) in self._position_limits().items():
+            if not abs(state[name]) <= limit:
+                raise argument_error(f"state[{name!r}]", state[name], allowed)
         memory = np.array([float(state[name]) for name in kernel.LOOP_MEMORY])
         sizes = {"sensed": self._sensed.size, "outputs": self._outputs.size}
         rings = {}
@@ -219,6 +222,24 @@ class Stepper:
             raise argument_error("state['diverged']", diverged, "must be -1 (no divergence) or a step")
         sensed, outputs = rings["sensed"], rings["outputs"]
         self._hold(memory, sensed, outputs, step)
+
+    def _position_limits(self) -> dict:
+        """The jack's and the spool's positions ``|XJ|``, ``|XS|`` [m] as the scenario
+        bounds them at t = 0 (``actuator.initial_position``,
+        ``servovalve.initial_position``), and what is allowed: the spool within its
+        stops, the jack within its stroke, or pressed into elastic end stops (which the
+        loop lets it do, by micrometres) by less than a stroke more."""
+        jack, valve = self.scenario.actuator, self.scenario.servovalve
+        if self.scenario.blocks.stops.elastic:
+            reach = 2 * jack.stroke_limit
+            position = (
+                reach,
+                f"must lie within ±2·actuator.stroke_limit = {reach!r} (pressed into an elastic stop)",
+            )
+        else:
+            position = (jack.stroke_limit, f"must lie within ±actuator.stroke_limit = {jack.stroke_limit!r}")
+        spool = (valve.spool_limit, f"must lie within ±servovalve.spool_limit = {valve.spool_limit!r}")
+        return {"xj": position, "xs": spool}
 
     def _index_limits(self, sensed: int, outputs: int) -> dict:
         """The memory's counters and indices (the controller's countdown to its next
