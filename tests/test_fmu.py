@@ -13,6 +13,7 @@ import ehsa
 
 fmpy = pytest.importorskip("fmpy", reason="fmpy is the FMI client of these tests (pip install 'ehsa[test]')")
 pytest.importorskip("pythonfmu", reason="pythonfmu builds the FMU (pip install 'ehsa[fmu]')")
+from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
@@ -142,10 +143,75 @@ def test_a_closed_loop_around_the_fmu_matches_the_same_loop_around_the_stepper(t
     assert abs(fmu_loop[-1] - target) < 0.2 * target  # the outer loop brought the jack near its target
 
 
-def test_a_communication_step_off_the_grid_is_refused(tmp_path):
+#: A Python host's session: one run, its communication step ``argv[2]`` [s], then the
+#: interpreter's exit.
+HOST_SESSION = """
+import sys
+
+import fmpy
+from fmpy.fmi1 import FMICallException
+
+try:
+    print("ran to", fmpy.simulate_fmu(sys.argv[1], stop_time=1e-4, output_interval=float(sys.argv[2]))["time"][-1])
+except FMICallException as refusal:
+    print("refused with status", refusal.status)
+"""
+
+
+def test_a_step_off_the_grid_raises_in_fmpy_and_the_host_exits_cleanly(tmp_path):
+    """A communication step of 1.5 solver.dt is an error status fmpy raises (fmi2Fatal:
+    pythonfmu 0.7 has no other for a slave's refusal), and a Python host exits with 0,
+    session after session, after a refused run or a run on the grid: pythonfmu's
+    teardown at exit corrupted the heap of most (exit 134)."""
     fmu = export(tmp_path, "pcomg2", [])
-    result = fmpy.simulate_fmu(fmu, stop_time=1e-3, output_interval=1.5e-6)
-    assert result["time"][-1] < 3e-6  # the first step was discarded: the run stops there
+    for interval in [1.5e-6, 2e-6] * 4:
+        done = subprocess.run(
+            [sys.executable, "-c", HOST_SESSION, fmu, str(interval)],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert done.returncode == 0, done.stderr
+        if interval == 1.5e-6:
+            assert done.stdout == "refused with status 4\n"  # fmi2Fatal
+        else:
+            assert done.stdout.startswith("ran to") and float(done.stdout.split()[-1]) == pytest.approx(1e-4)
+
+
+def test_a_refusal_reaches_the_hosts_logger_with_debug_logging(tmp_path):
+    fmu, heard = export(tmp_path, "pcomg2", []), []
+
+    def logger(component, instance, status, category, message):
+        heard.append((status, message.decode()))
+
+    with pytest.raises(FMICallException):
+        fmpy.simulate_fmu(fmu, stop_time=1e-3, output_interval=1.5e-6, debug_logging=True, logger=logger)
+    assert (
+        3,  # fmi2Error
+        "communication step 1.5e-06 s: must be a whole multiple of solver.dt = 1e-06 s (the FMU's internal step)",
+    ) in heard
+
+
+def test_the_run_length_and_sampling_follow_the_host(tmp_path):
+    """The FMU exposes neither solver.output_dt nor solver.duration: a solver.dt set
+    through the client off the scenario's output grid runs (the traces every step, the
+    host sampling them), and a delay longer than the exported run but within the host's
+    experiment is the scenario's own."""
+    fmu = export(tmp_path, "pcomg2", [])
+    changed = {"solver.dt": 3e-7, "controller.sample_time": 3e-6, "controller.delay": 0.09}
+    result = fmpy.simulate_fmu(fmu, stop_time=0.096, output_interval=2.4e-5, start_values=changed)
+    same = {**changed, "solver.duration": 0.096, "solver.output_dt": 2.4e-5}
+    reference = ehsa.simulate(ehsa.load_scenario("pcomg2", same))
+    assert np.allclose(result["time"], reference.t, rtol=0, atol=1e-12)
+    assert np.array_equal(result["xj"], reference.xj) and reference.xj[-1] != 0.0
+
+
+def test_the_hosts_start_time_is_the_fmus_first_step(tmp_path):
+    fmu = export(tmp_path, "pcomg2", [])
+    result = fmpy.simulate_fmu(fmu, start_time=0.5, stop_time=0.52, output_interval=1e-5)
+    reference = ehsa.simulate(ehsa.load_scenario("pcomg2", {"solver.duration": 0.02}))
+    assert np.allclose(result["time"], 0.5 + reference.t, rtol=0, atol=1e-12)
+    assert np.array_equal(result["xj"], reference.xj)
 
 
 def test_export_refuses_what_it_cannot_write(tmp_path):
