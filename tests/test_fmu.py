@@ -162,9 +162,10 @@ def test_a_step_off_the_grid_raises_in_fmpy_and_the_host_exits_cleanly(tmp_path)
     """A communication step of 1.5 solver.dt is an error status fmpy raises (fmi2Fatal:
     pythonfmu 0.7 has no other for a slave's refusal), and a Python host exits with 0,
     session after session, after a refused run or a run on the grid: pythonfmu's
-    teardown at exit corrupted the heap of most (exit 134)."""
+    teardown at exit corrupted the heap of most of those whose instances were all freed
+    (exit 134), as fmpy frees them after a run on the grid (not after an error)."""
     fmu = export(tmp_path, "pcomg2", [])
-    for interval in [1.5e-6, 2e-6] * 4:
+    for interval in [1.5e-6, 2e-6, 2e-6] * 3:
         done = subprocess.run(
             [sys.executable, "-c", HOST_SESSION, fmu, str(interval)],
             capture_output=True,
