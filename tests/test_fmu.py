@@ -179,18 +179,27 @@ def test_a_step_off_the_grid_raises_in_fmpy_and_the_host_exits_cleanly(tmp_path)
             assert done.stdout.startswith("ran to") and float(done.stdout.split()[-1]) == pytest.approx(1e-4)
 
 
-def test_a_refusal_reaches_the_hosts_logger_with_debug_logging(tmp_path):
-    fmu, heard = export(tmp_path, "pcomg2", []), []
+def heard_when_refused(fmu: str, call: str, **options) -> list:
+    """The messages (status, text) a host's logger hears in a run fmpy raises on."""
+    heard = []
 
     def logger(component, instance, status, category, message):
         heard.append((status, message.decode()))
 
-    with pytest.raises(FMICallException):
-        fmpy.simulate_fmu(fmu, stop_time=1e-3, output_interval=1.5e-6, debug_logging=True, logger=logger)
-    assert (
-        3,  # fmi2Error
-        "communication step 1.5e-06 s: must be a whole multiple of solver.dt = 1e-06 s (the FMU's internal step)",
-    ) in heard
+    with pytest.raises(FMICallException, match=f"^{call} failed"):
+        fmpy.simulate_fmu(fmu, stop_time=1e-3, debug_logging=True, logger=logger, **options)
+    return heard
+
+
+def test_a_refusal_reaches_the_hosts_logger_with_debug_logging(tmp_path):
+    fmu = export(tmp_path, "pcomg2", [])
+    why = "communication step 1.5e-06 s: must be a whole multiple of solver.dt = 1e-06 s (the FMU's internal step)"
+    assert (3, why) in heard_when_refused(fmu, "fmi2DoStep", output_interval=1.5e-6)  # fmi2Error
+    wrong = {"actuator.initial_position": 1.0}
+    why = "actuator.initial_position = 1.0: must lie within ±actuator.stroke_limit = 0.05"
+    assert (3, why) in heard_when_refused(
+        fmu, "fmi2ExitInitializationMode", output_interval=1e-5, start_values=wrong
+    )
 
 
 def test_the_run_length_and_sampling_follow_the_host(tmp_path):

@@ -147,8 +147,7 @@ class EhsaActuator(Fmi2Slave):
             solver = self._host_solver(self._parameters["solver.dt"])
             self._stepper = ehsa.Stepper(self._scenario.updated({**changed, **solver}))
         except ehsa.ScenarioError as error:  # the parameters set make no valid scenario
-            self.log(str(error), Fmi2Status.error)
-            raise
+            self._refuse(str(error))
         self._publish(self._stepper.advance(0.0, com=self._values["com"], fr=self._values["fr"]))
 
     def _host_solver(self, dt: float) -> dict:
@@ -181,15 +180,14 @@ class EhsaActuator(Fmi2Slave):
         until = stepper.t + round(steps) * stepper.dt
         try:
             out = stepper.advance(until, com=self._values["com"], fr=self._values["fr"])
-        except ehsa.ScenarioError as error:  # a diverging run
-            self.log(str(error), Fmi2Status.error)
-            raise
+        except ehsa.ScenarioError as error:  # a diverging run, or one past the steps it counts
+            self._refuse(str(error))
         self._publish(out)
         return True
 
     def _refuse(self, message: str):
-        """Refuse the host's call: ``message`` logged as an error, and raised (pythonfmu
-        returns ``fmi2Fatal``, which fmpy raises)."""
+        """Refuse the host's call: ``message`` logged as an error (the host hears it with
+        debug logging on) and raised (pythonfmu returns ``fmi2Fatal``, which fmpy raises)."""
         self.log(message, Fmi2Status.error)
         raise ehsa.ScenarioError(message)
 
