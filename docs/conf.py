@@ -36,7 +36,8 @@ myst_heading_anchors = 3
 
 html_theme = "furo"
 html_title = f"ehsa {release}"
-html_static_path = []
+html_static_path = ["_static"]
+html_css_files = ["ehsa.css"]  # tables that fit the page
 
 # Every reference to ehsa's own objects must resolve; references to Python's and other
 # projects' objects (numpy, pathlib…) are left as text, since the build has no network

@@ -29,7 +29,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-GENERATED = {"reference/keys.md", "reference/cli.md"}
+GENERATED = {"reference/keys.md", "reference/fit-file.md", "reference/cli.md"}
 PAGES = [
     ROOT / "README.md",
     *sorted(
@@ -142,3 +142,120 @@ def test_the_readme_names_the_docs_build_and_ci_runs_it():
     assert command.replace("python", ".venv/bin/python", 1) in (ROOT / ".ci" / "run").read_text(
         encoding="utf-8"
     )
+
+
+def docs_extension():
+    """``docs/_ext/ehsa_docs.py``, the extension that writes the generated pages."""
+    sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+    try:
+        import ehsa_docs
+    finally:
+        sys.path.remove(str(ROOT / "docs" / "_ext"))
+    return ehsa_docs
+
+
+def test_the_generated_pages_are_markdown_without_raw_restructuredtext():
+    """The docstrings' roles (``:data:`…```) become MyST roles that Sphinx resolves."""
+    extension = docs_extension()
+    for name, page in extension.GENERATED_PAGES.items():
+        text = page()
+        assert not re.search(r"(?<![}\w]):\w+:`", text), f"{name}: raw reStructuredText roles"
+        assert "``" not in text.replace("```", ""), f"{name}: reStructuredText literals"
+    keys = extension.keys_page()
+    assert "Position control ({py:data}`ehsa.blocks.CONTROLLERS`)" in keys
+    assert "saturated to `±CorMax`" in keys
+
+
+def test_the_fit_file_reference_lists_every_key_of_the_fit_file_models():
+    """Every field of the fit file and of its tables is a row, under its dotted path,
+    with its type, default and allowed values; a new key appears by itself."""
+    from ehsa.identification import FitFile, Inputs, Optimizer, ParameterBounds, Threshold
+
+    page = docs_extension().fit_file_page()
+    rows = {line.split(" | ")[0].strip("| `"): line for line in page.splitlines() if line.startswith("| `")}
+    tables = {"": FitFile, "inputs.": Inputs, "parameters.NAME.": ParameterBounds, "optimizer.": Optimizer}
+    tables["thresholds.NAME."] = Threshold
+    expected = {
+        prefix + name: f for prefix, model in tables.items() for name, f in model.model_fields.items()
+    }
+    assert set(expected) <= set(rows)
+    assert "| required |" in rows["scenario"] and "| `false` |" in rows["drop_nan"]
+    assert '| `"global"` | `global`, `local` |' in rows["optimizer.method"]
+    assert "| at least 1 entry |" in rows["parameters"] and "table of `NAME = number`" in rows["outputs"]
+    for key, field in expected.items():
+        assert (field.description or "") in rows[key]
+
+
+def test_a_fit_file_key_is_described_as_its_field_declares_it():
+    from pydantic import Field
+
+    from ehsa._table import Table
+
+    class Bench(Table):
+        """A bench: its `gain`, as :class:`ehsa.Scenario` says."""
+
+        gain: float = Field(default=2.5, gt=0, description="the amplifier's gain, ``G`` [-]")
+
+    table = docs_extension().fit_table(Bench, "bench.")
+    assert table.splitlines()[2] == "| `bench.gain` | number | `2.5` | > 0 | the amplifier's gain, `G` [-] |"
+
+
+SITE = ROOT / "docs" / "_build" / "html"
+
+
+def site_is_current() -> bool:
+    """The built site is newer than every hand-written source of the documentation."""
+    built = [p.stat().st_mtime for p in SITE.rglob("*.html")]
+    sources = [
+        p.stat().st_mtime
+        for p in (ROOT / "docs").rglob("*")
+        if p.suffix in (".md", ".rst", ".py", ".css")
+        and not {"_build", "gallery"} & set(p.relative_to(ROOT / "docs").parts)
+        and p.relative_to(ROOT / "docs").as_posix() not in GENERATED
+    ]
+    return bool(built) and max(built) >= max(sources)
+
+
+def test_no_table_of_the_built_site_is_cut_off():
+    """A reader's browser (headless Chromium, a 1400 px window, once MathJax has typeset
+    the page) shows every table of the built site whole: none is wider than its column of
+    the page, so no column hides behind a scroll bar. It reads the site that the README's
+    docs command builds (``.ci/run`` builds it before the suite)."""
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+    chromedriver = shutil.which("chromedriver")
+    if not (chromium and chromedriver):
+        pytest.skip("no Chromium with its chromedriver here (.ci/run installs them with apt-get)")
+    if not (SITE / "index.html").exists() or not site_is_current():
+        pytest.skip("no current build of the site in docs/_build/html (the README's docs command makes it)")
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    pages = [
+        p
+        for p in sorted(SITE.rglob("*.html"))
+        if p.relative_to(SITE).parts[0] not in ("_modules", "_sources", "_static")
+        and '<table class="docutils' in p.read_text(encoding="utf-8")
+    ]
+    options = webdriver.ChromeOptions()
+    options.binary_location = chromium
+    for flag in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--window-size=1400,900"):
+        options.add_argument(flag)
+    driver = webdriver.Chrome(service=Service(chromedriver), options=options)
+    driver.set_script_timeout(60)
+    cut = []
+    try:
+        for page in pages:
+            driver.get(page.as_uri())
+            driver.execute_async_script(
+                "const done = arguments[arguments.length - 1];"
+                "(window.MathJax?.startup?.promise ?? Promise.resolve()).then(() => done(true));"
+            )
+            wider = driver.execute_script(
+                "return [...document.querySelectorAll('article table.docutils')]"
+                ".filter(t => t.scrollWidth > t.parentElement.clientWidth + 1)"
+                ".map(t => t.querySelector('tr').innerText.replace(/\\s+/g, ' ').trim());"
+            )
+            cut += [f"{page.relative_to(SITE)}: the table of columns {header!r}" for header in wider]
+    finally:
+        driver.quit()
+    assert pages and not cut, "\n".join(cut)

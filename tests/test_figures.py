@@ -115,7 +115,7 @@ def test_sweep_report_axes_carry_units_and_leave_constant_metrics_out(tmp_path):
     table = SweepTable.read(run_sweep(load_sweep(path), tmp_path / "out").parent)
     histograms = plot_sweep_histograms(table)
     shown = [ax.get_xlabel() for ax in histograms.axes if ax.get_visible()]
-    assert shown == ["final_error [m]", "rest_time [s]", "friction_work [J]"]  # reversals, steps: constant
+    assert shown == ["final_error [µm]", "rest_time [ms]", "friction_work [J]"]  # reversals, steps: constant
     assert (
         "velocity_reversals = 0" in histograms._suptitle.get_text()
         and "steps = 40000" in histograms._suptitle.get_text()

@@ -325,7 +325,7 @@ def test_the_map_of_a_grid_is_the_mean_of_each_points_runs(study, tmp_path):
     out = tmp_path / "out"
     table = SweepTable.read(run_sweep(study, out).parent)
     figure = plot_sweep_map(table, "final_error", "friction.static_force", "solver.dt")
-    drawn = figure.axes[0].collections[0].get_array().reshape(2, 2)  # [dt, static force]
+    drawn = figure.axes[0].collections[0].get_array().reshape(2, 2) * 1e-6  # [dt, static force], µm → m
     for i, dt in enumerate([1e-6, 4e-6]):
         for j, force in enumerate([1800.0, 2200.0]):
             cell = [

@@ -156,10 +156,47 @@ def reproduce(
     set_: SetOption = None,
 ) -> None:
     """Reproduce the paper's Figures 10-15 and the load-sensitive case, with a report."""
-    from .reproduce import CASES
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        SpinnerColumn,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+
+    from ._io import check_writable_folder
+    from .reproduce import CASES, compile_notice
     from .reproduce import reproduce as run_cases
 
-    results = run_cases(out, _overrides(set_))
+    overrides = _overrides(set_)
+    check_writable_folder(out)
+    console = Console(stderr=True)  # progress on stderr, shown only to a terminal
+    columns = (
+        SpinnerColumn(),
+        TextColumn("{task.description:40s}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+    )
+    with Progress(*columns, transient=True, console=console, disable=not console.is_terminal) as bar:
+        task = bar.add_task("reproduce", total=None)
+
+        def show(done: int, total: int, stage: str) -> None:
+            bar.update(task, completed=done, total=total, description=stage, refresh=True)
+
+        def say() -> None:  # above the bar, or a line of its own without a terminal
+            console.print(
+                "compiling ehsa's core for this machine: the first run takes a few minutes, "
+                "later runs load it from numba's cache",
+                markup=False,
+                highlight=False,
+                soft_wrap=True,
+            )
+
+        with compile_notice(say):
+            results = run_cases(out, overrides, show)
     for case in CASES:
         m = results[case.preset].metrics
         rest = "none" if m["rest_time"] is None else f"{m['rest_time']:.5f} s"

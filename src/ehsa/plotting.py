@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.ticker import NullFormatter
+from matplotlib.ticker import NullFormatter, ScalarFormatter
 
 from ._io import write_atomically
 from .errors import ScenarioError
@@ -463,6 +463,37 @@ def axis_label(table, name: str) -> str:
     return f"{name} [{unit}]" if unit else name
 
 
+#: The units the sweep report draws a quantity in, by its SI unit: each with its factor,
+#: from the largest; the first in which the largest value is at least 1 (else the last).
+#: Positions and errors in mm or µm, times in s, ms or µs, as ehsa's other outputs.
+REPORT_UNITS = {
+    "m": (("mm", 1e3), ("µm", 1e6)),
+    "s": (("s", 1.0), ("ms", 1e3), ("µs", 1e6)),
+    "m/s": (("mm/s", 1e3),),
+    "Pa": (("MPa", 1e-6),),
+}
+
+
+def in_report_units(table, name: str, values: np.ndarray) -> tuple[np.ndarray, str]:
+    """``values`` of a swept parameter or metric [SI] in the unit the sweep report draws
+    it in (:data:`REPORT_UNITS`), and the axis label with that unit, ``final_error [µm]``."""
+    si = axis_label(table, name).removeprefix(name).strip(" []")
+    finite = np.abs(values[np.isfinite(values)])
+    largest = finite.max() if finite.size else 0.0
+    units = REPORT_UNITS.get(si, ((si, 1.0),))
+    unit, factor = next(((u, f) for u, f in units if largest * f >= 1), units[-1])
+    return values * factor, f"{name} [{unit}]" if unit else name
+
+
+def _plain_numbers(*axes) -> None:
+    """Tick labels of each axis (``ax.xaxis``…) that read as values: no offset added to
+    them (``1e−6+2.223e−2``)."""
+    for axis in axes:
+        formatter = axis.get_major_formatter()
+        if isinstance(formatter, ScalarFormatter):
+            formatter.set_useOffset(False)
+
+
 def varying_metrics(table) -> tuple[list[str], dict[str, float]]:
     """The kept metrics that vary over the ok runs, and the constant ones with their
     value (left out of the plots, named in their title)."""
@@ -502,12 +533,13 @@ def plot_sweep_histograms(table) -> Figure:
     figure = Figure(layout="constrained")
     for ax, metric in zip(_grid(figure, max(len(metrics), 1)), metrics):
         values = table.numeric(metric)
-        finite = values[np.isfinite(values)]
+        finite, label = in_report_units(table, metric, values[np.isfinite(values)])
         ax.hist(finite, bins=30)
         ax.set_title(f"{finite.size} of {table.ok.size} runs have a value", fontsize=9)
-        ax.set_xlabel(axis_label(table, metric))
+        ax.set_xlabel(label)
         ax.set_ylabel("runs")
         ax.grid(True, alpha=0.3)
+        _plain_numbers(ax.xaxis, ax.yaxis)
     _constant_note(figure, constant)
     return figure
 
@@ -523,10 +555,13 @@ def plot_sweep_scatter(table) -> Figure:
     for i, metric in enumerate(metrics):
         for j, parameter in enumerate(parameters):
             ax = axes[i, j]
-            ax.plot(table.numeric(parameter), table.numeric(metric), ".", ms=3)
-            ax.set_xlabel(axis_label(table, parameter))
-            ax.set_ylabel(axis_label(table, metric))
+            xs, xlabel = in_report_units(table, parameter, table.numeric(parameter))
+            ys, ylabel = in_report_units(table, metric, table.numeric(metric))
+            ax.plot(xs, ys, ".", ms=3)
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(ylabel)
             ax.grid(True, alpha=0.3)
+            _plain_numbers(ax.xaxis, ax.yaxis)
     _constant_note(figure, constant)
     return figure
 
@@ -536,7 +571,9 @@ def plot_sweep_map(table, metric: str, x: str, y: str) -> Figure:
     (of at most 60 × 60 points), one cell per grid point coloured by the mean over its
     runs (marked "none" where no run has the metric); otherwise each run a coloured
     point (an open grey one where the run has no value: no rest, say, or invalid)."""
-    xs, ys, values = (table.numeric(name, every_run=True) for name in (x, y, metric))
+    (xs, xlabel), (ys, ylabel), (values, label) = (
+        in_report_units(table, name, table.numeric(name, every_run=True)) for name in (x, y, metric)
+    )
     grid_x, grid_y = np.unique(xs), np.unique(ys)
     full_grid = len(set(zip(xs, ys))) == grid_x.size * grid_y.size and max(grid_x.size, grid_y.size) <= 60
     figure = Figure(figsize=(7, 5.5), layout="constrained")
@@ -544,8 +581,8 @@ def plot_sweep_map(table, metric: str, x: str, y: str) -> Figure:
     if full_grid:
         means = grid_means(xs, ys, values, grid_x, grid_y)
         colours = ax.pcolormesh(means, cmap="viridis")
-        ax.set_xticks(np.arange(grid_x.size) + 0.5, [f"{v:.4g}" for v in grid_x])
-        ax.set_yticks(np.arange(grid_y.size) + 0.5, [f"{v:.4g}" for v in grid_y])
+        ax.set_xticks(np.arange(grid_x.size) + 0.5, distinct_labels(grid_x))
+        ax.set_yticks(np.arange(grid_y.size) + 0.5, distinct_labels(grid_y))
         if means.size <= 100:
             for i, j in np.ndindex(means.shape):
                 text = f"{means[i, j]:.3g}" if np.isfinite(means[i, j]) else "none"
@@ -568,10 +605,22 @@ def plot_sweep_map(table, metric: str, x: str, y: str) -> Figure:
             )
             ax.legend(loc="best")
         ax.grid(True, alpha=0.3)
-    figure.colorbar(colours, ax=ax, label=axis_label(table, metric))
-    ax.set_xlabel(axis_label(table, x))
-    ax.set_ylabel(axis_label(table, y))
+        _plain_numbers(ax.xaxis, ax.yaxis)
+    bar = figure.colorbar(colours, ax=ax, label=label)
+    _plain_numbers(bar.long_axis)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     return figure
+
+
+def distinct_labels(values: np.ndarray) -> list[str]:
+    """Labels of distinct ``values`` with the fewest significant digits (at least 4)
+    that tell each from the others: 1999.8, 2000, 2000.2, not 2000 thrice."""
+    for digits in range(4, 18):
+        labels = [f"{v:.{digits}g}" for v in values]
+        if len(set(labels)) == len(labels):
+            return labels
+    return labels
 
 
 def grid_means(xs, ys, values, grid_x, grid_y) -> np.ndarray:

@@ -5,11 +5,14 @@ Servomechanism, with different Coulomb Friction models", J. Phys.: Conf. Ser. 27
 (2024) 012052, doi:10.1088/1742-6596/2716/1/012052.
 """
 
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
+
+from numba.core import event
 
 from . import __version__
 from ._io import write_text_atomically
@@ -65,17 +68,39 @@ CASES = (
 )
 
 
-def reproduce(out_dir: str | Path, overrides: Mapping[str, Any] | None = None) -> dict[str, Result]:
+#: What :func:`reproduce` tells its ``progress``: stages done, stages in all, the next one.
+Progress = Callable[[int, int, str], None]
+
+
+def reproduce(
+    out_dir: str | Path, overrides: Mapping[str, Any] | None = None, progress: Progress | None = None
+) -> dict[str, Result]:
     """Run every case, write its figure, the comparison figure and ``report.md`` into
-    ``out_dir``; ``overrides`` apply to every case.
+    ``out_dir``; ``overrides`` apply to every case. Every case is run before a file is
+    written. ``progress(done, total, stage)`` is told each stage before it starts (a
+    case's run, a figure, the comparison and the report), and ``(total, total, "")`` at
+    the end.
 
     The traces keep every step, so that the per-step chattering of the discontinuous
     model is drawn as it is rather than aliased by a coarser sampling.
     """
     out = Path(out_dir)
-    results = {case.preset: simulate(_every_step(case.preset, overrides)) for case in CASES}
-    for case in CASES:
+    scenarios = {case.preset: _every_step(case.preset, overrides) for case in CASES}
+    stages = [f"run {case.preset} ({case.figure})" for case in CASES]
+    stages += [f"draw {case.stem}.png" for case in CASES] + ["draw comparison.png and write report.md"]
+
+    def tell(done: int) -> None:
+        if progress is not None:
+            progress(done, len(stages), stages[done] if done < len(stages) else "")
+
+    results = {}
+    for done, case in enumerate(CASES):
+        tell(done)
+        results[case.preset] = simulate(scenarios[case.preset])
+    for done, case in enumerate(CASES, len(CASES)):
+        tell(done)
         results[case.preset].plot(out / f"{case.stem}.png")
+    tell(len(stages) - 1)
     comparison = plot_comparison(
         {
             "PCOMG2, step command 0.2 mm (Fig. 10-12)": [
@@ -89,7 +114,32 @@ def reproduce(out_dir: str | Path, overrides: Mapping[str, Any] | None = None) -
     provenance = "\n".join(results[case.preset].header() for case in CASES)
     save_figure(comparison, out / "comparison.png", provenance)
     write_text_atomically(out / "report.md", report(results))
+    tell(len(stages))
     return results
+
+
+class _Once(event.Listener):
+    """Calls ``say()`` at the first event it hears, never again."""
+
+    def __init__(self, say: Callable[[], None]):
+        self.say, self.heard = say, False
+
+    def on_start(self, event: event.Event) -> None:
+        if not self.heard:
+            self.heard = True
+            self.say()
+
+    def on_end(self, event: event.Event) -> None:
+        pass
+
+
+@contextmanager
+def compile_notice(say: Callable[[], None]) -> Iterator[None]:
+    """Within it, ``say()`` once as numba starts compiling a function of the core: on the
+    first run on a machine (or after an edit of the core), never when numba loads the
+    compiled core from its on-disk cache."""
+    with event.install_listener("numba:compile", _Once(say)):
+        yield
 
 
 def _every_step(preset: str, overrides: Mapping[str, Any] | None):
