@@ -1,7 +1,11 @@
 """Sphinx configuration of ehsa's documentation site.
 
-Build: ``python -m sphinx -W -b html docs docs/_build/html`` (``pip install -e ".[docs]"``).
-The gallery (``docs/examples``) and the key reference are made from the code at each build.
+Build, as the README says (a venv with the ``docs`` extra, then Sphinx)::
+
+    python3 -m venv .venv && .venv/bin/pip install -e ".[docs]" && .venv/bin/python -m sphinx -W -b html docs docs/_build/html
+
+The gallery (``docs/examples``) and the key, fit-file and command-line references are made
+from the code at each build.
 """
 
 import sys

@@ -12,9 +12,10 @@ of the repository's ``examples/``:
 - ```` ```toml ```` blocks must parse, and those that are a whole scenario, sweep or fit
   file (a first comment line naming the file, ``# NAME.toml: …``) must load as one.
 
-```` ```sh ```` blocks are synopses and install commands (``.ci/run`` runs the install);
+```` ```sh ```` blocks are synopses and install commands (``.ci/run`` runs the README's);
 ``{eval-rst}`` blocks (matplotlib's ``.. plot::`` figures) and the gallery are executed by
-the documentation build itself.
+the documentation build itself, which also fails on a ``{literalinclude}`` of a missing
+file.
 """
 
 import doctest
@@ -122,7 +123,19 @@ def test_code_blocks_run_and_show_what_they_print(page, scratch):
 
 def test_every_page_with_code_has_a_block_that_runs():
     """The runner above recognises the blocks: each page's languages are ones it knows."""
-    known = {"python", "pycon", "console", "toml", "sh", "text", "", "{toctree}", "{math}", "{eval-rst}"}
+    known = {
+        "python",
+        "pycon",
+        "console",
+        "toml",
+        "sh",
+        "text",
+        "",
+        "{toctree}",
+        "{math}",
+        "{eval-rst}",
+        "{literalinclude}",
+    }
     for page in PAGES:
         for info, _, line in code_blocks(page.read_text(encoding="utf-8")):
             assert info in known, f"{page.relative_to(ROOT)}:{line}: a ```{info} block the test does not run"
@@ -136,12 +149,44 @@ def test_every_public_name_is_in_the_api_reference():
     assert documented == set(ehsa.__all__) - {"__version__"}
 
 
-def test_the_readme_names_the_docs_build_and_ci_runs_it():
-    command = "python -m sphinx -W -b html docs docs/_build/html"
-    assert command in (ROOT / "README.md").read_text(encoding="utf-8")
-    assert command.replace("python", ".venv/bin/python", 1) in (ROOT / ".ci" / "run").read_text(
-        encoding="utf-8"
+def ci_extras():
+    """``.ci/extras.py``, the CI's checks of the base install and of each extra."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("ci_extras", ROOT / ".ci" / "extras.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_ci_runs_the_readmes_commands_each_in_its_own_fresh_venv(tmp_path):
+    """The quick start's two commands and the documentation build, as written: each sets
+    up the venv it uses (with or without an activated one), and CI runs each of them
+    alone, with a fresh venv of its own for ``.venv``."""
+    extras = ci_extras()
+    commands = extras.readme_commands()
+    assert commands == {
+        "base": "python3 -m venv .venv && .venv/bin/pip install -e . && .venv/bin/ehsa reproduce",
+        "docs": 'python3 -m venv .venv && .venv/bin/pip install -e ".[docs]" && '
+        ".venv/bin/python -m sphinx -W -b html docs docs/_build/html",
+        "test": 'python3 -m venv .venv && .venv/bin/pip install -e ".[test]" && .venv/bin/python -m pytest',
+    }
+    assert extras.in_venv(commands["docs"], tmp_path / "docs") == (
+        f'python3 -m venv {tmp_path}/docs && {tmp_path}/docs/bin/pip install -e ".[docs]" && '
+        f"{tmp_path}/docs/bin/python -m sphinx -W -b html docs docs/_build/html"
     )
+    assert "python3 .ci/extras.py" in (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+
+
+def test_ci_checks_every_extra():
+    """Each extra of pyproject.toml has its check: an exercise, or a README command."""
+    extras = ci_extras()
+    declared = set(
+        tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"][
+            "optional-dependencies"
+        ]
+    )
+    assert set(extras.EXERCISES) | set(extras.readme_commands()) == declared | {"base"}
 
 
 def docs_extension():

@@ -148,7 +148,7 @@ def fit_table(model: type[BaseModel], prefix: str) -> str:
 def fit_file_page() -> str:
     """The markdown of the fit-file reference: the top-level keys, then each table of
     the fit file (a ``[table]`` or the entries of a ``[table]`` of names)."""
-    parts = [FIT_INTRO, f"## Top level\n\n{summary(FitFile)}\n\n{fit_table(FitFile, '')}\n"]
+    parts = [FIT_INTRO, f"## Top level\n\n{fit_table(FitFile, '')}\n"]
     for name, field in FitFile.model_fields.items():
         for member in _arguments(field.annotation):
             if _is_table(member):
