@@ -31,6 +31,7 @@ extensions = [
     "matplotlib.sphinxext.plot_directive",
     "sphinx-mathjax-offline",  # MathJax shipped with the site: it reads offline
     "ehsa_docs",  # the key and metric reference, made from the scenario's fields
+    "ehsa_tables",  # tables that fit the page's width
 ]
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
@@ -41,7 +42,6 @@ myst_heading_anchors = 3
 html_theme = "furo"
 html_title = f"ehsa {release}"
 html_static_path = ["_static"]
-html_css_files = ["ehsa.css"]  # tables that fit the page
 
 # Every reference to ehsa's own objects must resolve; references to Python's and other
 # projects' objects (numpy, pathlib…) are left as text, since the build has no network

@@ -51,8 +51,12 @@ def providers(module: str) -> set[str]:
     return {normalised(d) for d in installed().get(module, [])} or {normalised(module)}
 
 
+#: The project's own modules: the package, the tests and the documentation's extensions.
+OWN = {"ehsa", "tests", "__future__", *(path.stem for path in (ROOT / "docs" / "_ext").glob("*.py"))}
+
+
 def third_party(module: str) -> bool:
-    return module not in sys.stdlib_module_names and module not in ("ehsa", "tests", "__future__")
+    return module not in sys.stdlib_module_names and module not in OWN
 
 
 def undeclared(module: str, allowed: set[str]) -> bool:
@@ -118,8 +122,7 @@ def docs_build_imports() -> list[tuple[str, str]]:
         for info, body, line in code_blocks(page.read_text(encoding="utf-8")):
             if info == "{eval-rst}":
                 found += [(m, f"{page.relative_to(ROOT)}:{line}") for m in block_imports(body)]
-    local = {path.stem for path in (ROOT / "docs" / "_ext").glob("*.py")}
-    return [(module, where) for module, where in found if module not in local]
+    return found
 
 
 def block_imports(body: str) -> list[str]:

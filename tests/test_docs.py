@@ -149,6 +149,20 @@ def test_every_public_name_is_in_the_api_reference():
     assert documented == set(ehsa.__all__) - {"__version__"}
 
 
+def test_the_pages_stand_on_their_own():
+    """No page cites a document outside the documentation ("SPEC §4"): each cites the
+    page that holds the definition. The tables made from the code's declarations
+    (``<!-- keys -->`` … in the README) carry the code's own words."""
+    texts = {page: page.read_text(encoding="utf-8") for page in PAGES}
+    texts |= {
+        p: p.read_text(encoding="utf-8") for p in (ROOT / "docs").glob("**/*.rst") if "_build" not in p.parts
+    }
+    texts |= {p: p.read_text(encoding="utf-8") for p in (ROOT / "docs" / "examples").glob("*.py")}
+    for path, text in texts.items():
+        written = re.sub(r"<!-- (\w+)[^>]*-->.*?<!-- /\1 -->", "", text, flags=re.S)
+        assert not re.search(r"\bSPEC\b", written), f"{path.relative_to(ROOT)} cites SPEC"
+
+
 def ci_extras():
     """``.ci/extras.py``, the CI's checks of the base install and of each extra."""
     import importlib.util
