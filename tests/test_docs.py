@@ -214,14 +214,14 @@ def docs_extension():
 
 
 def test_the_generated_pages_are_markdown_without_raw_restructuredtext():
-    """The docstrings' roles (``:data:`…```) become MyST roles that Sphinx resolves."""
+    """The docstrings' roles (``:data:`…```) and literals become code spans."""
     extension = docs_extension()
     for name, page in extension.GENERATED_PAGES.items():
         text = page()
         assert not re.search(r"(?<![}\w]):\w+:`", text), f"{name}: raw reStructuredText roles"
         assert "``" not in text.replace("```", ""), f"{name}: reStructuredText literals"
     keys = extension.keys_page()
-    assert "Position control ({py:data}`ehsa.blocks.CONTROLLERS`)" in keys
+    assert "Position control (`ehsa.blocks.CONTROLLERS`)" in keys
     assert "saturated to `±CorMax`" in keys
 
 

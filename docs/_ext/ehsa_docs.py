@@ -26,10 +26,16 @@ RST_ROLE = re.compile(r":(?P<role>func|meth|class|data|attr|mod|exc|obj):`(?P<ta
 
 
 def markdown(text: str) -> str:
-    """A docstring's reStructuredText inline markup as MyST markdown: its roles as MyST
-    roles (``{py:data}`…```), its literals (````x````) as code spans."""
-    text = RST_ROLE.sub(lambda m: f"{{py:{m['role']}}}`{m['target']}`", text)
-    return text.replace("``", "`")
+    """A docstring's reStructuredText inline markup as markdown: its cross-references
+    and literals as code spans (a reference written for autodoc, relative to its module
+    or to an object the reference leaves out, would not resolve on a page of its own;
+    ``~`` keeps the last name)."""
+
+    def code(reference: re.Match) -> str:
+        target = reference["target"]
+        return f"`{target.rpartition('.')[2] if target.startswith('~') else target}`"
+
+    return RST_ROLE.sub(code, text).replace("``", "`")
 
 
 def summary(model: type) -> str:
