@@ -82,24 +82,24 @@ def imports(tree: ast.AST) -> list[tuple[str, int, ast.AST | None]]:
 
 
 def test_the_package_imports_only_what_its_install_or_the_named_extra_declares():
-    """A lazy import's function names the extra that declares it, as its refusal."""
+    """A lazy import's module refuses without it, naming the extra that declares it (in
+    a function that imports it; a helper called after that refusal may import it too)."""
     faults = []
     for path in sorted((ROOT / "src" / "ehsa").rglob("*.py")):
         where = path.relative_to(ROOT)
         source = path.read_text(encoding="utf-8")
         template = "fmu_template" in path.parts  # the FMU's slave runs in its host, with ehsa[fmu]
-        for module, line, function in imports(ast.parse(source)):
+        found = imports(ast.parse(source))
+        for module, line, function in found:
             if not undeclared(module, BASE | (EXTRAS["fmu"] if template else set())):
                 continue
             if function is None:
                 faults.append(f"{where}:{line}: {module} at module level is not a base dependency")
                 continue
-            body = ast.get_source_segment(source, function)
-            named = [
-                x for x in re.findall(r"ehsa\[(\w+)\]", body) if providers(module) & EXTRAS.get(x, set())
-            ]
-            if not named:
-                faults.append(f"{where}:{line}: {module} is in no extra that the function's message names")
+            importers = {ast.get_source_segment(source, f) for m, _, f in found if m == module and f}
+            named = [x for body in importers for x in re.findall(r"ehsa\[(\w+)\]", body)]
+            if not any(providers(module) & EXTRAS.get(x, set()) for x in named):
+                faults.append(f"{where}:{line}: {module}: no refusal of the module names an extra with it")
     assert not faults, "\n".join(faults)
 
 
