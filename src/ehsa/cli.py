@@ -188,7 +188,7 @@ def reproduce(
 
         def say() -> None:  # above the bar, or a line of its own without a terminal
             console.print(
-                "compiling ehsa's core for this machine, once: about two minutes on two cores; "
+                "compiling ehsa's core for this machine, once: a minute or two on two cores; "
                 "later runs load it from numba's cache",
                 markup=False,
                 highlight=False,
