@@ -124,12 +124,12 @@ class _Once(event.Listener):
     def __init__(self, say: Callable[[], None]):
         self.say, self.heard = say, False
 
-    def on_start(self, event: event.Event) -> None:
+    def on_start(self, heard: event.Event) -> None:
         if not self.heard:
             self.heard = True
             self.say()
 
-    def on_end(self, event: event.Event) -> None:
+    def on_end(self, heard: event.Event) -> None:
         pass
 
 
