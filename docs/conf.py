@@ -1,7 +1,11 @@
 """Sphinx configuration of ehsa's documentation site.
 
-Build: ``python -m sphinx -W -b html docs docs/_build/html`` (``pip install -e ".[docs]"``).
-The gallery (``docs/examples``) and the key reference are made from the code at each build.
+Build, as the README says (a venv with the ``docs`` extra, then Sphinx)::
+
+    python3 -m venv .venv && .venv/bin/pip install -e ".[docs]" && .venv/bin/python -m sphinx -W -b html docs docs/_build/html
+
+The gallery (``docs/examples``) and the key, fit-file and command-line references are made
+from the code at each build.
 """
 
 import sys
@@ -27,6 +31,7 @@ extensions = [
     "matplotlib.sphinxext.plot_directive",
     "sphinx-mathjax-offline",  # MathJax shipped with the site: it reads offline
     "ehsa_docs",  # the key and metric reference, made from the scenario's fields
+    "ehsa_tables",  # tables that fit the page's width
 ]
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
@@ -36,7 +41,7 @@ myst_heading_anchors = 3
 
 html_theme = "furo"
 html_title = f"ehsa {release}"
-html_static_path = []
+html_static_path = ["_static"]
 
 # Every reference to ehsa's own objects must resolve; references to Python's and other
 # projects' objects (numpy, pathlib…) are left as text, since the build has no network
