@@ -76,12 +76,14 @@ for key, e in fit.parameters.items():
 # Diagnosis
 # ---------
 #
-# Each threshold of the fit file, whether the estimate passes it and the probability
+# Each threshold of the fit file: its verdict (a fault or healthy where the estimate
+# is identifiable, else inconclusive, with the reason) and the probability
 # ``Φ((value − limit)/std)`` that the true value lies beyond it.
 
 for key, d in fit.diagnosis.items():
-    verdict = "FAULT" if d["exceeded"] else "healthy"
-    print(f"{key}: {verdict} ({d['direction']} {d['threshold']:g}: probability {d['probability']:.3f})")
+    said = d["verdict"].upper() if d["verdict"] == "fault" else d["verdict"]
+    why = f"; {d['reason']}" if d.get("reason") else ""
+    print(f"{key}: {said} ({d['direction']} {d['threshold']:g}: probability {d['probability']:.3f}{why})")
 
 # %%
 # The fit's figure: each output measured (grey), from the start (the healthy servo,

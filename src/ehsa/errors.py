@@ -15,7 +15,8 @@ class ScenarioError(ValueError):
 
 
 class StabilityWarning(UserWarning):
-    """A scenario that runs but whose step makes a law chatter (SPEC §4)."""
+    """A scenario that runs but whose step makes a law chatter
+    (docs: theory/stepping, the hyperviscous law)."""
 
 
 def argument_error(argument: str, value, allowed: str) -> ScenarioError:

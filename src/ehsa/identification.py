@@ -92,9 +92,11 @@ Z95 = 1.959963984540054
 class ParameterBounds(Table):
     """An unknown: its bounds and, optionally, where the local method starts."""
 
-    min: float
-    max: float
-    start: float | None = None
+    min: float = Field(description="lower bound")
+    max: float = Field(description="upper bound")
+    start: float | None = Field(
+        default=None, description="where the local method starts (default: the scenario's value)"
+    )
 
     @model_validator(mode="after")
     def _ordered(self):
@@ -113,8 +115,8 @@ class ParameterBounds(Table):
 class Threshold(Table):
     """A fault where the parameter goes above (or below) a limit."""
 
-    above: float | None = None
-    below: float | None = None
+    above: float | None = Field(default=None, description="a fault above this limit")
+    below: float | None = Field(default=None, description="a fault below this limit")
 
     @model_validator(mode="after")
     def _one(self):
@@ -132,10 +134,19 @@ class Inputs(Table):
     samples (:data:`ehsa.records.HOLDS`: one for all, or a table by channel) and the
     delay [s] after which the model sees them (a parameter ``inputs.delay`` fits it)."""
 
-    command: str = "com"
-    load: str | None = None
-    hold: str | dict[str, str] = "steps"
-    delay: float = 0.0
+    command: str = Field(default="com", description="the measured channel that is the command")
+    load: str | None = Field(
+        default=None, description="the measured channel that is the load (default: the scenario's load)"
+    )
+    hold: str | dict[str, str] = Field(
+        default="steps",
+        description="how the inputs go between samples: 'steps' (held at their jumps, linear "
+        "elsewhere), 'previous' (held: a digital command) or 'linear'; one for all, or a table by channel",
+    )
+    delay: float = Field(
+        default=0.0,
+        description="the inputs reach the model this long after measured [s]; fit it as inputs.delay",
+    )
 
     @model_validator(mode="after")
     def _known_hold(self):
@@ -157,24 +168,41 @@ class Optimizer(Table):
     """The method, the global method's seed, and the most runs the fit makes in all
     (:func:`minimum_evaluations` at least)."""
 
-    method: Literal["global", "local"] = "global"
-    seed: int = Field(default=0, ge=0, lt=2**63)
-    max_evaluations: int = Field(default=20000, ge=1)
+    method: Literal["global", "local"] = Field(
+        default="global",
+        description="global: differential evolution, then a polish; local: bounded least squares from start",
+    )
+    seed: int = Field(default=0, ge=0, lt=2**63, description="the differential evolution's seed")
+    max_evaluations: int = Field(default=20000, ge=1, description="the most runs the fit makes")
 
 
 class FitFile(Table):
     """The fit file's contract (see the module)."""
 
-    scenario: str
-    measurement: str | None = None
-    columns: dict[str, Any] = Field(default_factory=dict)
-    drop_nan: bool = False
-    overrides: dict[str, Any] = Field(default_factory=dict)
-    inputs: Inputs = Field(default_factory=Inputs)
-    outputs: dict[str, float] = Field(min_length=1)
-    parameters: dict[str, ParameterBounds] = Field(min_length=1)
-    optimizer: Optimizer = Field(default_factory=Optimizer)
-    thresholds: dict[str, float | Threshold] = Field(default_factory=dict)
+    scenario: str = Field(description="the model: a preset or a scenario file")
+    measurement: str | None = Field(
+        default=None, description="the record (CSV, Parquet, MAT), relative to the fit file"
+    )
+    columns: dict[str, Any] = Field(
+        default_factory=dict,
+        description="the record's columns as ehsa's channels: CH = \"name\" or {name, scale}",
+    )
+    drop_nan: bool = Field(
+        default=False, description="drop rows with NaN or infinite values instead of refusing the record"
+    )
+    overrides: dict[str, Any] = Field(default_factory=dict, description="scenario keys set for every run")
+    inputs: Inputs = Field(default_factory=Inputs, description="the measured channels that drive the model")
+    outputs: dict[str, float] = Field(
+        min_length=1, description="channels compared, each with its noise σ [SI]"
+    )
+    parameters: dict[str, ParameterBounds] = Field(
+        min_length=1, description="the unknowns: dotted scenario keys (or inputs.delay) with bounds"
+    )
+    optimizer: Optimizer = Field(default_factory=Optimizer, description="how the fit searches")
+    thresholds: dict[str, float | Threshold] = Field(
+        default_factory=dict,
+        description="a fault where a parameter passes its limit (KEY = LIMIT, or {below = LIMIT})",
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -1007,7 +1035,7 @@ class Identification:
     def write(self, out: str | Path) -> dict[str, Path]:
         """``out/fit.json``, ``out/identified.toml`` (with its signal tables),
         ``out/fit.png`` and ``out/report.md``, all whole or none, in a folder that
-        belongs to this fit (:func:`identification_folder`)."""
+        belongs to this fit (``identification_folder``)."""
         from .plotting import figure_writer
 
         out = Path(out)

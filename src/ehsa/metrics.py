@@ -1,7 +1,7 @@
 """The metrics of a run, each defined once: its unit, its meaning, the scenario kinds
 that report it and how it comes out of the stepping core's summary.
 
-The core computes every metric on every step (SPEC §5), whatever the trace sampling,
+The core computes every metric on every step (docs: theory/stepping), whatever the trace sampling,
 into a summary of step indices and values (``ehsa.core.stepping.SERVO_SUMMARY``,
 ``MECHANISM_SUMMARY``); :func:`from_summary` turns it into the metrics by these
 definitions. ``Result.metrics``, the sweep tables, the command line and the reports all

@@ -5,7 +5,7 @@ The record's first sample is the model's ``t = 0``; the model runs on its own gr
 ``t[i] = i·dt`` to the last sample, with the scenario's ``solver.method`` (the
 reference stepping or the trapezoidal one; the event-located solution would restart
 at every sample, and is refused), the measured command and load as table signals,
-each held between its samples as the record says (:data:`HOLDS`: by default held at
+each held between its samples as the record says (``HOLDS``: by default held at
 its jumps, a step command's edges where they were, and linear elsewhere) and delayed
 as it says. It keeps its traces every ``k·dt``, the largest
 multiple of its step no longer than the record's typical interval (the shortest but
@@ -113,7 +113,7 @@ def on_record(
     """``scenario`` driven by ``measurement``'s channel ``command`` [m] (and ``load`` [N],
     when given), over its span, with its solver method, traces kept no coarser than
     its typical sampling interval; each input held between its samples as ``hold`` says
-    (one of :data:`HOLDS`, or one per channel) and reaching the model ``delay`` [s]
+    (one of ``HOLDS``, or one per channel) and reaching the model ``delay`` [s]
     after it was measured."""
     measurement.require([command] + ([load] if load else []), "driving the model")
     holds = input_holds(hold, [command] + ([load] if load else []))
@@ -144,7 +144,7 @@ def on_record(
 
 def input_holds(hold: str | Mapping[str, str], channels: list[str]) -> dict[str, str]:
     """Each input channel's hold from one for all or one per channel (``steps`` for a
-    channel not named), refusing what is not one of :data:`HOLDS`."""
+    channel not named), refusing what is not one of ``HOLDS``."""
     given = dict(hold) if isinstance(hold, Mapping) else dict.fromkeys(channels, hold)
     for name in given:
         if name not in channels:
@@ -230,7 +230,7 @@ class Replay:
 
     @property
     def segments_note(self) -> str:
-        """Why :attr:`segments` is empty (``""`` when it is not)."""
+        """Why ``segments`` is empty (``""`` when it is not)."""
         if self.segments:
             return ""
         if "xj" not in self.measurement:
@@ -286,7 +286,7 @@ def replay(
         The measured channel that is the external load ``FR`` [N]; by default ``fr``
         when the record has it, else the scenario's load.
     hold : str or mapping, optional
-        How the inputs go between their samples (:data:`HOLDS`; one for all, or one
+        How the inputs go between their samples (``HOLDS``; one for all, or one
         per channel): ``steps`` (default) holds them where they jump and interpolates
         them linearly elsewhere.
     delay : float, optional

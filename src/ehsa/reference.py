@@ -197,7 +197,7 @@ class _Plant:
 
 
 class _ServoPlant(_Plant):
-    """The servomechanism of SPEC §2: state ``[XS,] XJ, V, W`` (W: friction work)."""
+    """The servomechanism (docs: theory/servomechanism): state ``[XS,] XJ, V, W`` (W: friction work)."""
 
     def __init__(self, scenario: Scenario, law: Coulomb):
         self.first_order = scenario.blocks.spool.order == 1

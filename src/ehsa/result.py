@@ -1,4 +1,4 @@
-"""The outcome of a run: named traces, the metrics of SPEC §5 and their views."""
+"""The outcome of a run: named traces, the metrics (docs: theory/stepping) and their views."""
 
 import json
 from dataclasses import dataclass

@@ -28,7 +28,7 @@ from .trim import initial_state
 
 
 def simulate(scenario: Scenario | MechanismScenario | str | Path) -> Result:
-    """Run ``scenario``: the reference stepping (SPEC §4) of the servomechanism of [1]_
+    """Run ``scenario``: the reference stepping (docs: theory/stepping) of the servomechanism of [1]_
     or of the friction bench, or the event-located exact solution when
     ``solver.method = "event"`` (:mod:`ehsa.reference`).
 
@@ -508,7 +508,8 @@ def sensor_noise(scenario) -> kernel.SensorNoise:
 
 
 def chattering(scenario: _Scenario) -> str | None:
-    """Why the step makes the hyperviscous law chatter, or None (SPEC §4)."""
+    """Why the step makes the hyperviscous law chatter, or None
+    (docs: theory/stepping, the hyperviscous law)."""
     if scenario.friction.model != "hyperviscous":
         return None
     limit = scenario.hyperviscous_dt_limit

@@ -1,4 +1,4 @@
-"""Stability limits of the explicit stepping (SPEC §4 and its generalisations).
+"""Stability limits of the explicit stepping (docs: theory/stepping, its stability bounds).
 
 Each limit is the smallest step at which one of Jury's conditions on the stepping's
 recurrence fails, solved in closed form (no bisection, no cancellation), so that it is

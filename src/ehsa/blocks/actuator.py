@@ -157,7 +157,7 @@ END_STOPS = {
         name="inelastic",
         kernel="STOPS_INELASTIC",
         exact=True,
-        law="XJ clamped to ±XJM, the velocity into the stop zeroed (SPEC §4)",
+        law="XJ clamped to ±XJM, the velocity into the stop zeroed",
         behaviour="Rigid stops: the jack lands and stays while it is pushed against them.",
     ),
     "elastic": EndStops(

@@ -19,7 +19,7 @@ def _keys(*names: str) -> tuple[str, ...]:
 @dataclass(frozen=True)
 class FrictionLaw(Block):
     """A friction model (see :class:`~ehsa.blocks.base.Block`), and what only friction
-    laws have: whether the law applies the stop-on-reversal rule (SPEC §3, Eq. 5); the
+    laws have: whether the law applies the stop-on-reversal rule (the paper's Eq. 5); the
     model whose exact solution is the physics it approximates (``reference``; None:
     none exists); the ``friction`` keys of the stiffness [N/m] and damping [N·s/m] it
     adds to the mechanism; its event form, where ``exact``: the keys of its static and

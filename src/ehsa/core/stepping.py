@@ -1,4 +1,4 @@
-"""The reference stepping of the servomechanism (SPEC §4), compiled with numba.
+"""The reference stepping of the servomechanism (docs: theory/stepping), compiled with numba.
 
 Blocks appear in signal-flow order: controller → servovalve (spool, then fluid
 dynamics) → friction → actuator and its end stops; then the loop that chains them.
@@ -81,7 +81,7 @@ TRACE_CHANNELS = ("com", "xj", "dxj", "xs", "p12", "qj", "cor", "fr", "fatt", "f
 MECHANISM_CHANNELS = ("x", "v", "force", "fatt", "ff")
 
 #: What :func:`run_steps` reports besides its traces, computed on every step, in order:
-#: the metrics of SPEC §5 (step indices, -1 where the event never happens), the step
+#: the metrics (docs: theory/stepping; step indices, -1 where the event never happens), the step
 #: where the state first became non-finite (-1: never), and the step response towards
 #: the final command ``Com[N]`` from ``XJ[0]``: the steps where the jack first covers
 #: 10 % and 90 % of the way, the largest overshoot beyond ``Com[N]`` as a fraction of
@@ -1240,7 +1240,7 @@ def run_steps(
 
     ``command`` [m] and ``load_signal`` [N] are :class:`SignalCoeffs`, evaluated a chunk
     of steps at a time (:func:`signal_chunk`); ``stop_rule`` says whether the friction law stops the
-    jack on a velocity reversal (SPEC §3, Eq. 5). Each reference step, from the state
+    jack on a velocity reversal (the paper's Eq. 5). Each reference step, from the state
     ``(XS[i], XJ[i], V[i])`` and the controller's:
 
     1. ``Err = Com - XF``, the position ``XF`` the transducer reads through the play of

@@ -1,11 +1,11 @@
-"""Scenarios: the configuration contract of SPEC §8, its validation and its sources.
+"""Scenarios: the configuration contract (docs: guide/scenarios), its validation and its sources.
 
 A scenario is a reference parameter set laid under a preset or a TOML file, then
 dotted-key overrides. Two kinds exist, chosen by the top-level ``kind`` key: ``"ehsa"``
-(the servomechanism, the default; reference set ``presets/reference.toml``, SPEC §7) and
+(the servomechanism, the default; reference set ``presets/reference.toml``) and
 ``"mechanism"`` (the friction test bench; ``presets/reference-mechanism.toml``). Every
 key is checked: unknown keys, wrong types, values outside their range and a step above
-the stability limit of the explicit stepping (SPEC §4) are
+the stability limit of the explicit stepping (docs: theory/stepping) are
 :class:`~ehsa.errors.ScenarioError`.
 
 ``tables`` holds the keys, ``kinds`` the two scenario classes and their cross-key

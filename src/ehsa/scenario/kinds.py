@@ -233,7 +233,7 @@ class _Scenario(Table):
 
 
 class Scenario(_Scenario):
-    """A complete, validated servomechanism scenario (SPEC §8)."""
+    """A complete, validated servomechanism scenario (docs: guide/scenarios)."""
 
     kind: Literal["ehsa"] = Field(description="scenario kind")
     solver: ServoSolver
@@ -357,7 +357,7 @@ class Scenario(_Scenario):
 
     @property
     def dt_limit(self) -> float:
-        """Largest stable step [s]: the fluid's bound (SPEC §4's for the incompressible
+        """Largest stable step [s]: the fluid's bound (the reference stepping's for the incompressible
         fluid; compressible, the velocity coupled to the chamber pressures) with every
         term the blocks add; for ``solver.method = "trapezoidal"`` with an incompressible
         fluid, :attr:`trapezoidal_limits`."""

@@ -20,7 +20,7 @@ def load_scenario(
 ) -> Scenario | MechanismScenario:
     """Load a scenario from a preset name or a TOML file, then apply ``overrides``.
 
-    Every key a file leaves out takes the reference set's value (SPEC §7,
+    Every key a file leaves out takes the reference set's value (``presets/reference.toml``,
     ``presets/reference.toml``; the bench's for ``kind = "mechanism"``).
 
     Parameters
@@ -60,7 +60,7 @@ def reference_scenario(
     Parameters
     ----------
     kind : {"ehsa", "mechanism"}
-        The servomechanism's set (SPEC §7) or the friction bench's.
+        The servomechanism's set or the friction bench's.
     overrides : mapping of str to value, optional
         Dotted keys and their values, as for :func:`load_scenario`.
 

@@ -26,7 +26,7 @@ class Solver(Table):
     duration: float = key("simulated time", unit="s", gt=0)
     output_dt: float = key("trace sampling interval", unit="s", gt=0, allowed="a whole multiple of dt")
     method: Literal["fixed-step", "event"] = key(
-        "the reference stepping (SPEC §4), or the event-located exact solution"
+        "the reference stepping, or the event-located exact solution"
     )
 
     @property
@@ -68,7 +68,7 @@ class ServoSolver(Solver):
     """The servomechanism's solver table: the grid, the method and the initial state."""
 
     method: Literal["fixed-step", "trapezoidal", "event"] = key(
-        "the reference stepping (SPEC §4), a second-order stepping with the friction "
+        "the reference stepping, a second-order stepping with the friction "
         "events located inside the step, or the event-located exact solution"
     )
 
