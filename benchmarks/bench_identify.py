@@ -24,7 +24,8 @@ import time
 import numpy as np
 
 import ehsa
-from ehsa.identification import Objective, load_fit
+from ehsa.health.fitfile import load_fit
+from ehsa.health.objective import Objective
 from ehsa.measurement import Measurement
 from ehsa.records import on_record
 

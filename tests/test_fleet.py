@@ -92,16 +92,16 @@ def test_a_record_that_cannot_be_fitted_is_a_row_with_its_reason(fleet_files, tm
 def test_a_record_that_fails_unforeseen_is_a_row_and_the_fleet_goes_on(fleet_files, tmp_path, monkeypatch):
     """Any failure of one record, not only a refusal, is its row: the fleet completes
     (and so can be resumed) instead of aborting on that record every time."""
-    from ehsa import identification
+    from ehsa.health import fleet
 
-    fitted = identification.identify
+    fitted = fleet.identify
 
     def failing(fit, measurement):
         if Path(measurement).name == "magnet.csv":
             raise RuntimeError("the solver lost its way")
         return fitted(fit, measurement=measurement)
 
-    monkeypatch.setattr(identification, "identify", failing)
+    monkeypatch.setattr(fleet, "identify", failing)
     plan = ehsa.fleet(fleet_files / "fit.toml", [fleet_files / "healthy.csv", fleet_files / "magnet.csv"])
     found = rows(ehsa.identify_fleet(plan, tmp_path / "out", workers=1))
     assert [r["status"] for r in found] == ["ok", "failed"]

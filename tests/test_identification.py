@@ -79,9 +79,9 @@ def test_coarse_differences_find_the_truth_or_say_they_did_not(clean, monkeypatc
     force, whose breakaways move by whole steps), a fit reported converged holds the
     truth within its interval in every parameter it calls identifiable (the staircase
     may stop it a step of the grid away)."""
-    import ehsa.identification as identification
+    from ehsa.health import optimizers
 
-    monkeypatch.setattr(identification, "JACOBIAN_STEP", 1e-2)
+    monkeypatch.setattr(optimizers, "JACOBIAN_STEP", 1e-2)
     truth = {**TRUTH, "friction.static_force": 2000.0}
     for start in STARTS:
         found = ehsa.identify(static_force_fit(start), measurement=clean)
@@ -96,12 +96,12 @@ def test_a_stall_where_the_jacobian_jumps_is_reported_not_fitted(clean, monkeypa
     """Least squares stopped 1 % (17 std) from the truth in the dynamic friction force,
     where the Jacobian jumps: the probe along it finds the lower cost, and the fit says
     so."""
-    import ehsa.identification as identification
+    from ehsa.health import identification, optimizers
 
     stalled = np.array([TRUTH[key] * (1.01 if key.startswith("friction") else 1.0) for key in TRUTH])
 
     def stop_there(objective, start, lower, upper, budget):
-        return identification._Optimum(
+        return optimizers._Optimum(
             stalled, float(objective.costs(stalled[None])[0]), True, "least squares: stopped"
         )
 

@@ -199,7 +199,7 @@ def test_a_parameter_the_outputs_ignore_is_written_as_valid_json(tmp_path):
 # ------------------------------------------------- item 10: one at a time
 HELD_FIT = """
 import pathlib, sys, time
-import ehsa.identification as identification
+import ehsa.health.identification as identification
 real, go = identification.identify, pathlib.Path(sys.argv[1])
 def held(*args, **kwargs):  # the folder is held: wait for the test's go
     print("fitting", flush=True)

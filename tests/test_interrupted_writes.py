@@ -15,7 +15,7 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 import pytest
 
-from ehsa.identification import OUTPUT_FILES
+from ehsa.health.identification import OUTPUT_FILES
 from tests import synthetic
 
 EHSA = Path(sys.executable).with_name("ehsa")

@@ -2,7 +2,7 @@
 
 Every key is declared once (``ehsa._table.key``); ``reference/keys.md`` is written from
 those declarations by ``ehsa.scenario.describe``, ``reference/fit-file.md`` from the fit
-file's models (``ehsa.identification.FitFile`` and its tables), and ``reference/cli.md``
+file's models (``ehsa.health.fitfile.FitFile`` and its tables), and ``reference/cli.md``
 from the command line's own help, before the sources are read, so none of them can
 disagree with the code. It imports only ehsa and what ehsa itself depends on.
 """
@@ -18,7 +18,7 @@ from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 
 from ehsa.cli import app as cli_app
-from ehsa.identification import FitFile
+from ehsa.health.fitfile import FitFile
 from ehsa.scenario.describe import allowed, markdown_table, metrics_table, scenario_tables, shapes_table
 
 #: A cross-reference of reStructuredText in a docstring (``:data:`ehsa.METRICS```).

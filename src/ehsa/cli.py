@@ -680,8 +680,10 @@ def identify(
 ) -> None:
     """Fit a model's parameters to a measured record (OUT/fit.json, identified.toml,
     fit.png, report.md), or to every record of a fleet (OUT/identified.parquet)."""
-    from .identification import fleet, identification_folder, identify_fleet, load_fit
-    from .identification import identify as fit_record
+    from .health.fitfile import load_fit
+    from .health.fleet import fleet, identify_fleet
+    from .health.identification import identification_folder
+    from .health.identification import identify as fit_record
 
     overrides = _overrides(set_)
     if measurements is None:

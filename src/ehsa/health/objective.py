@@ -1,0 +1,151 @@
+"""The objective of a fit: the σ-weighted residuals of candidate parameter vectors, run
+through the batch core, within a budget of runs."""
+
+import math
+import sys
+from collections import Counter
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ScenarioError
+from ..records import Record
+from ..result import Result
+from ..scenario import Scenario
+from .fitfile import DELAY_KEY
+
+#: The cost a candidate that cannot be run is given (finite: the optimizers compare it).
+FAILED_COST = 1e150
+
+
+# ------------------------------------------------------------ the objective
+class BudgetSpent(Exception):
+    """The runs an optimizer may make are spent: it stops there."""
+
+
+@dataclass(eq=False)
+class Objective:
+    """The σ-weighted residuals of candidates: each a vector of parameter values,
+    run through the batch core with the others of its call; at most ``budget`` runs in
+    all (``limit`` while an optimizer spends its share), the lowest cost seen and its
+    candidate (``best``), and why candidates had no finite cost (runs that could not be
+    made, χ² that overflows in an output)."""
+
+    record: Record
+    keys: list[str]
+    sigma: dict[str, float]
+    budget: int = sys.maxsize
+    evaluations: int = 0
+    limit: int = field(init=False)
+    best: tuple[float, np.ndarray | None] = (math.inf, None)
+    unrunnable: int = 0
+    first_error: str = ""
+    overflows: Counter = field(default_factory=Counter)
+    measured: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        self.limit = self.budget
+        self.measured = np.concatenate([self.record.measurement[name] / s for name, s in self.sigma.items()])
+
+    @property
+    def points(self) -> int:
+        return self.measured.size
+
+    @property
+    def left(self) -> int:
+        """The runs that may still be made."""
+        return self.limit - self.evaluations
+
+    @contextmanager
+    def capped(self, runs: int) -> Iterator[None]:
+        """At most ``runs`` more runs within the block (:class:`BudgetSpent` beyond)."""
+        saved, self.limit = self.limit, min(self.limit, self.evaluations + runs)
+        try:
+            yield
+        finally:
+            self.limit = saved
+
+    def scenario(self, x: Sequence[float]) -> Scenario:
+        """The model with the parameter values ``x`` (the inputs' delay moves the
+        measured inputs' tables)."""
+        values = dict(zip(self.keys, map(float, x)))
+        delay = values.pop(DELAY_KEY, None)
+        return self.record.scenario.updated(
+            values if delay is None else {**values, **self.record.input_overrides(delay)}
+        )
+
+    def results(self, X: np.ndarray) -> list:
+        """A run per row of ``X`` (a ``ScenarioError`` where it cannot be made), or
+        :class:`BudgetSpent` if they would go beyond the limit."""
+        import warnings
+
+        from ..errors import StabilityWarning
+        from ..simulation import simulate_many
+
+        if self.evaluations + len(X) > self.limit:
+            raise BudgetSpent
+        scenarios: list = []
+        for x in X:
+            try:
+                scenarios.append(self.scenario(x))
+            except ScenarioError as error:
+                scenarios.append(error)
+        valid = [s for s in scenarios if not isinstance(s, ScenarioError)]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", StabilityWarning)
+            runs = iter(simulate_many(valid, list(self.sigma), errors="keep"))
+        self.evaluations += len(X)
+        return [s if isinstance(s, ScenarioError) else next(runs) for s in scenarios]
+
+    def weighted(self, result: Result) -> np.ndarray:
+        """``(model − measured)/σ`` of a run, every output at every measured time."""
+        model = self.record.sampled(result, list(self.sigma))
+        return np.concatenate([model[name] / s for name, s in self.sigma.items()]) - self.measured
+
+    def residuals(self, X: np.ndarray) -> np.ndarray:
+        """:meth:`weighted` of each row of ``X``, a row each (NaN where the run cannot
+        be made or its χ² reaches :data:`FAILED_COST`)."""
+        R = np.full((len(X), self.points), np.nan)
+        for k, result in enumerate(self.results(X)):
+            if isinstance(result, ScenarioError):
+                self.unrunnable += 1
+                self.first_error = self.first_error or str(result)
+                continue
+            r = self.weighted(result)
+            with np.errstate(over="ignore", invalid="ignore"):
+                parts = {name: float(np.sum(part**2)) for name, part in self._by_output(r)}
+            cost = sum(parts.values())
+            if not cost < FAILED_COST:
+                self.overflows[max(parts, key=lambda name: np.nan_to_num(parts[name], nan=math.inf))] += 1
+                continue
+            R[k] = r
+            if cost < self.best[0]:
+                self.best = (cost, np.array(X[k], float))
+        return R
+
+    def _by_output(self, r: np.ndarray) -> Iterator[tuple[str, np.ndarray]]:
+        size = self.record.measurement.t.size
+        for k, name in enumerate(self.sigma):
+            yield name, r[k * size : (k + 1) * size]
+
+    def costs(self, X: np.ndarray) -> np.ndarray:
+        R = self.residuals(X)
+        cost = np.sum(R**2, axis=1)
+        return np.where(np.isfinite(cost), cost, FAILED_COST)
+
+    def why_unfit(self) -> str:
+        """Why no candidate has had a finite cost."""
+        reasons = []
+        if self.unrunnable:
+            reasons.append(
+                f"{self.unrunnable} of the {self.evaluations} candidates could not be run "
+                f"(the first: {self.first_error})"
+            )
+        for name, count in self.overflows.items():
+            reasons.append(
+                f"{count} run{'s' * (count > 1)} made, but χ² overflows (beyond {FAILED_COST:g}) in "
+                f"{name}: its σ = {self.sigma[name]:g} [SI] is far below the model's errors"
+            )
+        return "; ".join(reasons) or "no candidate was run"
