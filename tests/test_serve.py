@@ -11,6 +11,8 @@ import http.client
 import json
 import os
 import shutil
+import socket
+import struct
 import subprocess
 import sys
 import urllib.error
@@ -19,12 +21,16 @@ import urllib.request
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
 import ehsa
 from ehsa.blocks import FRICTION_LAWS
-from ehsa.scenario.describe import key_infos
+from ehsa.metrics import METRICS
+from ehsa.result import TRACES
+from ehsa.scenario import key_unit, parse_override
+from ehsa.scenario.describe import key_infos, plain_text
 from ehsa.sweep import read_traces
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,6 +70,23 @@ def folder(tmp_path_factory):
     ehsa.run_sweep(ehsa.load_sweep(root / "sweep.toml"), root / "faults")
     shutil.copytree(ROOT / "examples" / "identify", root / "identify")
     ehsa.identify(root / "identify" / "fit.toml", {"optimizer.method": "local"}).write(root / "identified")
+    # What a hostile folder holds: links that loop, a fit and kept traces with NaN in them.
+    (root / "loop").mkdir()
+    (root / "loop" / "a").symlink_to("b")
+    (root / "loop" / "b").symlink_to("a")
+    (root / "loop.toml").symlink_to("loop.toml")
+    (root / "nan-fit").mkdir()
+    (root / "nan-fit" / "fit.json").write_text('{"converged": true, "parameters": {"x": {"value": NaN}}}')
+    (root / "nan-traces").mkdir()
+    for name in ("runs.parquet", "sweep.json"):
+        shutil.copy(root / "faults" / name, root / "nan-traces" / name)
+    traces = {"run": [5], "t": [[0.0, 1e-4]], "xj": [[0.0, float("nan")]]}
+    pq.write_table(
+        pa.table(
+            {k: pa.array(v, None if k == "run" else pa.large_list(pa.float64())) for k, v in traces.items()}
+        ),
+        root / "nan-traces" / "traces.parquet",
+    )
     return root
 
 
@@ -242,6 +265,7 @@ def test_downloads_are_the_resolved_scenario_and_its_traces(server):
 
 def test_the_command_line_refuses_bad_options_in_one_line():
     assert cli_error("serve", "--port", "70000") == "--port = 70000: must be within 0 … 65535"
+    assert cli_error("serve", "--host", "").startswith("--host = '': expected an address")
     assert cli_error("serve", "no-such-case").startswith("scenario 'no-such-case'")
     assert cli_error("serve", "--root", "/no/such/folder").startswith("--root = '/no/such/folder'")
     assert cli_error("serve", "--stop-after", "0") == "--stop-after = 0.0: must be a finite number > 0 [s]"
@@ -258,11 +282,137 @@ def test_the_server_stops_by_itself_after_its_idle_time(tmp_path):
     assert done.returncode == 0 and done.stdout.startswith("ehsa serve: http://127.0.0.1:")
 
 
+def listening(process: subprocess.Popen) -> str:
+    """The URL a starting ``ehsa serve`` prints."""
+    line = process.stdout.readline()
+    if not line.startswith("ehsa serve: http://"):
+        process.kill()
+        pytest.fail(f"ehsa serve did not start: {line}{process.stderr.read()}")
+    return line.split()[2]
+
+
+def test_a_body_shorter_than_its_length_is_refused_at_once_and_the_server_stays_up(server):
+    host, port = urllib.parse.urlsplit(server).netloc.split(":")
+    head = (
+        f"POST /api/run HTTP/1.1\r\nHost: {host}:{port}\r\nContent-Type: application/json\r\n"
+        "Content-Length: 100\r\n\r\n"
+    ).encode()
+    for body, closes in ((b'{"source": {"preset": "pcomg2"}}', False), (b"{}", True)):
+        # the client's timeout is below the server's 30 s of waiting for a request
+        with socket.create_connection((host, int(port)), timeout=20) as client:
+            client.sendall(head + body)
+            if closes:  # sent all it will send
+                client.shutdown(socket.SHUT_WR)
+            answer = http.client.HTTPResponse(client)
+            answer.begin()
+            error = json.loads(answer.read())["error"]
+        assert answer.status == 400
+        assert error.startswith(f"request body: {len(body)} of the 100 bytes its Content-Length announces")
+    status, start = request(server + "api/start")
+    assert status == 200 and "pcomg2" in start["presets"]
+
+
+def test_a_client_that_leaves_early_prints_nothing(folder):
+    """A client that resets its connection while reading a large answer, or while
+    sending its request line: stderr stays empty (no traceback, no error line)."""
+    process = subprocess.Popen(
+        [EHSA, "serve", "--port", "0", "--root", str(folder), "--stop-after", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    host, port = urllib.parse.urlsplit(listening(process)).netloc.split(":")
+    # an answer of 5 MB, more than the kernel buffers (4 MB at most) hold for a slow reader
+    long_run = json.dumps({"source": {"preset": "pcomg2"}, "overrides": {"solver.duration": "0.3"}}).encode()
+    run = (
+        f"POST /api/run HTTP/1.1\r\nHost: {host}:{port}\r\nContent-Type: application/json\r\n"
+        f"Content-Length: {len(long_run)}\r\n\r\n"
+    ).encode() + long_run
+    for sent, reads in ((run, True), (b"GET /api/sta", False)):
+        client = socket.socket()
+        client.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # the answer waits for the reader
+        client.settimeout(60)
+        client.connect((host, int(port)))
+        client.sendall(sent)
+        if reads:
+            assert client.recv(15, socket.MSG_WAITALL) == b"HTTP/1.0 200 OK"  # the answer has begun
+        client.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))  # a reset
+        client.close()
+    process.wait(120)  # it stops once no answer has been under way for 2 s
+    assert process.returncode == 0
+    assert process.stderr.read() == ""
+
+
+def test_paths_the_system_cannot_name_and_non_finite_results_are_one_line(server):
+    long = "a" * 300
+    for api, name in (("fit", long), ("sweep", long), ("image", long + ".png")):
+        status, answer = request(server + f"api/{api}?path={name}")
+        assert status == 400 and answer["error"] == (
+            f"path = '{name}': not a path this system can open (File name too long)"
+        ), api
+    status, answer = request(server + f"api/sweep/traces?path={long}&run=1")
+    assert status == 400 and answer["error"].startswith(f"path = '{long}': not a path")
+    for source, overrides, key in (
+        ({"file": long + ".toml"}, {}, "file"),
+        ({"preset": "pcomg2"}, {"command.kind": "table", "command.file": long + ".csv"}, "command.file"),
+    ):
+        status, answer = request(server + "api/run", {"source": source, "overrides": overrides})
+        assert status == 400 and answer["error"].startswith(f"{key} = '{long}"), key
+        assert answer["error"].endswith("not a path this system can open (File name too long)")
+    status, answer = request(server + "api/fit?path=loop/a")
+    assert status == 400 and answer["error"] == "path = 'loop/a': a loop of symbolic links"
+    status, answer = request(server + "api/run", {"source": {"file": "loop.toml"}})
+    assert status == 400 and answer["error"] == "file = 'loop.toml': a loop of symbolic links"
+    status, start = request(server + "api/start")  # the listing passes the loop by
+    assert status == 200 and "cases/profile.toml" in start["files"] and "loop.toml" not in start["files"]
+
+    status, answer = request(server + "api/fit?path=nan-fit")
+    assert status == 400
+    assert answer["error"] == "path = 'nan-fit': its fit.json holds NaN, not a JSON number (ehsa writes none)"
+    status, answer = request(server + "api/sweep/traces?path=nan-traces&run=5")
+    assert status == 400 and answer["error"].startswith("path = 'nan-traces': run 5's kept xj is not finite")
+
+
+def test_a_loopback_host_other_than_127_0_0_1_serves_the_url_it_prints(folder):
+    """``--host 127.0.0.2`` (a loopback address: nothing outside this machine reaches it)."""
+    process = subprocess.Popen(
+        [EHSA, "serve", "--host", "127.0.0.2", "--port", "0", "--root", str(folder), "--stop-after", "30"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        url = listening(process)
+        assert url.startswith("http://127.0.0.2:")
+        status, start = request(url + "api/start")
+        assert status == 200 and start["root"] == str(folder.resolve())
+        status, answer = raw(url, "GET", "/api/start", {"Host": "attacker.example"})
+        assert status == 403 and answer["error"].startswith("Host = 'attacker.example'")
+    finally:
+        process.terminate()
+        process.wait(10)
+
+
 # -- in a browser ----------------------------------------------------------------------
 
 
+#: Chromium's flags: headless, and nothing it would fetch or start on its own.
+CHROMIUM_FLAGS = (
+    "--headless=new",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-dev-shm-usage",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--window-size=1500,1100",
+)
+
+
 @pytest.fixture(scope="module")
-def browser():
+def browser(tmp_path_factory):
     if not (CHROMIUM and CHROMEDRIVER):
         pytest.skip("no Chromium with its chromedriver here (.ci/run installs them with apt-get)")
     from selenium import webdriver
@@ -270,7 +420,7 @@ def browser():
 
     options = webdriver.ChromeOptions()
     options.binary_location = CHROMIUM
-    for flag in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--window-size=1500,1100"):
+    for flag in (*CHROMIUM_FLAGS, f"--user-data-dir={tmp_path_factory.mktemp('chromium')}"):
         options.add_argument(flag)
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
     yield driver
@@ -392,22 +542,165 @@ def test_the_results_view_draws_the_sweep_and_a_chosen_runs_traces(server, brows
     assert shown == set(fit["parameters"])
 
 
-def test_a_new_signal_shape_asks_for_its_keys_and_then_runs(server, browser):
+def test_a_new_signal_shape_starts_from_values_and_runs(server, browser):
     from selenium.webdriver.support.ui import Select
 
     browser.get(server)
     wait_for(browser, "return window.ehsa.runs >= 1")
-    Select(browser.find_element("css selector", '[data-key="command.kind"]')).select_by_value("ramp")
-    shown = "document.querySelector('[data-message=\"command.duration\"]')?.textContent"  # once the shape's keys are in
-    assert wait_for(browser, f"return {shown}") == "command.duration: missing (a required key here)"
-    amplitude = browser.find_element("css selector", '[data-key="command.amplitude"]').get_attribute("value")
-    assert float(amplitude) == ehsa.load_scenario("pcomg2").command.amplitude  # kept across the shapes
-    before = set_value(browser, "command.duration", "0.01")
-    wait_for(browser, f"return window.ehsa.runs > {before}")
-    ramp = {"command.kind": "ramp", "command.initial": 0.0, "command.amplitude": 2e-4, "command.time": 0.0}
-    expected = ehsa.simulate(ehsa.load_scenario("pcomg2", {**ramp, "command.duration": 0.01}))
-    np.testing.assert_allclose(plotted(browser, "position", "com"), expected.com * 1e3, rtol=1e-12)
-    np.testing.assert_allclose(plotted(browser, "position", "xj"), expected.xj * 1e3, rtol=1e-12)
+    amplitude = ehsa.load_scenario("pcomg2").command.amplitude
+    for shape in ("ramp", "sine", "chirp", "square", "table", "step"):  # each from the one before
+        runs = browser.execute_script("return window.ehsa.runs")
+        Select(browser.find_element("css selector", '[data-key="command.kind"]')).select_by_value(shape)
+        wait_for(
+            browser,
+            f"return window.ehsa.runs > {runs} && window.ehsa.lastRun.toml.includes('kind = \"{shape}\"')",
+        )
+        fields = browser.find_elements("css selector", '[data-table="command"] [data-key]')
+        shown = {f.get_attribute("data-key"): f.get_attribute("value") for f in fields}
+        assert all(v for k, v in shown.items() if k != "command.file"), shown  # none left empty
+        if "command.amplitude" in shown:
+            assert float(shown["command.amplitude"]) == amplitude  # kept across the shapes
+        expected = ehsa.simulate(
+            ehsa.load_scenario("pcomg2", dict(parse_override(f"{k}={v}") for k, v in shown.items() if v))
+        )
+        np.testing.assert_allclose(plotted(browser, "position", "com"), expected.com * 1e3, rtol=1e-12)
+        np.testing.assert_allclose(plotted(browser, "position", "xj"), expected.xj * 1e3, rtol=1e-12)
+        assert browser.find_element("id", "error").text == ""
+        if shape in ("sine", "square"):  # whole periods within the run, not a flat line
+            swing = expected.com - float(shown["command.offset"])
+            assert np.count_nonzero(np.diff(np.sign(swing[swing != 0]))) >= 2
+
+
+def test_leaving_a_field_after_its_run_keeps_the_previous_run_to_compare(server, browser):
+    from selenium.webdriver.common.keys import Keys
+
+    browser.get(server)
+    wait_for(browser, "return window.ehsa.runs >= 1")
+    browser.find_element("id", "previous").click()
+    field = browser.find_element("css selector", '[data-key="controller.proportional_gain"]')
+    browser.execute_script("arguments[0].closest('details').open = true", field)
+    field.click()
+    field.send_keys(Keys.CONTROL, "a")
+    field.send_keys("30")  # typed: the page runs it after a pause
+    wait_for(browser, "return window.ehsa.lastRun.toml.includes('proportional_gain = 30.0')")
+    browser.execute_script(  # every run the page asks for from now on
+        """window.asked = [];
+        const fetched = window.fetch;
+        window.fetch = (url, options) => {
+            if (String(url).endsWith("/api/run")) window.asked.push(JSON.parse(options.body));
+            return fetched(url, options);
+        };"""
+    )
+    field.send_keys(Keys.TAB)  # leaving the field: a change event
+    asked = browser.execute_async_script(  # once a timer set on leaving has fired
+        "const done = arguments[arguments.length - 1]; setTimeout(() => done(window.asked), 0);"
+    )
+    assert asked == []
+    headers = [th.text for th in browser.find_elements("css selector", "#metrics th")]
+    assert headers == ["metric", "stick-slip", "previous"]
+    before = ehsa.simulate(ehsa.load_scenario("pcomg2")).metrics
+    after = ehsa.simulate(ehsa.load_scenario("pcomg2", {"controller.proportional_gain": 30.0})).metrics
+    assert before["rest_time"] != after["rest_time"]
+    assert shown_metric(browser, "rest_time", column=1) == f"{after['rest_time']:.6g}"
+    assert shown_metric(browser, "rest_time", column=2) == f"{before['rest_time']:.6g}"
+    np.testing.assert_allclose(
+        plotted(browser, "position", "xj:previous"), ehsa.simulate(ehsa.load_scenario("pcomg2")).xj * 1e3
+    )
+
+
+def labelled(name: str, unit: str) -> str:
+    return f"{name} [{unit}]" if unit else name
+
+
+def test_the_metrics_and_the_sweeps_plots_carry_their_units(server, browser):
+    from selenium.webdriver.support.ui import Select
+
+    browser.get(server)
+    wait_for(browser, "return window.ehsa.runs >= 1")
+    rows = browser.find_elements("css selector", "tr[data-metric]")
+    shown = {row.get_attribute("data-metric"): row.find_element("css selector", "td").text for row in rows}
+    metrics = ehsa.simulate(ehsa.load_scenario("pcomg2")).metrics
+    assert shown == {name: labelled(name, METRICS[name].unit) for name in metrics}
+
+    browser.find_element("id", "tab-results").click()
+    Select(browser.find_element("id", "folder")).select_by_value("sweep:faults")
+    wait_for(browser, "return document.querySelector('[data-panel=\"scatter\"] circle') !== null")
+    caption = "return document.querySelector('[data-panel=\"%s\"] figcaption').textContent"
+    final_error = labelled("final_error", METRICS["final_error"].unit)
+    loss = labelled("degradation.torque_motor_loss", key_unit("ehsa", "degradation.torque_motor_loss"))
+    assert browser.execute_script(caption % "histogram") == f"histogram of {final_error}"
+    axis = browser.find_elements("css selector", '[data-panel="histogram"] svg > text')
+    assert final_error in [text.text for text in axis]
+    assert browser.execute_script(caption % "scatter") == f"{final_error} against {loss}"
+    assert browser.execute_script(caption % "map").startswith(f"mean {final_error} over {loss} (across)")
+    point = browser.find_elements("css selector", '[data-panel="scatter"] circle')[0]
+    browser.execute_script("arguments[0].dispatchEvent(new MouseEvent('click'))", point)
+    wait_for(browser, "return document.querySelector('[data-panel=\"run\"]') !== null")
+    legends = browser.find_elements("css selector", '[data-panel="run"] svg > text')
+    assert labelled("xj", TRACES["xj"][0]) in [text.text for text in legends]
+
+
+def test_every_label_shows_whole_and_in_plain_words(server, browser):
+    from selenium.webdriver.support.ui import Select
+
+    outside = """return [...document.querySelectorAll("svg text")].filter((t) => {
+        const box = t.getBBox(), view = t.ownerSVGElement.viewBox.baseVal;
+        return box.x < view.x || box.y < view.y || box.x + box.width > view.x + view.width
+            || box.y + box.height > view.y + view.height; }).map((t) => t.textContent)"""
+    browser.get(server)
+    wait_for(browser, "return window.ehsa.runs >= 1")
+    for preset in ("pcomg2", "belt-stick-slip"):  # the one the page opens with, then a bench
+        runs = browser.execute_script("return window.ehsa.runs")
+        if preset != "pcomg2":
+            Select(browser.find_element("id", "source")).select_by_value("preset:" + preset)
+            wait_for(browser, f"return window.ehsa.runs > {runs}")
+        browser.execute_script("for (const d of document.querySelectorAll('details')) d.open = true")
+        cut = browser.execute_script(
+            """return [...document.querySelectorAll(".control label, .control .unit, summary, th, td")]
+            .filter((e) => e.scrollWidth > e.clientWidth || e.scrollHeight > e.clientHeight)
+            .map((e) => e.textContent)"""
+        )
+        assert cut == []
+        assert browser.execute_script(outside) == []
+        words = browser.execute_script(
+            "return document.body.innerText + [...document.querySelectorAll('[title]')].map((e) => e.title).join(' ')"
+        )
+        for internal in ("ehsa.", "Scenario.", ":data:", ":func:", "``", "SPEC"):
+            assert internal not in words, (preset, internal)
+    browser.find_element("id", "tab-results").click()
+    Select(browser.find_element("id", "folder")).select_by_value("sweep:faults")
+    wait_for(browser, "return document.querySelector('[data-panel=\"map\"]') !== null")
+    assert browser.execute_script(outside) == []
+
+
+@pytest.mark.parametrize(
+    "markup, plain",
+    [
+        (
+            "Position control (:data:`ehsa.blocks.CONTROLLERS`), saturated to ``±CorMax``.",
+            "Position control, saturated to ±CorMax.",
+        ),
+        (
+            "Wear and faults, each acting on what it degrades\n    (all 0 for a healthy servo; see ``Scenario.effective``).",
+            "Wear and faults, each acting on what it degrades (all 0 for a healthy servo).",
+        ),
+        ("Dry friction; the laws are in :data:`ehsa.blocks.FRICTION_LAWS`.", "Dry friction."),
+        (
+            "the reference stepping (SPEC §4), or the event-located exact solution",
+            "the reference stepping, or the event-located exact solution",
+        ),
+        (
+            "stick band (Karnopp); 'auto': dt·(FSJ + FDJ)/(2·MJ)",
+            "stick band (Karnopp); 'auto': dt·(FSJ + FDJ)/(2·MJ)",
+        ),
+        (
+            "Each is a :class:`block <ehsa.blocks.base.Block>` of :func:`~ehsa.core.stepping.step`.",
+            "Each is a block of step.",
+        ),
+    ],
+)
+def test_markup_reads_as_plain_words(markup, plain):
+    assert plain_text(markup) == plain
 
 
 def raw(server: str, method: str, path: str, headers: dict, body: bytes = b"") -> tuple[int, dict]:

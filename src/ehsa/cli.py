@@ -740,7 +740,7 @@ def serve(
         raise ScenarioError(f"--root = {str(root)!r}: not a folder")
     explorer = Explorer(root)
     if scenario is not None and scenario not in presets():
-        file = explorer.confined(str(Path(scenario).resolve()), what="SCENARIO")  # from here, under --root
+        file = explorer.confined(str(Path(scenario).absolute()), what="SCENARIO")  # from here, under --root
         explorer.start = {"file": file.relative_to(explorer.root).as_posix()}
     elif scenario is not None:
         explorer.start = {"preset": scenario}

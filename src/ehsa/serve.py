@@ -9,10 +9,11 @@ The API, every answer JSON unless said otherwise::
 
     GET  /api/start                  presets, scenario files and result folders, limits
     POST /api/scenario               {source, overrides} → the controls, from the schema
-    GET  /api/shape?table=&kind=     the controls of one signal shape
+    POST /api/shape                  {source, overrides, table, kind} → a new signal shape's
+                                     controls, each with a starting value
     POST /api/run                    {source, overrides, models} → traces and metrics
     POST /api/download/toml | csv    the resolved scenario (TOML), the traces (CSV)
-    GET  /api/sweep?path=            a sweep folder's runs table and its axes
+    GET  /api/sweep?path=            a sweep folder's runs table, its axes and units
     GET  /api/sweep/traces?path=&run=  one run's kept traces
     GET  /api/fit?path=              an identification's fit.json
     GET  /api/image?path=            a PNG of a result folder
@@ -22,14 +23,14 @@ the page uploads); ``overrides`` are ``{dotted key: text}``, each text read as a
 override (:func:`ehsa.scenario.parse_override`), so a bad value gets the CLI's message. Every
 path the page names, and every tabulated signal's ``file`` in what it loads, must lie
 under the folder the server was started for; bodies, result tables and runs are bounded
-(:data:`LIMITS`), so a page cannot exhaust the machine.
+(:data:`LIMITS`), so a page cannot exhaust the machine. A request the server refuses gets
+one line and a 4xx status; a client that leaves before its answer is no error.
 """
 
 import ipaddress
 import json
 import math
 import os
-import re
 import socket
 import sys
 import tempfile
@@ -46,11 +47,16 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
+import numpy as np
+
 from .blocks import FRICTION_LAWS
 from .errors import ScenarioError
-from .scenario import load_scenario, parse_override, presets, read_layer, scenario_from_layer
-from .scenario.describe import key_infos, scenario_tables, shape_keys
+from .metrics import METRICS
+from .result import TRACES
+from .scenario import key_unit, load_scenario, parse_override, presets, read_layer, scenario_from_layer
+from .scenario.describe import key_infos, plain_text, scenario_tables, shape_keys, shape_models
 from .scenario.keys import SHAPED_TABLES
+from .scenario.kinds import SCENARIO_KINDS
 from .simulation import simulate
 
 #: Bounds on what one request may ask for.
@@ -62,6 +68,10 @@ LIMITS = {
     "table_rows": 200_000,  # rows of a sweep's runs table
     "folders": 200,  # result folders and scenario files listed
 }
+
+#: The longest pause [s] within a request body: a body shorter than its Content-Length is
+#: refused once nothing more arrives for this long, not when the connection times out.
+BODY_PAUSE = 5.0
 
 #: Folders the listing does not enter (besides hidden ones and those starting with "_").
 SKIPPED = {"node_modules", "venv", "env", "site-packages", "parts", "trace-parts"}
@@ -113,7 +123,7 @@ class Explorer:
         if not isinstance(name, str) or not name or "\0" in name:
             raise Refused(f"{what} = {name!r}: expected a file name under the served folder")
         path = Path(name)
-        resolved = (path if path.is_absolute() else (base or self.root) / path).resolve()
+        resolved = _resolved(path if path.is_absolute() else (base or self.root) / path, name, what)
         if not resolved.is_relative_to(self.root):
             raise Refused(
                 f"{what} = {name!r}: outside the folder this explorer serves ({self.root}), "
@@ -135,7 +145,7 @@ class Explorer:
             if "fit.json" in files:
                 found["fits"].append(where)
             for name in sorted(f for f in files if f.endswith(".toml") and f != "pyproject.toml"):
-                if (here / name).resolve().is_relative_to(self.root) and _is_scenario_file(here / name):
+                if _is_scenario_file(here / name, self.root):
                     found["files"].append((here / name).relative_to(self.root).as_posix())
             if any(len(v) >= LIMITS["folders"] for v in found.values()):
                 break
@@ -198,6 +208,8 @@ class Explorer:
             return path.read_text(encoding="utf-8")
         except UnicodeDecodeError as error:
             raise Refused(f"scenario {name!r}: not UTF-8 text ({error})") from None
+        except OSError as error:
+            raise Refused(f"scenario {name!r}: cannot be read ({error.strerror})") from None
 
     def controls(self, scenario) -> dict:
         """The page's controls: every key of the scenario's tables, from the schema."""
@@ -205,10 +217,24 @@ class Explorer:
         tables = []
         infos = key_infos(kind, scenario=scenario)
         for name, model in scenario_tables(kind, scenario).items():
-            doc = _plain((model.__doc__ or "").strip().split("\n\n")[0])
             keys = [_control(info) for info in infos if info.key.split(".")[0] == name]
-            tables.append({"name": name, "doc": doc, "keys": keys})
+            tables.append({"name": name, "doc": _summary(model), "keys": keys})
         return {"kind": kind, "tables": tables}
+
+    def shape(self, body: Mapping) -> dict:
+        """The controls of the signal ``table`` of the page's scenario in a new shape
+        ``kind``, each with its starting value (:func:`starting_values`)."""
+        table, kind = body.get("table"), body.get("kind")
+        scenario = self.scenario(body.get("source"), body.get("overrides"))
+        if table not in SHAPED_TABLES or table not in type(scenario).model_fields:
+            tables = [t for t in SHAPED_TABLES if t in type(scenario).model_fields]
+            raise Refused(f"table = {table!r}: not a signal table of this scenario ({', '.join(tables)})")
+        infos = shape_keys(table, kind)  # a kind that is no shape stops here, in one line
+        values = starting_values(getattr(scenario, table), kind, scenario.solver.duration)
+        return {
+            "doc": _summary(shape_models()[kind]),
+            "keys": [_control(info, values.get(info.key.partition(".")[2], info.default)) for info in infos],
+        }
 
     # -- runs ----------------------------------------------------------------------------
 
@@ -239,6 +265,10 @@ class Explorer:
                 for t, u, k, cs in PANELS[scenario.kind]
             ],
             "runs": [_run_payload(r) for r in results],
+            "metric_info": {
+                name: {"unit": METRICS[name].unit, "description": METRICS[name].description}
+                for name in main.metrics
+            },
             "zoom_start": zoom_start,
             "seconds": elapsed,
             "toml": scenario.to_toml(),
@@ -294,8 +324,17 @@ class Explorer:
             raise Refused(f"path = {path!r}: {missing} (no {name})")
         return folder, file
 
+    def inside(self, path: Path) -> Path | None:
+        """``path`` resolved, if it is a file under the root; else None."""
+        try:
+            file = self.confined(str(path))
+        except Refused:
+            return None
+        return file if file.is_file() else None
+
     def sweep(self, path: str) -> dict:
-        """A sweep folder's runs table, its swept parameters and grid axes."""
+        """A sweep folder's runs table, its swept parameters and grid axes, and the unit
+        of each metric, parameter and trace."""
         import pyarrow.parquet as pq
 
         folder, table_path = self.result_file(path, "runs.parquet", "not a sweep folder")
@@ -306,19 +345,27 @@ class Explorer:
                     f"path = {path!r}: {rows} runs, the explorer shows at most {LIMITS['table_rows']}"
                 )
             table = pq.read_table(table_path).to_pydict()
+        if not {"run", "status"} <= set(table):
+            raise Refused(f"path = {path!r}: its runs.parquet is not a sweep's run table (no run and status)")
         manifest_path = self.confined(str(folder / "sweep.json"), what="path")
-        with _readable(path, "sweep.json"):
-            manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {}
-        parameters = manifest.get("sweep", {}).get("parameters", {})
+        manifest = _json_object(manifest_path, path, "sweep.json") if manifest_path.is_file() else {}
+        described = manifest.get("sweep", {})
+        parameters = described.get("parameters", {}) if isinstance(described, dict) else None
+        kind = described.get("base", {}).get("kind", "ehsa") if isinstance(described, dict) else None
+        if not isinstance(parameters, dict) or not (isinstance(kind, str) and kind in SCENARIO_KINDS):
+            raise Refused(f"path = {path!r}: its sweep.json is not a sweep's manifest")
         axes = [k for k, v in parameters.items() if isinstance(v, list)]
         metrics = [c for c in table if c not in {"run", "seed", "status", "message", *parameters}]
+        units = {name: unit for name, (unit, _) in TRACES.items()}
+        units.update({name: _unit(kind, name) for name in [*metrics, *parameters]})
         return {
             "path": path,
-            "columns": {k: [_finite_or_none(v) for v in vs] for k, vs in table.items()},
+            "columns": {k: [_cell(path, k, v) for v in vs] for k, vs in table.items()},
             "parameters": list(parameters),
             "axes": axes,
             "metrics": metrics,
-            "traces": self.confined(str(folder / "traces.parquet"), what="path").is_file(),
+            "units": units,
+            "traces": self.inside(folder / "traces.parquet") is not None,
         }
 
     def sweep_traces(self, path: str, run: str) -> dict:
@@ -331,20 +378,24 @@ class Explorer:
         number = int(run)
         with _readable(path, "traces.parquet"):
             traces = read_traces(folder, [number])
-        if number not in traces:
-            raise Refused(f"run = {number}: no kept traces (failed, or not in this sweep)")
-        return {name: values.tolist() for name, values in traces[number].items()}
+            if number not in traces:
+                raise Refused(f"run = {number}: no kept traces (failed, or not in this sweep)")
+            kept = {name: np.asarray(values, dtype=float) for name, values in traces[number].items()}
+        for name, values in kept.items():
+            if not np.isfinite(values).all():
+                raise Refused(
+                    f"path = {path!r}: run {number}'s kept {name} is not finite (its traces.parquet "
+                    "is not as ehsa writes it)"
+                )
+        return {name: values.tolist() for name, values in kept.items()}
 
     def fit(self, path: str) -> dict:
         """An identification folder's ``fit.json`` and the path of its figure."""
         folder, fit_path = self.result_file(path, "fit.json", "not an identification folder")
-        with _readable(path, "fit.json"):
-            fit = json.loads(fit_path.read_text())
-        figure = folder / "fit.png"
-        inside = figure.resolve().is_relative_to(self.root)
+        figure = self.inside(folder / "fit.png")
         return {
-            "fit": fit,
-            "figure": figure.relative_to(self.root).as_posix() if inside and figure.is_file() else None,
+            "fit": _json_object(fit_path, path, "fit.json"),
+            "figure": figure.relative_to(self.root).as_posix() if figure else None,
         }
 
     def image(self, path: str) -> bytes:
@@ -352,7 +403,8 @@ class Explorer:
         image = self.confined(path, what="path")
         if image.suffix != ".png" or not image.is_file():
             raise Refused(f"path = {path!r}: not a PNG figure of a result folder")
-        return image.read_bytes()
+        with _readable(path, image.name):
+            return image.read_bytes()
 
 
 # -- helpers ---------------------------------------------------------------------------
@@ -369,31 +421,95 @@ def _readable(path: str, name: str):
         raise Refused(f"path = {path!r}: its {name} cannot be read ({type(error).__name__})") from None
 
 
-def _is_scenario_file(path: Path) -> bool:
-    """Whether ``path`` reads as a scenario file (not a sweep's or a fit's, which name a
-    ``scenario``; not too large to open)."""
+def _resolved(path: Path, name: Any, what: str) -> Path:
+    """``path`` with its links followed; refused in one line where the system cannot
+    name it (a name longer than it allows, a loop of links)."""
     try:
-        if path.stat().st_size > LIMITS["body_bytes"]:
+        resolved = path.resolve()
+        resolved.exists()  # the system's verdict on a name too long, which resolving does not ask
+    except RuntimeError:  # a loop of symbolic links (Python < 3.13)
+        raise Refused(f"{what} = {name!r}: a loop of symbolic links") from None
+    except OSError as error:
+        raise Refused(f"{what} = {name!r}: not a path this system can open ({error.strerror})") from None
+    return resolved
+
+
+def _json_object(file: Path, path: str, name: str) -> dict:
+    """The JSON object of a result folder's file ``name``, as ehsa writes it: a
+    non-finite number (``NaN``, which JSON has not) or damage is one line, not a 500."""
+
+    def non_finite(word: str):
+        raise Refused(f"path = {path!r}: its {name} holds {word}, not a JSON number (ehsa writes none)")
+
+    with _readable(path, name):
+        data = json.loads(file.read_text(encoding="utf-8"), parse_constant=non_finite)
+    if not isinstance(data, dict):
+        raise Refused(f"path = {path!r}: its {name} is not a JSON object")
+    return data
+
+
+def _is_scenario_file(path: Path, root: Path) -> bool:
+    """Whether ``path`` lies under ``root`` (its links followed) and reads as a scenario
+    file (not a sweep's or a fit's, which name a ``scenario``; not too large to open)."""
+    try:
+        if not path.resolve().is_relative_to(root) or path.stat().st_size > LIMITS["body_bytes"]:
             return False
         return "scenario" not in tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError):
+    except (OSError, RuntimeError, UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError):
         return False
 
 
-def _plain(text: str) -> str:
-    """A docstring's first paragraph as plain text: its reST roles and literals bare."""
-    return re.sub(r":\w+:`~?([^`]*)`", r"\1", text).replace("``", "").replace("\n", " ")
+def _summary(model) -> str:
+    """A table's meaning for the page: its docstring's first paragraph in plain words."""
+    return plain_text((model.__doc__ or "").strip().split("\n\n")[0])
 
 
-def _control(info) -> dict:
-    value = info.default
+def _unit(kind: str, name: str) -> str:
+    """The unit of a sweep's column ``name``: a metric's, or a scenario key's."""
+    return METRICS[name].unit if name in METRICS else key_unit(kind, name)
+
+
+def starting_values(signal, kind: str, duration: float) -> dict[str, Any]:
+    """Values for the keys of the signal shape ``kind`` that replaces ``signal`` in a run
+    of ``duration`` [s], for the page to start from (ehsa itself gives a new shape no
+    defaults): a key both shapes have keeps its value; ``initial`` and ``offset``, the
+    value before ``time``, stand for each other; the shape's own keys fit the window
+    W from ``time`` to the end of the run: four periods of a sine or square wave in W,
+    a ramp or chirp over W/2 (the chirp from 2/W to 20/W Hz), phase 0, duty 0.5; a
+    new table runs from the old signal's value at t = 0 to its value at the end."""
+    old = signal.model_dump()
+    before = old.get("initial", old.get("offset", signal.value(0.0)))
+    after = old.get("amplitude", signal.value(duration))
+    time = old.get("time", 0.0)
+    window = duration - time if duration > time else duration
+    rounded = lambda x: float(f"{x:.3g}")  # noqa: E731
+    derived = {
+        "initial": before,
+        "offset": before,
+        "amplitude": after,
+        "time": time,
+        "duration": rounded(window / 2),
+        "frequency": rounded(4 / window),
+        "start_frequency": rounded(2 / window),
+        "end_frequency": rounded(20 / window),
+        "phase": 0.0,
+        "duty": 0.5,
+        "times": [0.0, duration],
+        "values": [float(signal.value(0.0)), float(signal.value(duration))],
+    }
+    fields = shape_models()[kind].model_fields
+    return {name: old.get(name, derived.get(name)) for name in fields if name != "kind"}
+
+
+def _control(info, value: Any = None) -> dict:
+    value = info.default if value is None else value
     return {
         "key": info.key,
         "symbol": info.symbol,
         "unit": info.unit,
         "value": "" if value is None else _as_text(value),
         "allowed": ", ".join(info.choices) if info.choices else info.allowed,
-        "description": info.description,
+        "description": plain_text(info.description),
         "choices": list(info.choices),
     }
 
@@ -409,9 +525,17 @@ def _as_text(value: Any) -> str:
     return str(value)
 
 
-def _finite_or_none(value: Any) -> Any:
-    """A table cell as JSON takes it: a missing metric (NaN in Parquet) as None."""
-    return None if isinstance(value, float) and not math.isfinite(value) else value
+def _cell(path: str, column: str, value: Any) -> Any:
+    """A run table's cell as JSON takes it: a missing metric (NaN in Parquet) as None;
+    a cell that is no number, word or None is not a sweep's."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if value is not None and not isinstance(value, (str, int, float)):
+        odd = type(value).__name__
+        raise Refused(
+            f"path = {path!r}: its runs.parquet is not a sweep's run table ({column} holds a {odd})"
+        )
+    return value
 
 
 def _run_payload(result) -> dict:
@@ -474,22 +598,30 @@ def handler_for(explorer: Explorer, activity: Activity, hosts: set[str] | None):
 
         def _answer(self, method: str) -> None:
             with activity:
-                url = urlsplit(self.path)
-                query = {k: v[0] for k, v in parse_qs(url.query).items()}
                 try:
-                    self._check_origin(method)
-                    body = self._body() if method == "POST" else {}
-                    kind, payload = route(explorer, method, url.path, query, body)
-                    self._send(HTTPStatus.OK, kind, payload)
-                except Refused as error:
-                    self._send_error(error.status, str(error))
-                except ScenarioError as error:
-                    self._send_error(HTTPStatus.UNPROCESSABLE_ENTITY, str(error))
-                except Exception as error:  # the server stays up; the page shows one line, stderr too
-                    self.log_error("%s %s: internal error (%r)", method, url.path, error)
-                    self._send_error(
-                        HTTPStatus.INTERNAL_SERVER_ERROR, f"internal error ({type(error).__name__}: {error})"
-                    )
+                    self._respond(method)
+                except GONE:  # the client left before its answer (a closed tab, a reload)
+                    self.close_connection = True
+
+        def _respond(self, method: str) -> None:
+            url = urlsplit(self.path)
+            query = {k: v[0] for k, v in parse_qs(url.query).items()}
+            try:
+                self._check_origin(method)
+                body = self._body() if method == "POST" else {}
+                kind, payload = route(explorer, method, url.path, query, body)
+                self._send(HTTPStatus.OK, kind, payload)
+            except Refused as error:
+                self._send_error(error.status, str(error))
+            except ScenarioError as error:
+                self._send_error(HTTPStatus.UNPROCESSABLE_ENTITY, str(error))
+            except GONE:
+                raise
+            except Exception as error:  # the server stays up; the page shows one line, stderr too
+                self.log_error("%s %s: internal error (%r)", method, url.path, error)
+                self._send_error(
+                    HTTPStatus.INTERNAL_SERVER_ERROR, f"internal error ({type(error).__name__}: {error})"
+                )
 
         def _check_origin(self, method: str) -> None:
             host, origin = self.headers.get("Host", ""), self.headers.get("Origin")
@@ -518,13 +650,35 @@ def handler_for(explorer: Explorer, activity: Activity, hosts: set[str] | None):
                     f"request body of {length} bytes: at most {LIMITS['body_bytes']}",
                     HTTPStatus.REQUEST_ENTITY_TOO_LARGE,
                 )
+            data = self._read_body(int(length))
             try:
-                body = json.loads(self.rfile.read(int(length)) or b"{}")
+                body = json.loads(data or b"{}")
             except (json.JSONDecodeError, UnicodeDecodeError, RecursionError, ValueError):
                 raise Refused("request body: not JSON (or a number too long to read)") from None
             if not isinstance(body, dict):
                 raise Refused("request body: expected a JSON object")
             return body
+
+        def _read_body(self, length: int) -> bytes:
+            """The ``length`` bytes of the body; refused (and the connection closed) when
+            fewer come: the client closed its side, or sent nothing for :data:`BODY_PAUSE`."""
+            chunks, received = [], 0
+            self.connection.settimeout(BODY_PAUSE)
+            try:
+                while received < length and (chunk := self.rfile.read1(length - received)):
+                    chunks.append(chunk)
+                    received += len(chunk)
+            except TimeoutError:
+                pass
+            finally:
+                self.connection.settimeout(self.timeout)
+            if received < length:
+                self.close_connection = True
+                raise Refused(
+                    f"request body: {received} of the {length} bytes its Content-Length announces "
+                    f"(then nothing for {BODY_PAUSE:g} s, or the connection closed)"
+                )
+            return b"".join(chunks)
 
         def _send(self, status: HTTPStatus, kind: str, payload: bytes) -> None:
             self.send_response(status)
@@ -551,9 +705,21 @@ def _capped(message: str, clauses: int = 20, characters: int = 4000) -> str:
     return message if len(message) <= characters else message[:characters] + "…"
 
 
+#: What a client that leaves mid-request raises: a reset or closed connection, or one
+#: that stopped reading or sending for the handler's timeout.
+GONE = (ConnectionError, TimeoutError)
+
+
 class _Server(ThreadingHTTPServer):
     daemon_threads = True
     request_queue_size = 128  # connections waiting while the runs hold the interpreter
+
+    def handle_error(self, request, client_address):
+        """A client that left mid-request is no error; anything else is one line on
+        stderr, not a traceback."""
+        error = sys.exc_info()[1]
+        if not isinstance(error, GONE):
+            sys.stderr.write(f"ehsa serve: {client_address[0]}: {type(error).__name__}: {error}\n")
 
 
 class _IPv6Server(_Server):
@@ -587,11 +753,8 @@ def route(explorer: Explorer, method: str, path: str, query: dict, body: dict) -
         )
     if method == "POST" and path == "/api/scenario":
         return _as_json(explorer.controls(explorer.scenario(body.get("source"), body.get("overrides"))))
-    if method == "GET" and path == "/api/shape":
-        table, kind = query.get("table"), query.get("kind")
-        if table not in SHAPED_TABLES:
-            raise Refused(f"table = {table!r}: not a signal table ({', '.join(SHAPED_TABLES)})")
-        return _as_json({"keys": [_control(info) for info in shape_keys(table, kind)]})
+    if method == "POST" and path == "/api/shape":
+        return _as_json(explorer.shape(body))
     if method == "POST" and path == "/api/run":
         return _as_json(explorer.run(body))
     if method == "POST" and path in ("/api/download/toml", "/api/download/csv"):
@@ -614,7 +777,7 @@ ROUTES = {
     "/": "GET",
     "/api/start": "GET",
     "/api/scenario": "POST",
-    "/api/shape": "GET",
+    "/api/shape": "POST",
     "/api/run": "POST",
     "/api/download/toml": "POST",
     "/api/download/csv": "POST",
@@ -635,6 +798,10 @@ def serve(
     """Serve ``explorer`` on ``host:port`` until interrupted, or once ``stop_after``
     seconds [s] pass with no request under way; ``ready(url)`` is called once it listens.
     On a loopback address only the ``Host`` names of this machine are answered."""
+    if not host:
+        raise ScenarioError(
+            "host = '': expected an address or a name of this machine (0.0.0.0: every interface)", "host"
+        )
     activity = Activity()
     server_class = _IPv6Server if ":" in host else _Server
     try:
@@ -647,10 +814,13 @@ def serve(
         raise ScenarioError(
             f"port = {port}: cannot listen on {host}:{port} ({error.strerror or error})", "port"
         ) from None
-    bound = server.server_address[1]
-    if is_loopback(host):
+    address, bound = server.server_address[:2]
+    named = f"[{host}]" if ":" in host else host
+    if is_loopback(host):  # the names it was reached by: the one printed, its address, localhost
+        names = {named, f"[{address}]" if ":" in address else address, "localhost"}
+        default_port = names if bound == 80 else set()  # a browser leaves out port 80
         server.RequestHandlerClass = handler_for(
-            explorer, activity, {f"{name}:{bound}" for name in ("127.0.0.1", "localhost", "[::1]")}
+            explorer, activity, {f"{name}:{bound}" for name in names} | default_port
         )
     if stop_after is not None:
 
@@ -660,7 +830,7 @@ def serve(
             server.shutdown()
 
         threading.Thread(target=watch, daemon=True).start()
-    ready(f"http://{host if ':' not in host else f'[{host}]'}:{bound}/")
+    ready(f"http://{named}:{bound}/")
     try:
         server.serve_forever(poll_interval=0.2)
     finally:

@@ -106,6 +106,37 @@ def _key_info(table: str, name: str, field: FieldInfo, value: Any) -> KeyInfo:
     )
 
 
+#: A reference to the code or the design notes: a role (``:data:`ehsa.blocks.X```), a
+#: "see ``Name``", a "SPEC §4".
+_REFERENCE = re.compile(r":\w+:`[^`]*`|\bsee ``[^`]*``|\bSPEC §[\d.]+")
+_ROLE = re.compile(r":\w+:`~?(?:([^`<]*?)\s*<[^`]*>|([^`]*))`")
+
+
+def plain_text(markup: str) -> str:
+    """A docstring's or a key's reST ``markup`` as plain words for a reader without the
+    sources (the explorer's page): a remark that refers to the code or the design
+    notes (a clause in parentheses, or after "; ") is left out, another role shows its
+    title or the last part of its name, literals are bare, whitespace is one space."""
+
+    def without_references(clauses: str) -> str:
+        return "; ".join(c for c in clauses.split("; ") if not _REFERENCE.search(c))
+
+    def parenthesis(match: re.Match) -> str:  # "(…; see ``X``)" → "(…)", "(:data:`X`)" → ""
+        if not _REFERENCE.search(match[2]):
+            return match[0]
+        kept = without_references(match[2])
+        return f"{match[1]}({kept})" if kept else ""
+
+    def sentence(words: str) -> str:  # its remarks left out, unless it is one
+        body, end = (words[:-1], ".") if words.endswith(".") else (words, "")
+        return (without_references(body) or body) + end
+
+    text = re.sub(r"( ?)\(([^()]*)\)", parenthesis, " ".join(markup.split()))
+    text = " ".join(sentence(s) for s in re.split(r"(?<=\.) ", text))
+    text = _ROLE.sub(lambda m: m[1] or m[2].rpartition(".")[2], text)
+    return text.replace("``", "")
+
+
 def _cell(text: str) -> str:
     """A markdown table cell: its pipes escaped."""
     return text.replace("|", "\\|")

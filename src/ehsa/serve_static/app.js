@@ -42,7 +42,9 @@ async function api(path, body) {
 const state = {
   source: null,        // {preset}, {file} or {toml}
   loaded: {},          // key -> the value text of the scenario as loaded
-  previous: null,      // the last good run, for the overlay
+  previous: null,      // the last good run of another scenario, for the overlay
+  shown: null,         // the scenario (source and overrides) of the run shown
+  asked: null,         // the last run asked for: the same again is not run
   timer: null,
   sequence: 0,         // answers to older requests are dropped
 };
@@ -94,28 +96,38 @@ function showControls(tables) {
   for (const table of tables) {
     const details = el("details", { "data-table": table.name },
       el("summary", {}, `[${table.name}] `, el("small", { text: table.doc })));
+    const shape = table.keys.find((k) => k.key === table.name + ".kind");
+    if (SIGNAL_TABLES.includes(table.name) && shape) details.dataset.shape = shape.value;
     if (["solver", "command", "load", "friction", "force", "mechanism"].includes(table.name)) details.open = true;
     for (const spec of table.keys) details.append(control(spec));
     box.append(details);
   }
 }
 
+// A new signal shape: its keys, each with the value the server starts it from (the
+// keys both shapes have keep theirs), asked with the scenario as the page shows it.
+async function reshape(table, select) {
+  const details = document.querySelector(`details[data-table="${table}"]`);
+  const { [select.dataset.key]: _, ...others } = overrides();
+  const shown = { [select.dataset.key]: details.dataset.shape, ...others };   // the shape before its keys
+  try {
+    const shape = await api("/api/shape", { source: state.source, overrides: shown, table, kind: select.value });
+    for (const row of [...details.querySelectorAll(".control")]) row.remove();
+    for (const key of shape.keys) details.append(control(key));
+    details.querySelector("summary small").textContent = shape.doc;
+    details.dataset.shape = select.value;
+    return true;
+  } catch (error) {
+    select.value = details.dataset.shape;   // the table keeps the shape it shows
+    showError(error.message);
+    return false;
+  }
+}
+
 async function changed(spec, delay = 250) {
   const [table, name] = spec.key.split(".");
   if (name === "kind" && SIGNAL_TABLES.includes(table)) {
-    const value = document.querySelector(`[data-key="${spec.key}"]`).value;
-    try {
-      const shape = await api(`/api/shape?table=${table}&kind=${encodeURIComponent(value)}`);
-      const details = document.querySelector(`details[data-table="${table}"]`);
-      const kept = Object.fromEntries([...details.querySelectorAll("[data-key]")].map((i) => [i.dataset.key, i.value]));
-      for (const row of [...details.querySelectorAll(".control")]) row.remove();
-      for (const key of shape.keys) {   // the keys both shapes have keep their values
-        details.append(control({ ...key, value: key.key in kept && !key.key.endsWith(".kind") ? kept[key.key] : key.value }));
-      }
-    } catch (error) {
-      showError(error.message);
-      return;
-    }
+    if (!(await reshape(table, document.querySelector(`[data-key="${spec.key}"]`)))) return;
   }
   clearTimeout(state.timer);
   state.timer = setTimeout(run, delay);
@@ -125,7 +137,7 @@ async function openSource(source) {
   try {
     const answer = await api("/api/scenario", { source, overrides: {} });
     state.source = source;       // only once it opened: a bad file leaves the last one
-    state.previous = ehsa.lastRun = null;
+    state.previous = ehsa.lastRun = state.shown = state.asked = null;
     showControls(answer.tables);
     await run();
   } catch (error) {
@@ -160,14 +172,22 @@ function showError(message) {
   $("status").textContent = ehsa.lastRun ? "invalid input: showing the last good run" : "invalid input";
 }
 
+// Run the scenario as the page shows it, unless that is the run last asked for (leaving
+// a field after its edit ran changes nothing). The run shown becomes "the previous run"
+// once a run of another scenario replaces it; another overlay of models does not.
 async function run() {
+  const body = { source: state.source, overrides: overrides(), models: chosenModels() };
+  const asked = JSON.stringify(body), scenario = JSON.stringify([body.source, body.overrides]);
+  if (asked === state.asked) return;
+  state.asked = asked;
   const sequence = ++state.sequence;
   const began = performance.now();
   try {
-    const answer = await api("/api/run", { source: state.source, overrides: overrides(), models: chosenModels() });
+    const answer = await api("/api/run", body);
     if (sequence !== state.sequence) return;
     showError("");
-    if (ehsa.lastRun) state.previous = ehsa.lastRun;   // of this scenario: openSource clears it
+    if (ehsa.lastRun && scenario !== state.shown) state.previous = ehsa.lastRun;   // openSource clears both
+    state.shown = scenario;
     ehsa.lastRun = answer;
     ehsa.runs += 1;
     draw(answer);
@@ -183,7 +203,7 @@ function draw(answer) {
   if ($("previous").checked && state.previous) {
     runs.push({ ...state.previous.runs[0], label: "previous", color: "#999", dash: "4 3" });
   }
-  showMetrics(runs);
+  showMetrics(runs, answer.metric_info);
   const plots = $("plots");
   plots.replaceChildren();
   ehsa.plotted = {};
@@ -217,7 +237,10 @@ function draw(answer) {
   plots.append(figure(zoomTitle, zoom, "rest phase"));
 }
 
-function showMetrics(runs) {
+// "name [unit]", or the name alone where it has no unit.
+const labelled = (name, unit) => (unit ? `${name} [${unit}]` : name);
+
+function showMetrics(runs, info) {
   const table = $("metrics");
   const names = Object.keys(runs[0].metrics);
   const format = (v) => {
@@ -227,7 +250,8 @@ function showMetrics(runs) {
   };
   table.replaceChildren(
     el("tr", {}, el("th", { text: "metric" }), ...runs.map((r) => el("th", { text: r.label }))),
-    ...names.map((name) => el("tr", { "data-metric": name }, el("td", { text: name }),
+    ...names.map((name) => el("tr", { "data-metric": name, title: info[name].description },
+      el("td", { text: labelled(name, info[name].unit) }),
       ...runs.map((r) => el("td", { text: format(r.metrics[name]) })))));
 }
 
@@ -246,8 +270,9 @@ function ticks(low, high, count = 5) {
   return out;
 }
 
-// A tick's label: short, in exponent form for small magnitudes.
-const tickText = (v) => (v !== 0 && Math.abs(v) < 1e-3 ? v.toExponential(1) : Number(v.toPrecision(4)).toString());
+// A tick's label: short, in exponent form for small and large magnitudes.
+const tickText = (v) => (v !== 0 && (Math.abs(v) < 1e-3 || Math.abs(v) >= 1e5)
+  ? Number(v.toPrecision(3)).toExponential() : Number(v.toPrecision(4)).toString());
 
 // The range of `values`, widened where it is too narrow to draw (a constant, or a few ulps).
 function extent(values) {
@@ -347,6 +372,7 @@ async function openFolder(value) {
 function drawSweep() {
   const sweep = results.sweep, out = $("results-output");
   const metric = $("metric").value, parameter = $("parameter").value;
+  const named = (name) => labelled(name, sweep.units[name]);
   const values = sweep.columns[metric] || [];
   const ok = sweep.columns.status.map((s) => s === "ok");
   out.replaceChildren(el("p", { text: `${values.length} runs, ${ok.filter(Boolean).length} ok` }));
@@ -357,22 +383,23 @@ function drawSweep() {
     const counts = new Array(bins).fill(0);
     for (const v of finite) counts[Math.min(bins - 1, Math.floor(((v - low) / (high - low)) * bins))] += 1;
     const centres = counts.map((_, i) => low + ((i + 0.5) * (high - low)) / bins);
-    out.append(el("figure", { "data-panel": "histogram" }, el("figcaption", { text: `histogram of ${metric}` }),
-      bars(centres, counts, metric)));
+    out.append(el("figure", { "data-panel": "histogram" }, el("figcaption", { text: `histogram of ${named(metric)}` }),
+      bars(centres, counts, named(metric))));
   }
   // Metric against the parameter; a click draws that run's kept traces.
   if (parameter) {
     const raw = sweep.columns[parameter], pick = sweep.columns.run;
     const words = [...new Set(raw.filter((v) => typeof v !== "number"))];   // a swept choice: by index
     const x = words.length ? raw.map((v) => words.indexOf(v)) : raw;
-    const series = [{ x: x.filter((_, i) => ok[i]), y: values.filter((_, i) => ok[i]), label: metric, color: COLORS[0] }];
+    const series = [{ x: x.filter((_, i) => ok[i]), y: values.filter((_, i) => ok[i]), label: named(metric), color: COLORS[0] }];
     const runsOk = pick.filter((_, i) => ok[i]);
-    const xlabel = words.length ? `${parameter}: ${words.map((w, i) => `${i} ${w}`).join(", ")}` : parameter;
-    out.append(el("figure", { "data-panel": "scatter" }, el("figcaption", { text: `${metric} against ${parameter}` }),
-      chart(series, { xlabel, points: true, selected: results.selected?.index,
+    const choices = words.length ? ` (${words.map((w, i) => `${i} ${w}`).join(", ")})` : "";
+    out.append(el("figure", { "data-panel": "scatter" },
+      el("figcaption", { text: `${named(metric)} against ${named(parameter)}${choices}` }),
+      chart(series, { xlabel: named(parameter), points: true, selected: results.selected?.index,
                       onPick: (i) => selectRun(runsOk[i], i) })));
   }
-  if (sweep.axes.length >= 2) out.append(map(sweep, metric, sweep.axes[0], sweep.axes[1], ok));
+  if (sweep.axes.length >= 2) out.append(map(sweep, metric, sweep.axes[0], sweep.axes[1], ok, named));
   if (results.selected?.traces) out.append(results.selected.figure);
 }
 
@@ -390,7 +417,7 @@ function bars(centres, counts, label) {
   return svg;
 }
 
-function map(sweep, metric, xKey, yKey, ok) {
+function map(sweep, metric, xKey, yKey, ok, named) {
   const cells = new Map();
   sweep.columns[metric].forEach((v, i) => {
     if (!ok[i] || !Number.isFinite(v)) return;
@@ -403,22 +430,26 @@ function map(sweep, metric, xKey, yKey, ok) {
   const ys = [...new Set(sweep.columns[yKey])].sort((a, b) => a - b);
   const means = [...cells.values()].map((c) => c.sum / c.n);
   const [low, high] = extent(means);
-  const W = 460, H = 260, L = 70, B = 36, cw = (W - L - 10) / xs.length, ch = (H - B - 8) / ys.length;
+  const text = (v) => (typeof v === "number" ? tickText(v) : String(v));
+  const L = Math.max(40, 10 + 6.5 * Math.max(...ys.map((y) => text(y).length)));   // room for the longest label
+  const W = 460, H = 260, B = 36, cw = (W - L - 10) / xs.length, ch = (H - B - 8) / ys.length;
   const svg = svgEl("svg", { viewBox: `0 0 ${W} ${H}`, width: "100%" });
   for (const [key, cell] of cells) {
     const [x, y] = JSON.parse(key), mean = cell.sum / cell.n, f = (mean - low) / (high - low || 1);
     const rect = svgEl("rect", { x: L + xs.indexOf(x) * cw, y: 8 + (ys.length - 1 - ys.indexOf(y)) * ch,
                                  width: cw - 1, height: ch - 1, "data-mean": mean,
                                  fill: `hsl(${220 - 200 * f}, 70%, ${40 + 20 * f}%)` });
-    const tip = svgEl("title"); tip.textContent = `${xKey} = ${x}, ${yKey} = ${y}: mean ${mean.toPrecision(4)}`;
+    const tip = svgEl("title"); tip.textContent = `${xKey} = ${x}, ${yKey} = ${y}: mean ${labelled(mean.toPrecision(4), sweep.units[metric])}`;
     rect.append(tip);
     svg.append(rect);
   }
-  xs.forEach((x, i) => { const t = svgEl("text", { x: L + (i + 0.5) * cw, y: H - B + 14, "text-anchor": "middle" }); t.textContent = x; svg.append(t); });
-  ys.forEach((y, i) => { const t = svgEl("text", { x: L - 4, y: 8 + (ys.length - 0.5 - i) * ch, "text-anchor": "end" }); t.textContent = y; svg.append(t); });
-  const caption = svgEl("text", { x: (L + W) / 2, y: H - 4, "text-anchor": "middle" }); caption.textContent = `${xKey} (across), ${yKey} (up)`;
+  xs.forEach((x, i) => { const t = svgEl("text", { x: L + (i + 0.5) * cw, y: H - B + 14, "text-anchor": "middle" }); t.textContent = text(x); svg.append(t); });
+  ys.forEach((y, i) => { const t = svgEl("text", { x: L - 4, y: 8 + (ys.length - 0.5 - i) * ch, "text-anchor": "end" }); t.textContent = text(y); svg.append(t); });
+  const caption = svgEl("text", { x: (L + W) / 2, y: H - 4, "text-anchor": "middle" }); caption.textContent = named(xKey);
   svg.append(caption);
-  return el("figure", { "data-panel": "map" }, el("figcaption", { text: `mean ${metric}: ${low.toPrecision(3)} (blue) … ${high.toPrecision(3)} (red)` }), svg);
+  const range = `${tickText(low)} (blue) … ${tickText(high)} (red)`;
+  return el("figure", { "data-panel": "map" },
+    el("figcaption", { text: `mean ${named(metric)} over ${named(xKey)} (across) and ${named(yKey)} (up): ${range}` }), svg);
 }
 
 async function selectRun(run, index) {
@@ -429,7 +460,7 @@ async function selectRun(run, index) {
       const traces = await api(`/api/sweep/traces?path=${encodeURIComponent(sweep.path)}&run=${run}`);
       if (results.selected !== selected) return;   // another run was chosen meanwhile
       const series = Object.keys(traces).filter((k) => k !== "t").map((k, j) => ({
-        x: traces.t, y: traces[k], label: `${k} [SI]`, color: COLORS[j % COLORS.length], key: k }));
+        x: traces.t, y: traces[k], label: labelled(k, sweep.units[k]), color: COLORS[j % COLORS.length], key: k }));
       results.selected.traces = traces;
       ehsa.plotted["run"] = Object.fromEntries(series.map((s) => [s.key, { x: s.x, y: s.y }]));
       results.selected.figure = el("figure", { "data-panel": "run" }, el("figcaption", { text: `run ${run}: kept traces` }), chart(series));
