@@ -265,7 +265,10 @@ def test_downloads_are_the_resolved_scenario_and_its_traces(server):
 
 def test_the_command_line_refuses_bad_options_in_one_line():
     assert cli_error("serve", "--port", "70000") == "--port = 70000: must be within 0 … 65535"
-    assert cli_error("serve", "--host", "").startswith("--host = '': expected an address")
+    empty_host = cli_error(
+        "serve", "--host", "", "--port", "0", "--stop-after", "1"
+    )  # listening, it would stop
+    assert empty_host.startswith("--host = '': expected an address")
     assert cli_error("serve", "no-such-case").startswith("scenario 'no-such-case'")
     assert cli_error("serve", "--root", "/no/such/folder").startswith("--root = '/no/such/folder'")
     assert cli_error("serve", "--stop-after", "0") == "--stop-after = 0.0: must be a finite number > 0 [s]"
