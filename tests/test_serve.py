@@ -80,6 +80,9 @@ def folder(tmp_path_factory):
     (root / "nan-traces").mkdir()
     for name in ("runs.parquet", "sweep.json"):
         shutil.copy(root / "faults" / name, root / "nan-traces" / name)
+    (root / "odd-manifest").mkdir()
+    shutil.copy(root / "faults" / "runs.parquet", root / "odd-manifest" / "runs.parquet")
+    (root / "odd-manifest" / "sweep.json").write_text('{"sweep": ["not", "a", "table"]}')
     traces = {"run": [5], "t": [[0.0, 1e-4]], "xj": [[0.0, float("nan")]]}
     pq.write_table(
         pa.table(
@@ -374,6 +377,10 @@ def test_paths_the_system_cannot_name_and_non_finite_results_are_one_line(server
     assert answer["error"] == "path = 'nan-fit': its fit.json holds NaN, not a JSON number (ehsa writes none)"
     status, answer = request(server + "api/sweep/traces?path=nan-traces&run=5")
     assert status == 400 and answer["error"].startswith("path = 'nan-traces': run 5's kept xj is not finite")
+    status, answer = request(server + "api/sweep?path=odd-manifest")
+    assert (
+        status == 400 and answer["error"] == "path = 'odd-manifest': its sweep.json is not a sweep's manifest"
+    )
 
 
 def test_a_loopback_host_other_than_127_0_0_1_serves_the_url_it_prints(folder):
@@ -436,6 +443,16 @@ def wait_for(driver, script: str, timeout: float = 60):
     return WebDriverWait(driver, timeout, poll_frequency=0.05).until(lambda d: d.execute_script(script))
 
 
+def open_page(driver, url: str) -> None:
+    """Load the page at ``url`` anew and wait for its first run (Chromium may answer the
+    navigation while the new document is still loading, or before the old one is gone)."""
+    driver.execute_script("window.replaced = true")
+    driver.get(url)
+    wait_for(
+        driver, "return !window.replaced && document.readyState === 'complete' && window.ehsa?.runs >= 1"
+    )
+
+
 def set_value(driver, key: str, text: str) -> int:
     """Type ``text`` into the control of ``key``; the run count before the change."""
     runs = driver.execute_script("return window.ehsa.runs")
@@ -457,8 +474,7 @@ def plotted(driver, panel: str, key: str) -> np.ndarray:
 
 
 def test_a_change_redraws_what_simulate_gives(server, browser, tmp_path):
-    browser.get(server)
-    wait_for(browser, "return window.ehsa.runs >= 1")
+    open_page(browser, server)
     first = ehsa.simulate(ehsa.load_scenario("pcomg2"))
     np.testing.assert_allclose(plotted(browser, "position", "xj"), first.xj * 1e3, rtol=1e-12)
     assert shown_metric(browser, "rest_time") == f"{first.metrics['rest_time']:.6g}"
@@ -483,8 +499,7 @@ def test_a_change_redraws_what_simulate_gives(server, browser, tmp_path):
 
 
 def test_an_invalid_value_is_shown_beside_its_control_and_the_last_run_stays(server, browser):
-    browser.get(server)
-    wait_for(browser, "return window.ehsa.runs >= 1")
+    open_page(browser, server)
     good = plotted(browser, "position", "xj")
     set_value(browser, "controller.proportional_gain", "-1")
     shown = "document.querySelector('[data-message=\"controller.proportional_gain\"]')?.textContent"
@@ -494,8 +509,7 @@ def test_an_invalid_value_is_shown_beside_its_control_and_the_last_run_stays(ser
 
 
 def test_friction_models_overlay_with_their_own_metrics(server, browser):
-    browser.get(server)
-    wait_for(browser, "return window.ehsa.runs >= 1")
+    open_page(browser, server)
     runs = browser.execute_script("return window.ehsa.runs")
     browser.find_element("css selector", '[data-model="discontinuous"]').click()
     wait_for(browser, f"return window.ehsa.runs > {runs} && window.ehsa.lastRun.runs.length == 2")
@@ -513,8 +527,7 @@ def test_friction_models_overlay_with_their_own_metrics(server, browser):
 def test_the_results_view_draws_the_sweep_and_a_chosen_runs_traces(server, browser, folder):
     from selenium.webdriver.support.ui import Select
 
-    browser.get(server)
-    wait_for(browser, "return window.ehsa.runs >= 1")
+    open_page(browser, server)
     browser.find_element("id", "tab-results").click()
     Select(browser.find_element("id", "folder")).select_by_value("sweep:faults")
     wait_for(browser, "return document.querySelector('[data-panel=\"map\"]') !== null")
@@ -548,8 +561,7 @@ def test_the_results_view_draws_the_sweep_and_a_chosen_runs_traces(server, brows
 def test_a_new_signal_shape_starts_from_values_and_runs(server, browser):
     from selenium.webdriver.support.ui import Select
 
-    browser.get(server)
-    wait_for(browser, "return window.ehsa.runs >= 1")
+    open_page(browser, server)
     amplitude = ehsa.load_scenario("pcomg2").command.amplitude
     for shape in ("ramp", "sine", "chirp", "square", "table", "step"):  # each from the one before
         runs = browser.execute_script("return window.ehsa.runs")
@@ -577,8 +589,7 @@ def test_a_new_signal_shape_starts_from_values_and_runs(server, browser):
 def test_leaving_a_field_after_its_run_keeps_the_previous_run_to_compare(server, browser):
     from selenium.webdriver.common.keys import Keys
 
-    browser.get(server)
-    wait_for(browser, "return window.ehsa.runs >= 1")
+    open_page(browser, server)
     browser.find_element("id", "previous").click()
     field = browser.find_element("css selector", '[data-key="controller.proportional_gain"]')
     browser.execute_script("arguments[0].closest('details').open = true", field)
@@ -618,8 +629,7 @@ def labelled(name: str, unit: str) -> str:
 def test_the_metrics_and_the_sweeps_plots_carry_their_units(server, browser):
     from selenium.webdriver.support.ui import Select
 
-    browser.get(server)
-    wait_for(browser, "return window.ehsa.runs >= 1")
+    open_page(browser, server)
     rows = browser.find_elements("css selector", "tr[data-metric]")
     shown = {row.get_attribute("data-metric"): row.find_element("css selector", "td").text for row in rows}
     metrics = ehsa.simulate(ehsa.load_scenario("pcomg2")).metrics
@@ -650,8 +660,7 @@ def test_every_label_shows_whole_and_in_plain_words(server, browser):
         const box = t.getBBox(), view = t.ownerSVGElement.viewBox.baseVal;
         return box.x < view.x || box.y < view.y || box.x + box.width > view.x + view.width
             || box.y + box.height > view.y + view.height; }).map((t) => t.textContent)"""
-    browser.get(server)
-    wait_for(browser, "return window.ehsa.runs >= 1")
+    open_page(browser, server)
     for preset in ("pcomg2", "belt-stick-slip"):  # the one the page opens with, then a bench
         runs = browser.execute_script("return window.ehsa.runs")
         if preset != "pcomg2":

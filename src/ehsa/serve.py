@@ -347,13 +347,7 @@ class Explorer:
             table = pq.read_table(table_path).to_pydict()
         if not {"run", "status"} <= set(table):
             raise Refused(f"path = {path!r}: its runs.parquet is not a sweep's run table (no run and status)")
-        manifest_path = self.confined(str(folder / "sweep.json"), what="path")
-        manifest = _json_object(manifest_path, path, "sweep.json") if manifest_path.is_file() else {}
-        described = manifest.get("sweep", {})
-        parameters = described.get("parameters", {}) if isinstance(described, dict) else None
-        kind = described.get("base", {}).get("kind", "ehsa") if isinstance(described, dict) else None
-        if not isinstance(parameters, dict) or not (isinstance(kind, str) and kind in SCENARIO_KINDS):
-            raise Refused(f"path = {path!r}: its sweep.json is not a sweep's manifest")
+        parameters, kind = self._manifest(folder, path)
         axes = [k for k, v in parameters.items() if isinstance(v, list)]
         metrics = [c for c in table if c not in {"run", "seed", "status", "message", *parameters}]
         units = {name: unit for name, (unit, _) in TRACES.items()}
@@ -367,6 +361,19 @@ class Explorer:
             "units": units,
             "traces": self.inside(folder / "traces.parquet") is not None,
         }
+
+    def _manifest(self, folder: Path, path: str) -> tuple[dict, str]:
+        """A sweep folder's swept parameters and scenario kind, from its ``sweep.json``
+        (none: no parameters, a servo's)."""
+        manifest_path = self.confined(str(folder / "sweep.json"), what="path")
+        manifest = _json_object(manifest_path, path, "sweep.json") if manifest_path.is_file() else {}
+        described = manifest.get("sweep", {})
+        parameters = described.get("parameters", {}) if isinstance(described, dict) else None
+        base = described.get("base", {}) if isinstance(described, dict) else None
+        kind = base.get("kind", "ehsa") if isinstance(base, dict) else None
+        if not isinstance(parameters, dict) or not (isinstance(kind, str) and kind in SCENARIO_KINDS):
+            raise Refused(f"path = {path!r}: its sweep.json is not a sweep's manifest")
+        return parameters, kind
 
     def sweep_traces(self, path: str, run: str) -> dict:
         """One run's kept traces from a sweep folder, ``{"t": […], name: […]}`` in SI."""
@@ -480,14 +487,14 @@ def starting_values(signal, kind: str, duration: float) -> dict[str, Any]:
     old = signal.model_dump()
     before = old.get("initial", old.get("offset", signal.value(0.0)))
     after = old.get("amplitude", signal.value(duration))
-    time = old.get("time", 0.0)
-    window = duration - time if duration > time else duration
+    start = old.get("time", 0.0)
+    window = duration - start if duration > start else duration
     rounded = lambda x: float(f"{x:.3g}")  # noqa: E731
     derived = {
         "initial": before,
         "offset": before,
         "amplitude": after,
-        "time": time,
+        "time": start,
         "duration": rounded(window / 2),
         "frequency": rounded(4 / window),
         "start_frequency": rounded(2 / window),
@@ -797,7 +804,8 @@ def serve(
 ) -> None:
     """Serve ``explorer`` on ``host:port`` until interrupted, or once ``stop_after``
     seconds [s] pass with no request under way; ``ready(url)`` is called once it listens.
-    On a loopback address only the ``Host`` names of this machine are answered."""
+    On a loopback address only the ``Host`` names it is reached by are answered: the one
+    printed, its address and ``localhost``."""
     if not host:
         raise ScenarioError(
             "host = '': expected an address or a name of this machine (0.0.0.0: every interface)", "host"
