@@ -209,6 +209,8 @@ class ServoParameters:
                 raise ValueError(f"{name} = {getattr(self, name)!r}: must be in [0, 1)")
         if self.friction_model not in FRICTION_MODELS:
             raise ValueError(f"friction_model = {self.friction_model!r}: must be one of {FRICTION_MODELS}")
+        if self.friction_model == "lugre" and self.friction_dynamic == 0:
+            raise ValueError("dynamic_force = 0.0: LuGre's Stribeck curve needs a dynamic friction > 0")
         if self.friction_static < self.friction_dynamic:
             raise ValueError(
                 f"static_force = {self.static_force!r}: with the growths, the static friction "
@@ -359,7 +361,8 @@ XS, XJ, V, P1, P2, Z, WORK = range(len(STATES))
 @dataclass(frozen=True)
 class _Mode:
     """The jack's mode: ``motion`` −1/+1 sliding that way (stick-slip) or 1 moving
-    (LuGre), 0 at rest, held by friction or by the stop ``stop`` (−1, +1; 0: none)."""
+    (smooth friction: LuGre, or none), 0 at rest, held by friction or by the stop
+    ``stop`` (−1, +1; 0: none)."""
 
     motion: int
     stop: int = 0
@@ -428,6 +431,8 @@ class _Equations:
         self.com0, self.com_slope = command
         self.fr0, self.fr_slope = load
         self.lugre = p.friction_model == "lugre"
+        # Friction that is a function of the state (LuGre, or none at all): no stick modes.
+        self.smooth = self.lugre or p.friction_static == 0
         self.kv = p.orifice_coefficient
         self.ps = p.supply_effective
 
@@ -481,11 +486,11 @@ class _Equations:
         return rhs
 
 
-def _rest_motion(parameters: ServoParameters, lugre: bool, active: float, stop: int, bristles: float) -> int:
+def _rest_motion(parameters: ServoParameters, smooth: bool, active: float, stop: int, bristles: float) -> int:
     """The motion a jack at rest takes: stick-slip leaves rest when ``|Fatt| > FSJ``, in
-    ``sgn(Fatt)`` and not into a stop it rests on; LuGre rests only on a stop, which it
-    leaves when ``Fatt − σ0·z`` points away from it."""
-    if lugre:
+    ``sgn(Fatt)`` and not into a stop it rests on; smooth friction (LuGre, none) rests
+    only on a stop, which it leaves when ``Fatt − σ0·z`` points away from it."""
+    if smooth:
         net = active - parameters.sigma0 * bristles
         return 1 if (stop == 0 or net * stop < 0) else 0
     direction = 1 if active > 0 else -1
@@ -507,12 +512,12 @@ def _events(equations: _Equations) -> list[tuple[Callable, str]]:
         return [event(lambda t, y: abs(equations.active_force(t, y)) - p.friction_static, 1, "breakaway")]
     if mode.motion == 0:
         away = -mode.stop
-        if equations.lugre:
+        if equations.smooth:
             return [
                 event(lambda t, y: away * (equations.active_force(t, y) - p.sigma0 * y[Z]), 1, "breakaway")
             ]
         return [event(lambda t, y: away * equations.active_force(t, y) - p.friction_static, 1, "breakaway")]
-    if equations.lugre:
+    if equations.smooth:
         return [event(lambda t, y: abs(y[XJ]) - stroke, 1, "stop")]
     d = mode.motion
     return [
@@ -550,30 +555,22 @@ def simulate(
         raise ValueError(
             f"initial_position = {initial_position!r}: must lie within ±{parameters.stroke_limit} m"
         )
-    lugre = parameters.friction_model == "lugre"
+    smooth = parameters.friction_model == "lugre" or parameters.friction_static == 0
     middle = (parameters.supply_effective + parameters.return_pressure) / 2
     y = np.array([0.0, initial_position, 0.0, middle, middle, 0.0, 0.0])
     # Each state's scale: the spool's travel, 1 mm, the valve's rated speed, the supply,
-    # the bristles' presliding deflection, the friction work of 1 mm of sliding.
+    # the bristles' presliding deflection and the work of the static friction over 1 mm.
+    force = max(parameters.friction_static, 1.0)
     speed = parameters.rated_flow / parameters.piston_area
-    presliding = parameters.friction_static / parameters.sigma0
     pressure = parameters.supply_pressure
     scale = np.array(
-        [
-            parameters.spool_limit,
-            1e-3,
-            speed,
-            pressure,
-            pressure,
-            presliding,
-            parameters.friction_dynamic * 1e-3,
-        ]
+        [parameters.spool_limit, 1e-3, speed, pressure, pressure, force / parameters.sigma0, force * 1e-3]
     )
     atol = rtol * 1e-3 * scale
     stop = 0
     if abs(initial_position) == parameters.stroke_limit:
         stop = 1 if initial_position > 0 else -1
-    mode = _Mode(1 if lugre and stop == 0 else 0, stop)
+    mode = _Mode(1 if smooth and stop == 0 else 0, stop)
     breaks = sorted(
         {0.0, duration, *(t for t in command.breakpoints() + load.breakpoints() if 0 < t < duration)}
     )
@@ -584,7 +581,7 @@ def simulate(
         if mode.motion == 0:
             equations = _Equations(parameters, mode, start, *inputs)
             mode = _Mode(
-                _rest_motion(parameters, lugre, equations.active_force(t, y), mode.stop, y[Z]), mode.stop
+                _rest_motion(parameters, smooth, equations.active_force(t, y), mode.stop, y[Z]), mode.stop
             )
             if mode.motion != 0:
                 mode = _Mode(mode.motion, 0)
@@ -626,15 +623,15 @@ def _after_event(
 ) -> tuple[_Mode, str]:
     """Set the state ``y`` exactly at the event (rest: ``v = 0``; a stop: ``XJ = ±XJM``)
     and return the next mode with the event's name."""
-    mode, lugre = equations.mode, equations.lugre
+    mode, smooth = equations.mode, equations.smooth
     if name == "breakaway":
-        return _Mode(1 if lugre else (1 if equations.active_force(t, y) > 0 else -1)), name
+        return _Mode(1 if smooth else (1 if equations.active_force(t, y) > 0 else -1)), name
     if name == "stop":
         stop = 1 if y[XJ] > 0 else -1
         y[XJ], y[V] = stop * parameters.stroke_limit, 0.0
         return _Mode(0, stop), name
     y[V] = 0.0
-    motion = _rest_motion(parameters, lugre, equations.active_force(t, y), 0, y[Z])
+    motion = _rest_motion(parameters, smooth, equations.active_force(t, y), 0, y[Z])
     if motion == 0:
         return _Mode(0), "stick"
     return _Mode(motion), "reversal" if motion == -mode.motion else "breakaway"
