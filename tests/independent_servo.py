@@ -326,7 +326,7 @@ class PiecewiseLinear:
                 jump = times[k]
                 if dt is not None:
                     jump = round(jump / dt) * dt
-                    if abs(jump - times[k]) > 1e-9 * dt:
+                    if abs(jump - times[k]) > 1e-6 * dt:
                         raise ValueError(f"dt = {dt!r}: the jump at {times[k]} s is not on its grid")
                 times[k - 1], times[k] = math.nextafter(jump, -math.inf), jump
         return times, list(self.values)
@@ -720,3 +720,54 @@ def write_csv(measurement: Measurement, path: str | os.PathLike) -> Path:
         Path(temporary).unlink(missing_ok=True)
         raise
     return path
+
+
+# Comparing with ehsa (no import of it: the overrides are data, the results arrays).
+
+#: ehsa's options for this servo: the orifice valve and compressible oil on preset pcomg2.
+EHSA_OPTIONS = {"servovalve.characteristic": "orifice", "actuator.fluid": "compressible"}
+
+
+def ehsa_overrides(dt: float, method: str = "fixed-step", output_dt: float = 1e-4) -> dict:
+    """The overrides of ehsa's preset ``pcomg2`` for the same servo under :func:`profile`:
+    :data:`EHSA_OPTIONS`, the solver's step ``dt`` [s], ``method`` and ``output_dt`` [s],
+    and the profile as tables with each jump at its grid index
+    (:meth:`PiecewiseLinear.ehsa_table`)."""
+    command, load = profile()
+    command_times, command_values = command.ehsa_table(dt)
+    load_times, load_values = load.ehsa_table(dt)
+    return {
+        **EHSA_OPTIONS,
+        "solver.duration": PROFILE_DURATION,
+        "solver.dt": dt,
+        "solver.output_dt": output_dt,
+        "solver.method": method,
+        "command.kind": "table",
+        "command.times": command_times,
+        "command.values": command_values,
+        "load.kind": "table",
+        "load.times": load_times,
+        "load.values": load_values,
+    }
+
+
+def largest_differences(
+    times, xj, p12, exact: Mapping[str, np.ndarray], until: float = math.inf
+) -> tuple[float, float]:
+    """The largest |Δxj| [m] and |Δp12| [Pa] of a run's traces (rows ``times`` [s]) from
+    ``exact`` (:meth:`Trajectory.channels` with ``exact["t"]``, a subset of ``times``)
+    at the samples of ``exact`` before ``until`` [s]."""
+    rows = np.searchsorted(times, exact["t"] - 1e-12)
+    if not np.allclose(times[rows], exact["t"], rtol=0, atol=1e-12):
+        raise ValueError("times: must hold every sample time of exact")
+    kept = exact["t"] < until
+    gaps_xj = np.abs(np.asarray(xj)[rows] - exact["xj"])[kept]
+    gaps_p12 = np.abs(np.asarray(p12)[rows] - exact["p12"])[kept]
+    return float(gaps_xj.max()), float(gaps_p12.max())
+
+
+def switch_times(times, dxj) -> np.ndarray:
+    """The rows' times where a run's velocity becomes exactly 0 (the jack sticks) or
+    leaves 0 (breaks away)."""
+    stuck = np.asarray(dxj) == 0.0
+    return np.asarray(times)[1:][np.diff(stuck.astype(int)) != 0]

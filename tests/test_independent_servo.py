@@ -16,7 +16,6 @@ from scipy.optimize import brentq
 import ehsa
 from tests import independent_servo as servo
 
-ORIFICE_COMPRESSIBLE = {"servovalve.characteristic": "orifice", "actuator.fluid": "compressible"}
 NOMINAL = servo.ServoParameters()
 NO_LOAD = servo.PiecewiseLinear.constant(0.0)
 #: A 40 mm command step at 1 ms: the current saturates and the jack strokes at constant speed.
@@ -37,7 +36,7 @@ def nominal_profile() -> servo.Trajectory:
 def test_defaults_are_ehsas_reference_set():
     """Every field with a scenario key holds that key's value in ehsa's reference set
     (orifice valve, compressible fluid)."""
-    scenario = ehsa.load_scenario("pcomg2", ORIFICE_COMPRESSIBLE)
+    scenario = ehsa.load_scenario("pcomg2", servo.EHSA_OPTIONS)
     for field, key in servo.SCENARIO_KEYS.items():
         block, name = key.split(".")
         assert getattr(NOMINAL, field) == getattr(getattr(scenario, block), name), key
@@ -377,44 +376,16 @@ def test_csv_reads_back_in_ehsa_as_the_same_record(nominal_profile, tmp_path):
 
 
 # Agreement with ehsa: the same servo (orifice valve, compressible fluid, stick-slip, P
-# control) under the same profile, ehsa's tables holding each jump at its grid index.
+# control) under the same profile, ehsa's tables holding each jump at its grid index
+# (servo.ehsa_overrides).
 
 
 def ehsa_run(dt: float, method: str, output_dt: float) -> ehsa.Result:
-    command, load = servo.profile()
-    command_times, command_values = command.ehsa_table(dt)
-    load_times, load_values = load.ehsa_table(dt)
-    scenario = ehsa.load_scenario(
-        "pcomg2",
-        {
-            **ORIFICE_COMPRESSIBLE,
-            "solver.duration": servo.PROFILE_DURATION,
-            "solver.dt": dt,
-            "solver.output_dt": output_dt,
-            "solver.method": method,
-            "command.kind": "table",
-            "command.times": command_times,
-            "command.values": command_values,
-            "load.kind": "table",
-            "load.times": load_times,
-            "load.values": load_values,
-        },
-    )
-    return ehsa.simulate(scenario)
+    return ehsa.simulate(ehsa.load_scenario("pcomg2", servo.ehsa_overrides(dt, method, output_dt)))
 
 
 def differences(result: ehsa.Result, exact: dict, until: float = math.inf) -> tuple[float, float]:
-    """The largest |Δxj| [m] and |Δp12| [Pa] at the 10 kHz sample times before ``until``."""
-    every = round(1e-4 / (result.t[1] - result.t[0]))
-    rows = exact["t"] < until
-    xj, p12 = result.xj[::every][rows], result.channels["p12"][::every][rows]
-    return float(np.abs(xj - exact["xj"][rows]).max()), float(np.abs(p12 - exact["p12"][rows]).max())
-
-
-def switch_times(result: ehsa.Result) -> np.ndarray:
-    """The times the ehsa run sticks or breaks away: where ``dxj == 0`` starts or ends."""
-    stuck = result.channels["dxj"] == 0.0
-    return result.t[1:][np.diff(stuck.astype(int)) != 0]
+    return servo.largest_differences(result.t, result.xj, result.channels["p12"], exact, until)
 
 
 @pytest.fixture(scope="module")
@@ -442,7 +413,7 @@ def test_ehsa_fixed_step_converges_to_the_independent_record(nominal_profile, ex
     gaps, timing, early = {}, {}, {}
     for dt in (1e-6, 1e-7):
         result = ehsa_run(dt, "fixed-step", 1e-6)
-        switches = switch_times(result)
+        switches = servo.switch_times(result.t, result.channels["dxj"])
         assert switches.size == mine.size
         timing[dt] = np.abs(switches - mine).max()
         gaps[dt] = differences(result, exact_profile)
