@@ -73,7 +73,7 @@ Use::
 References
 ----------
 - H. E. Merritt, *Hydraulic Control Systems*, Wiley, 1967: the critically centred
-  four-way valve, its orifice flows and clearance leakage, the compressible chambers.
+  four-way valve, its orifice flows, the compressible chambers.
 - C. Canudas de Wit, H. Olsson, K. J. Åström, P. Lischinsky, "A new model for control of
   systems with friction", IEEE Trans. Autom. Control 40 (1995) 419–425,
   doi:10.1109/9.376053.
