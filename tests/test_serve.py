@@ -383,17 +383,27 @@ def test_paths_the_system_cannot_name_and_non_finite_results_are_one_line(server
     )
 
 
-def test_a_loopback_host_other_than_127_0_0_1_serves_the_url_it_prints(folder):
-    """``--host 127.0.0.2`` (a loopback address: nothing outside this machine reaches it)."""
+def test_a_loopback_host_other_than_127_0_0_1_answers_the_url_it_prints():
+    """``--host 127.0.0.2`` (any loopback address) answers the name it prints, its
+    address and localhost, not 127.0.0.1's alone; another name never. (Tests listen on
+    127.0.0.1 only: the names are checked where the server takes them from.)"""
+    from ehsa.serve import answered_hosts
+
+    hosts = answered_hosts("127.0.0.2", "127.0.0.2", 8123)
+    assert hosts == {"127.0.0.2:8123", "localhost:8123"}
+    assert answered_hosts("::1", "::1", 80) == {"[::1]:80", "localhost:80", "[::1]", "localhost"}
+
+
+def test_the_printed_url_is_answered_and_another_host_is_not(folder):
     process = subprocess.Popen(
-        [EHSA, "serve", "--host", "127.0.0.2", "--port", "0", "--root", str(folder), "--stop-after", "30"],
+        [EHSA, "serve", "--host", "localhost", "--port", "0", "--root", str(folder), "--stop-after", "30"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     try:
         url = listening(process)
-        assert url.startswith("http://127.0.0.2:")
+        assert url.startswith("http://localhost:")
         status, start = request(url + "api/start")
         assert status == 200 and start["root"] == str(folder.resolve())
         status, answer = raw(url, "GET", "/api/start", {"Host": "attacker.example"})

@@ -824,12 +824,8 @@ def serve(
         ) from None
     address, bound = server.server_address[:2]
     named = f"[{host}]" if ":" in host else host
-    if is_loopback(host):  # the names it was reached by: the one printed, its address, localhost
-        names = {named, f"[{address}]" if ":" in address else address, "localhost"}
-        default_port = names if bound == 80 else set()  # a browser leaves out port 80
-        server.RequestHandlerClass = handler_for(
-            explorer, activity, {f"{name}:{bound}" for name in names} | default_port
-        )
+    if is_loopback(host):
+        server.RequestHandlerClass = handler_for(explorer, activity, answered_hosts(host, address, bound))
     if stop_after is not None:
 
         def watch():
@@ -843,6 +839,15 @@ def serve(
         server.serve_forever(poll_interval=0.2)
     finally:
         server.server_close()
+
+
+def answered_hosts(host: str, address: str, port: int) -> set[str]:
+    """The ``Host`` headers an explorer listening on the loopback ``host`` (bound to
+    ``address:port``) answers: the names it is reached by — the one it prints, its
+    address and ``localhost`` — with the port (and without it on port 80, which a
+    browser leaves out)."""
+    names = {f"[{name}]" if ":" in name else name for name in (host, address)} | {"localhost"}
+    return {f"{name}:{port}" for name in names} | (names if port == 80 else set())
 
 
 def is_loopback(host: str) -> bool:
