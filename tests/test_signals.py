@@ -119,6 +119,21 @@ def test_tabulated_step_reproduces_the_step_preset_exactly(run):
     assert step.metrics == table.metrics
 
 
+@pytest.mark.parametrize("method, dt", [("fixed-step", 1e-6), ("fixed-step", 1e-7), ("trapezoidal", 1e-6)])
+def test_a_table_jump_at_a_time_off_the_floats_of_the_grid_switches_as_a_step(method, dt):
+    """450000·1e-6 = 0.44999999999999996 < 0.45: a table that jumps at 0.45 s (its point
+    just before, then the new value) switches at that grid index, as the step signal
+    does, not a step later; with either method."""
+    jump = 0.45
+    base = {"solver.method": method, "solver.duration": 0.5, "solver.dt": dt, "solver.output_dt": 1e-4}
+    table = {"load.kind": "table", "load.times": [0.0, float(np.nextafter(jump, -np.inf)), jump, 0.5],
+             "load.values": [0.0, 0.0, 5000.0, 5000.0]}  # fmt: skip
+    step = {"load.kind": "step", "load.initial": 0.0, "load.amplitude": 5000.0, "load.time": jump}
+    tabled = ehsa.simulate(ehsa.load_scenario("pcarg2", {**base, **table}))
+    stepped = ehsa.simulate(ehsa.load_scenario("pcarg2", {**base, **step}))
+    assert np.array_equal(tabled.xj, stepped.xj) and np.array_equal(tabled.fr, stepped.fr)
+
+
 def test_tabulated_load_from_a_csv_file_interpolates(tmp_path):
     (tmp_path / "load.csv").write_text("# time [s], load [N]\n0.0, 0.0\n0.01, 8000.0\n0.06, 8000.0\n")
     scenario_file = tmp_path / "case.toml"

@@ -46,6 +46,23 @@ def friction_arguments(scenario) -> tuple[int, bool, kernel.FrictionCoeffs]:
 _NO_SAMPLES = np.empty(0)
 
 
+#: A table's time within this fraction of a step of a grid time ``i·dt`` is that grid time.
+GRID_TOLERANCE = 1e-9
+
+
+def on_the_grid(times: np.ndarray, dt: float) -> np.ndarray:
+    """A table's times as the loops see them: each within :data:`GRID_TOLERANCE` of a
+    step of a grid time ``i·dt`` made that float, the one the loops compute (a sample
+    at 0.45 s is not 450000·1e-6 = 0.44999999999999996 s, and would otherwise switch a
+    step late); a point just before a jump stays one rounding step before its grid time."""
+    steps = np.round(times / dt)
+    grid = steps * dt
+    snapped = np.where(np.abs(times - grid) <= GRID_TOLERANCE * dt, grid, times)
+    onto = np.flatnonzero(snapped[:-1] >= snapped[1:])  # a point moved onto the next: just before it
+    snapped[onto] = np.nextafter(snapped[onto + 1], -np.inf)
+    return snapped
+
+
 def signal_coefficients(signal, steps: int, dt: float) -> kernel.SignalCoeffs:
     """The kernel's form of a command, load or force signal on the grid ``i·dt``,
     ``i = 0 … steps``: the shape's id and numbers (a table's samples as arrays)."""
@@ -55,7 +72,7 @@ def signal_coefficients(signal, steps: int, dt: float) -> kernel.SignalCoeffs:
     values.update(switch_step=0, times=_NO_SAMPLES, values=_NO_SAMPLES)
     if signal.kind == "table":
         times, samples = (np.ascontiguousarray(a, dtype=float) for a in signal.data())
-        values.update(times=times, values=samples)
+        values.update(times=on_the_grid(times, dt), values=samples)
     else:
         own = signal.model_dump()
         renamed = {"initial": "offset", "time": "start", "start_frequency": "frequency"}
