@@ -1,5 +1,5 @@
 """Jobs of many runs written into a folder that belongs to them: parameter sweeps
-(:mod:`ehsa.sweep`) and fleet identifications (:mod:`ehsa.health.fleet`).
+(:mod:`ehsa.sweep`) and fleet identifications (``ehsa.health.fleet``).
 
 A job numbers its runs ``0 … runs − 1`` and makes the rows (and, optionally, the
 traces) of a chunk of consecutive runs. Each finished chunk is written as an Arrow IPC

@@ -13,7 +13,7 @@ for the diagnosis; an ``[overrides]`` table sets scenario keys for every run.
 The cost is ``χ² = Σ ((model − measured)/σ)²`` over every output at every measured
 time. ``method = "global"``: differential evolution over the bounds (scipy's, one
 generation per batch-core call) until its population has shrunk to
-:data:`GLOBAL_XTOL` of the bounds, then a local polish kept only where it lowers the
+:data:`~ehsa.health.optimizers.GLOBAL_XTOL` of the bounds, then a local polish kept only where it lowers the
 cost; ``"local"``: bounded least squares (trust-region reflective) from the start, its
 Jacobian's perturbed runs one batch-core call. ``optimizer.max_evaluations`` bounds
 every run of the fit: the optimizer's, the final Jacobian's and the two reported runs
@@ -30,8 +30,8 @@ minimum), or, for the local method, when the Jacobian jumps and the cost is lowe
 nearby (friction events moving by whole steps make the cost a staircase: finite
 differences then stall with small, false errors). A parameter is reported as not
 identifiable (never as a confident number) when the fit did not converge, when its
-relative std exceeds :data:`RELATIVE_STD_LIMIT`, when its correlation with another
-exceeds :data:`CORRELATION_LIMIT`, when its interval spans its bounds, or when the
+relative std exceeds :data:`~ehsa.health.uncertainty.RELATIVE_STD_LIMIT`, when its correlation with another
+exceeds :data:`~ehsa.health.uncertainty.CORRELATION_LIMIT`, when its interval spans its bounds, or when the
 outputs do not depend on it (its std is then infinite, ``null`` in ``fit.json``). Each
 threshold's verdict is ``fault`` or ``healthy`` only for an identifiable parameter,
 ``inconclusive`` (with the reason) otherwise.
