@@ -431,10 +431,10 @@ def plot_identification(fit) -> Figure:
         factor, unit = CHANNEL_UNITS[name]
         sigma = fit.fit.spec.outputs[name]
         measured = record.measurement[name]
-        fitted = record.sampled(fit.result, [name])[name]
+        fitted = fit.output(name)
         left.plot(*_drawn(t, measured * factor), color="0.55", lw=2.2, label="measured")
         if fit.start_result is not None:
-            start = record.sampled(fit.start_result, [name])[name]
+            start = fit.output(name, start=True)
             left.plot(*_drawn(t, start * factor), color="C3", lw=0.8, ls="--", label="start")
         left.plot(*_drawn(t, fitted * factor), color="C0", lw=1.0, label="fitted")
         left.set_ylabel(f"{name} [{unit}]")

@@ -96,6 +96,15 @@ class Inputs(Table):
 
 #: The fitted parameter that delays the measured inputs (not a scenario key).
 DELAY_KEY = "inputs.delay"
+#: A fitted parameter ``offsets.CHANNEL`` is the offset [SI] of an output's sensor: the
+#: record reads the model's channel plus it. A nuisance, never a fault.
+OFFSET_TABLE = "offsets"
+
+
+def offset_channel(key: str) -> str | None:
+    """The output channel whose sensor offset the parameter ``key`` is (None: not one)."""
+    table, _, channel = key.partition(".")
+    return channel if table == OFFSET_TABLE else None
 
 
 class Optimizer(Table):
@@ -130,7 +139,9 @@ class FitFile(Table):
         min_length=1, description="channels compared, each with its noise σ [SI]"
     )
     parameters: dict[str, ParameterBounds] = Field(
-        min_length=1, description="the unknowns: dotted scenario keys (or inputs.delay) with bounds"
+        min_length=1,
+        description="the unknowns: dotted scenario keys, inputs.delay or offsets.CHANNEL (an output's "
+        "sensor offset, a nuisance) with bounds",
     )
     optimizer: Optimizer = Field(default_factory=Optimizer, description="how the fit searches")
     thresholds: dict[str, float | Threshold] = Field(
@@ -166,7 +177,16 @@ class FitFile(Table):
                 raise ValueError(f"outputs.{name}: drives the model ([inputs]); it cannot be compared too")
             if not 0 < sigma < math.inf:
                 raise ValueError(f"outputs.{name} = {sigma!r}: the noise σ must be a finite number > 0 [SI]")
+        for key in self.parameters:
+            channel = offset_channel(key)
+            if channel is not None and channel not in self.outputs:
+                raise ValueError(
+                    f"parameters.{key}: the offset of a compared output's sensor (the outputs: "
+                    f"{', '.join(self.outputs)})"
+                )
         for key in self.thresholds:
+            if offset_channel(key) is not None:
+                raise ValueError(f"thresholds.{key}: a sensor's offset is a nuisance, never a fault")
             if key not in self.parameters:
                 raise ValueError(
                     f"thresholds.{key}: not a fitted parameter (allowed: {', '.join(self.parameters)})"
@@ -260,7 +280,7 @@ class Fit:
 
         base = self.base
         for key in self.keys:
-            if key == DELAY_KEY:
+            if key == DELAY_KEY or offset_channel(key) is not None:
                 continue
             check_key(base, key, f"parameters.{key}")
             value = self._value_of(key)
@@ -322,9 +342,11 @@ class Fit:
 
     def _value_of(self, key: str) -> Any:
         """A parameter's value before the fit: the scenario's (the inputs' delay: the
-        fit file's)."""
+        fit file's; a sensor's offset: 0)."""
         if key == DELAY_KEY:
             return self.spec.inputs.delay
+        if offset_channel(key) is not None:
+            return 0.0
         table, _, name = key.partition(".")
         return getattr(getattr(self.base, table), name)
 

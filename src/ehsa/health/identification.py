@@ -93,6 +93,14 @@ class Identification:
     result: Result
     start_result: Result | None
 
+    def output(self, name: str, start: bool = False) -> np.ndarray:
+        """The output ``name`` as the record's sensor reads it at the measured times: the
+        fitted run plus the sensor's fitted offset (``start``: the start's run and offset)."""
+        offset = self.parameters.get(f"offsets.{name}")
+        run = self.start_result if start else self.result
+        shift = 0.0 if offset is None else offset.start if start else offset.value
+        return self.record.sampled(run, [name])[name] + shift
+
     def to_dict(self) -> dict[str, Any]:
         """What ``fit.json`` holds."""
         from .. import __version__
@@ -302,13 +310,15 @@ def identify(
     if not optimum.cost < FAILED_COST:
         raise ScenarioError(f"identify: no candidate has a finite χ²: {objective.why_unfit()}")
     fitted, started = objective.results(np.array([optimum.x, start]))
-    r0 = objective.weighted(fitted)
+    r0 = objective.weighted(fitted, optimum.x)
     cost = float(np.sum(r0**2))
     J, jumps = jacobian(objective, optimum.x, r0, lower, upper)
     problems = _problems(objective, fit, optimum, cost, jumps)
     C = covariance(J, cost, objective.points, upper - lower)
     found = estimates(fit.keys, optimum.x, start, lower, upper, C, J, jumps, not problems)
-    residual = {name: record.sampled(fitted, [name])[name] - measurement[name] for name in spec.outputs}
+    offsets = objective.offsets(optimum.x)
+    model = record.sampled(fitted, list(spec.outputs))
+    residual = {name: model[name] + offsets[name] - measurement[name] for name in spec.outputs}
     return Identification(
         fit,
         record,

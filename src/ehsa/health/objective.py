@@ -14,7 +14,7 @@ from ..errors import ScenarioError
 from ..records import Record
 from ..result import Result
 from ..scenario import Scenario
-from .fitfile import DELAY_KEY
+from .fitfile import DELAY_KEY, offset_channel
 
 #: The cost a candidate that cannot be run is given (finite: the optimizers compare it).
 FAILED_COST = 1e150
@@ -69,8 +69,8 @@ class Objective:
 
     def scenario(self, x: Sequence[float]) -> Scenario:
         """The model with the parameter values ``x`` (the inputs' delay moves the
-        measured inputs' tables)."""
-        values = dict(zip(self.keys, map(float, x)))
+        measured inputs' tables; the sensors' offsets are not the model's)."""
+        values = {key: value for key, value in zip(self.keys, map(float, x)) if offset_channel(key) is None}
         delay = values.pop(DELAY_KEY, None)
         return self.record.scenario.updated(
             values if delay is None else {**values, **self.record.input_overrides(delay)}
@@ -99,10 +99,20 @@ class Objective:
         self.evaluations += len(X)
         return [s if isinstance(s, ScenarioError) else next(runs) for s in scenarios]
 
-    def weighted(self, result: Result) -> np.ndarray:
-        """``(model − measured)/σ`` of a run, every output at every measured time."""
+    def offsets(self, x: Sequence[float]) -> dict[str, float]:
+        """The sensors' offsets [SI] among the parameter values ``x``, by output."""
+        found = {offset_channel(key): float(value) for key, value in zip(self.keys, x)}
+        return {name: found.get(name, 0.0) for name in self.sigma}
+
+    def weighted(self, result: Result, x: Sequence[float] | None = None) -> np.ndarray:
+        """``(model + offset − measured)/σ`` of a run with the parameter values ``x``
+        (their sensor offsets; none without ``x``), every output at every measured time."""
         model = self.record.sampled(result, list(self.sigma))
-        return np.concatenate([model[name] / s for name, s in self.sigma.items()]) - self.measured
+        offsets = self.offsets(x) if x is not None else dict.fromkeys(self.sigma, 0.0)
+        return (
+            np.concatenate([(model[name] + offsets[name]) / s for name, s in self.sigma.items()])
+            - self.measured
+        )
 
     def residuals(self, X: np.ndarray) -> np.ndarray:
         """:meth:`weighted` of each row of ``X``, a row each (NaN where the run cannot
@@ -113,7 +123,7 @@ class Objective:
                 self.unrunnable += 1
                 self.first_error = self.first_error or str(result)
                 continue
-            r = self.weighted(result)
+            r = self.weighted(result, X[k])
             with np.errstate(over="ignore", invalid="ignore"):
                 parts = {name: float(np.sum(part**2)) for name, part in self._by_output(r)}
             cost = sum(parts.values())
