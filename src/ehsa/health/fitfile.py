@@ -352,7 +352,9 @@ class Fit:
 
 
 def load_fit(
-    source: "str | Path | Mapping[str, Any] | Fit", overrides: Mapping[str, Any] | None = None
+    source: "str | Path | Mapping[str, Any] | Fit",
+    overrides: Mapping[str, Any] | None = None,
+    model: type[FitFile] = FitFile,
 ) -> Fit:
     """Read and validate a fit file (see the module for its keys).
 
@@ -364,6 +366,8 @@ def load_fit(
     overrides : mapping, optional
         Dotted keys: of the fit file (``optimizer.method``, ``outputs.xj``…), or of the
         scenario (``friction.model``…), which join its ``[overrides]``.
+    model : type, optional
+        The file's contract: :class:`FitFile`, or one that extends it (a diagnosis).
 
     Returns
     -------
@@ -393,7 +397,7 @@ def load_fit(
         )
     data = _with_overrides(data, overrides or {})
     try:
-        fit = Fit(FitFile.model_validate(data), folder)
+        fit = Fit(model.model_validate(data), folder)
     except ValidationError as error:
         raise ScenarioError(_describe(error.errors())) from None
     fit.check()
@@ -413,11 +417,13 @@ def _with_overrides(data: dict, overrides: Mapping[str, Any]) -> dict:
         head, _, rest = str(key).partition(".")
         if head in scenario_tables:
             data.setdefault("overrides", {})[key] = value
-        elif rest and head in ("inputs", "outputs", "parameters", "optimizer", "thresholds", "columns"):
+        elif rest and head in (
+            "inputs", "outputs", "parameters", "optimizer", "thresholds", "columns", "faults", "diagnosis"
+        ):  # fmt: skip
             table = data.setdefault(head, {})
             if not isinstance(table, dict):
                 raise ScenarioError(f"override {key!r}: {head} is not a table in the fit file")
-            if head == "parameters" and "." in rest[rest.find(".") + 1 :]:
+            if head in ("parameters", "faults") and "." in rest[rest.find(".") + 1 :]:
                 name, _, inner = rest.rpartition(".")
                 table.setdefault(name, {})[inner] = value
             else:

@@ -54,10 +54,10 @@ from ..measurement import Measurement
 from ..records import Record, on_record
 from ..result import Result
 from ..scenario import Scenario
-from .diagnosis import diagnosis
 from .fitfile import Fit, final_runs, load_fit
 from .objective import FAILED_COST, Objective
 from .optimizers import JUMP_LIMIT, PROBE_STEPS, _global, _local, _Optimum, jacobian, probe
+from .thresholds import diagnosis
 from .uncertainty import Estimate, correlation, covariance, estimates
 
 #: χ²/N above this: the model does not follow the record, or the minimum is false.

@@ -1,4 +1,4 @@
-"""Diagnosis from a fit: each threshold's verdict from its parameter's estimate."""
+"""The thresholds of a fit: each one's verdict from its parameter's estimate."""
 
 from collections.abc import Mapping
 from typing import Any
