@@ -1,0 +1,488 @@
+"""Diagnosis: which of a list of candidate faults a record shows, how sure that is, and
+when the record cannot say.
+
+A diagnosis file is a fit file (:mod:`ehsa.health.fitfile`) whose ``[faults]`` table
+names the candidate faults, each a numeric scenario key with its bounds and its limit,
+``"degradation.torque_motor_loss" = { min = 0.0, max = 0.5, above = 0.1 }`` (``below``
+for a limit from under); its ``[parameters]``, optional here, are the healthy unknowns
+that every model fits too (nuisances: a sensor's offset, the input delay). The healthy
+model (the nuisances alone) and each candidate (the nuisances and that fault; each pair
+too where ``[diagnosis] pairs = true``) are fitted to the record: a candidate's values
+are scanned across its bounds in one batch of runs, then fitted by least squares from
+the best of them. Each candidate is compared with the healthy model by the likelihood
+ratio ``Λ = (χ²₀ − χ²)/s²``, ``s² = max(1, χ²/N)`` of the best model (the
+discrepancy between the model and the record widens the noise), against the χ²
+quantile of its extra parameters at the level ``[diagnosis] significance``. The verdict
+is one of:
+
+- ``healthy``: the healthy model is adequate, no candidate improves on it significantly
+  beyond its limit, and the record shows each fault's parameter well enough that its
+  interval keeps clear of the limit;
+- ``fault``: one candidate improves significantly on the healthy model and on every
+  other, its model is adequate, and its value lies beyond the limit with a probability
+  of at least 0.95 (its magnitude, interval and that probability are given);
+- ``ambiguous``: several candidates explain the record equally well (their χ² differ
+  by less than the test's quantile): the set, and the channel whose record would
+  separate them (where their fitted models differ most);
+- ``unknown``: no candidate (nor the healthy model) is adequate: a fault outside the
+  list, or a model that does not follow the record; the residuals show where;
+- ``inconclusive``: the record does not show what a fault changes well enough to tell
+  (its interval reaches its limit), or the best candidate's value is too close to its
+  limit to call.
+
+A model is *adequate* when its fit converged and its ``χ²/N`` stays within
+:data:`ADEQUATE_CHI2` of the noise the fit file states.
+"""
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from itertools import combinations
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import Field, model_validator
+from scipy.stats import chi2 as chi_squared
+
+from .._table import Table
+from ..errors import ScenarioError
+from ..measurement import Measurement
+from ..records import on_record
+from ..result import TRACES
+from .fitfile import Fit, FitFile, ParameterBounds, load_fit, offset_channel
+from .identification import Identification, identify
+from .objective import Objective
+
+#: χ²/N above this: the model leaves more than the noise in the record (inadequate).
+ADEQUATE_CHI2 = 1.5
+#: A fault is called where its value lies beyond its limit with this probability;
+#: healthy where it does with less than one minus it.
+CALL_PROBABILITY = 0.95
+#: The verdicts a diagnosis gives.
+VERDICTS = ("healthy", "fault", "ambiguous", "unknown", "inconclusive")
+
+
+# ------------------------------------------------------------ the diagnosis file
+class Fault(Table):
+    """A candidate fault: its bounds and its limit (``above`` or ``below``)."""
+
+    min: float = Field(description="lower bound of the fitted value")
+    max: float = Field(description="upper bound of the fitted value")
+    above: float | None = Field(default=None, description="a fault above this limit")
+    below: float | None = Field(default=None, description="a fault below this limit")
+
+    @model_validator(mode="after")
+    def _bounded_and_one_limit(self):
+        if not self.min < self.max:
+            raise ValueError(f"min = {self.min!r}, max = {self.max!r}: min must be below max")
+        if (self.above is None) == (self.below is None):
+            raise ValueError("give one of above = LIMIT or below = LIMIT")
+        if not self.min <= self.limit <= self.max:
+            raise ValueError(f"the limit {self.limit!r} must lie within [{self.min!r}, {self.max!r}]")
+        return self
+
+    @property
+    def limit(self) -> float:
+        return self.above if self.above is not None else self.below
+
+    def beyond(self, value: float) -> float:
+        """How far ``value`` lies beyond the limit (negative: within it)."""
+        return value - self.limit if self.above is not None else self.limit - value
+
+
+class DiagnosisOptions(Table):
+    """How the candidates are searched and compared."""
+
+    pairs: bool = Field(default=False, description="also fit each pair of candidate faults")
+    significance: float = Field(
+        default=0.01,
+        gt=0,
+        lt=0.5,
+        description="the level of the likelihood-ratio test a candidate must pass against the healthy model",
+    )
+    grid: int = Field(
+        default=12, ge=3, le=200, description="values of a candidate scanned across its bounds before its fit"
+    )
+
+
+class DiagnosisFile(FitFile):
+    """A diagnosis file: a fit file whose ``[faults]`` are the candidates and whose
+    ``[parameters]`` (optional) are the nuisances every model fits."""
+
+    parameters: dict[str, ParameterBounds] = Field(
+        default_factory=dict, description="the healthy unknowns every model fits too (nuisances)"
+    )
+    faults: dict[str, Fault] = Field(min_length=1, description="the candidate faults, each a scenario key")
+    diagnosis: DiagnosisOptions = Field(default_factory=DiagnosisOptions, description="how they are compared")
+
+    @model_validator(mode="after")
+    def _faults_apart(self):
+        for key in self.faults:
+            if key in self.parameters:
+                raise ValueError(f"faults.{key}: also in [parameters]; a fault is not a nuisance")
+            if offset_channel(key) is not None:
+                raise ValueError(f"faults.{key}: a sensor's offset is a nuisance, never a fault")
+        if self.thresholds:
+            raise ValueError("thresholds: a diagnosis file gives its limits in [faults]")
+        return self
+
+
+def load_diagnosis(source: str | Path | Mapping[str, Any], overrides: Mapping[str, Any] | None = None) -> Fit:
+    """Read and validate a diagnosis file (its keys: see the module), its candidate
+    faults checked as numeric keys of the scenario."""
+    fit = load_fit(source, overrides, DiagnosisFile)
+    for key in fit.spec.faults:
+        candidate = _candidate_fit(fit, (key,), {key: None})
+        candidate.check()
+    return fit
+
+
+def _candidate_fit(fit: Fit, faults: Sequence[str], starts: Mapping[str, float | None]) -> Fit:
+    """The fit of the nuisances and the candidate ``faults`` (each from ``starts``)."""
+    spec = fit.spec
+    tables = spec.model_dump(exclude={"faults", "diagnosis", "thresholds", "parameters"}, exclude_none=True)
+    parameters = {key: b.model_dump(exclude_none=True) for key, b in spec.parameters.items()}
+    for key in faults:
+        bounds = spec.faults[key]
+        parameters[key] = {"min": bounds.min, "max": bounds.max, "start": starts.get(key)}
+        if parameters[key]["start"] is None:
+            del parameters[key]["start"]
+    budget = max(spec.optimizer.max_evaluations, 1)
+    return Fit(
+        FitFile.model_validate(
+            {**tables, "parameters": parameters, "optimizer": {"method": "local", "max_evaluations": budget}}
+        ),
+        fit.folder,
+    )
+
+
+# ----------------------------------------------------------------- the models
+@dataclass(frozen=True, eq=False)
+class Model:
+    """A model fitted to the record: the candidate ``faults`` it adds to the nuisances
+    (none: the healthy model), its fit (None where it has no free parameter), its χ²,
+    χ²/N and whether it is adequate (``reasons`` why not)."""
+
+    faults: tuple[str, ...]
+    fit: Identification | None
+    cost: float
+    chi2_per_point: float
+    adequate: bool
+    reasons: tuple[str, ...]
+
+    @property
+    def name(self) -> str:
+        return " + ".join(self.faults) or "healthy"
+
+
+def _judged(faults: tuple[str, ...], found: Identification | None, cost: float, points: int) -> Model:
+    chi2 = cost / points
+    reasons = []
+    if found is not None and not found.converged:
+        reasons.append(f"the fit did not converge ({found.message})")
+    if chi2 > ADEQUATE_CHI2:
+        reasons.append(
+            f"χ²/N = {chi2:.4g} above {ADEQUATE_CHI2:g}: it leaves more than the noise in the record"
+        )
+    return Model(faults, found, cost, chi2, not reasons, tuple(reasons))
+
+
+def _healthy(fit: Fit, measurement: Measurement) -> Model:
+    """The healthy model: the nuisances fitted, or the scenario's one run."""
+    if fit.spec.parameters:
+        found = identify(_candidate_fit(fit, (), {}), measurement=measurement)
+        return _judged((), found, found.cost, found.points)
+    inputs = fit.spec.inputs
+    record = on_record(fit.base, measurement, inputs.command, inputs.load, inputs.hold, inputs.delay)
+    objective = Objective(record, [], dict(fit.spec.outputs))
+    cost = float(objective.costs(np.empty((1, 0)))[0])
+    return _judged((), None, cost, objective.points)
+
+
+def _candidate(fit: Fit, measurement: Measurement, faults: tuple[str, ...]) -> Model:
+    """A candidate: its faults' values scanned over a grid (the nuisances at their
+    starts) in one batch, then the nuisances and the faults fitted from the best."""
+    spec = fit.spec
+    scan = _candidate_fit(fit, faults, {})
+    inputs = spec.inputs
+    record = on_record(scan.base, measurement, inputs.command, inputs.load, inputs.hold, inputs.delay)
+    objective = Objective(record, scan.keys, dict(spec.outputs))
+    axes = [np.linspace(spec.faults[key].min, spec.faults[key].max, spec.diagnosis.grid) for key in faults]
+    grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(faults), -1).T
+    nuisances = np.array(
+        [scan._value_of(key) if b.start is None else b.start for key, b in spec.parameters.items()]
+    )
+    candidates = np.hstack([np.repeat(nuisances[None, :], len(grid), axis=0), grid])
+    best = grid[int(np.argmin(objective.costs(candidates)))]
+    found = identify(
+        _candidate_fit(fit, faults, dict(zip(faults, map(float, best)))), measurement=measurement
+    )
+    return _judged(faults, found, found.cost, found.points)
+
+
+# ------------------------------------------------------------------ the verdict
+@dataclass(frozen=True, eq=False)
+class Diagnosis:
+    """A record's diagnosis: the ``verdict`` (one of :data:`VERDICTS`), the ``faults``
+    found (each key, value, ci95 and the probability that it lies beyond its limit),
+    the ``ambiguous`` sets of faults, whether the verdict's model is ``adequate`` and
+    why not (``reasons``), the ``explanation`` of the verdict, the channel that would
+    separate ambiguous faults (``separating``), every model fitted (``models``: the
+    healthy one first) with its likelihood-ratio statistic against the healthy model
+    (``statistics``) and its test's quantile (``quantiles``), the runs made and the wall
+    time."""
+
+    verdict: str
+    faults: list[dict[str, Any]]
+    ambiguous: list[list[str]]
+    adequate: bool
+    reasons: list[str]
+    explanation: str
+    separating: str
+    models: list[Model]
+    statistics: dict[str, float]
+    quantiles: dict[str, float]
+    scale: float
+    record: Measurement
+    evaluations: int
+    wall_time: float
+
+    @property
+    def quality(self) -> dict[str, dict[str, float]]:
+        """Per output of the verdict's model: χ²/N and the RMS error [SI]."""
+        model = self._model
+        if model.fit is None:
+            return {}
+        sigma = model.fit.fit.spec.outputs
+        return {
+            name: {"chi2_per_point": (rms / sigma[name]) ** 2, "rms": rms}
+            for name, rms in model.fit.rms.items()
+        }
+
+    @property
+    def _model(self) -> Model:
+        """The model the verdict rests on: the fault's, else the best, else the healthy one."""
+        if self.faults:
+            keys = tuple(f["key"] for f in self.faults)
+            return next(m for m in self.models if m.faults == keys)
+        return min(self.models, key=lambda m: m.cost)
+
+    def to_dict(self) -> dict[str, Any]:
+        """What ``diagnosis.json`` holds."""
+        from .. import __version__
+
+        return {
+            "verdict": self.verdict,
+            "faults": self.faults,
+            "ambiguous": self.ambiguous,
+            "adequate": self.adequate,
+            "reasons": self.reasons,
+            "explanation": self.explanation,
+            "separating": self.separating,
+            "quality": self.quality,
+            "scale": self.scale,
+            "models": [
+                {
+                    "faults": list(m.faults),
+                    "chi2_per_point": m.chi2_per_point,
+                    "cost": m.cost,
+                    "adequate": m.adequate,
+                    "reasons": list(m.reasons),
+                    "statistic": self.statistics.get(m.name),
+                    "quantile": self.quantiles.get(m.name),
+                    "parameters": {k: e.to_dict() for k, e in m.fit.parameters.items()} if m.fit else {},
+                }
+                for m in self.models
+            ],
+            "measurement": {"path": self.record.path, "sha256": self.record.digest},
+            "evaluations": self.evaluations,
+            "wall_time": self.wall_time,
+            "ehsa_version": __version__,
+        }
+
+
+def diagnose(
+    source: str | Path | Mapping[str, Any] | Fit,
+    overrides: Mapping[str, Any] | None = None,
+    measurement: Measurement | str | Path | None = None,
+) -> Diagnosis:
+    """Diagnose a record against a diagnosis file's candidate faults.
+
+    Parameters
+    ----------
+    source : str, pathlib.Path, mapping or Fit
+        The diagnosis file (see :mod:`ehsa.health.diagnosis`), its tables, or one
+        loaded by :func:`load_diagnosis`.
+    overrides : mapping, optional
+        Dotted keys of the file or of the scenario, as for :func:`ehsa.load_fit`.
+    measurement : Measurement, str or pathlib.Path, optional
+        Another record in place of the file's (read with its columns).
+
+    Returns
+    -------
+    Diagnosis
+        The verdict, the faults found with their intervals and probabilities, or the
+        ambiguous sets, and every model fitted.
+    """
+    began = time.perf_counter()
+    fit = source if isinstance(source, Fit) and not overrides else load_diagnosis(source, overrides)
+    if not isinstance(fit.spec, DiagnosisFile):
+        raise ScenarioError("faults: missing (a diagnosis file names its candidate faults in [faults])")
+    if not isinstance(measurement, Measurement):
+        measurement = fit.read(measurement)
+    measurement.require(list(fit.spec.outputs), "comparing the outputs")
+    keys = list(fit.spec.faults)
+    groups = [(key,) for key in keys]
+    if fit.spec.diagnosis.pairs:
+        groups += list(combinations(keys, 2))
+    models = [_healthy(fit, measurement)] + [_candidate(fit, measurement, group) for group in groups]
+    return _verdict(fit, measurement, models, time.perf_counter() - began)
+
+
+def _verdict(fit: Fit, measurement: Measurement, models: list[Model], wall_time: float) -> Diagnosis:
+    spec = fit.spec
+    healthy, candidates = models[0], models[1:]
+    scale = max(1.0, min(m.chi2_per_point for m in models))
+    level = spec.diagnosis.significance
+    statistics = {m.name: (healthy.cost - m.cost) / scale for m in candidates}
+    quantiles = {m.name: float(chi_squared.isf(level, len(m.faults))) for m in candidates}
+    significant = [m for m in candidates if statistics[m.name] > quantiles[m.name]]
+    evaluations = sum(m.fit.evaluations for m in models if m.fit is not None)
+    common = {"models": models, "statistics": statistics, "quantiles": quantiles, "scale": scale}
+    common |= {"record": measurement, "evaluations": evaluations, "wall_time": wall_time}
+
+    def result(verdict, explanation, faults=(), ambiguous=(), model=None, separating=""):
+        model = model or min(models, key=lambda m: m.cost)
+        return Diagnosis(
+            verdict, list(faults), [list(a) for a in ambiguous], model.adequate, list(model.reasons),
+            explanation, separating, **common,
+        )  # fmt: skip
+
+    if not any(m.adequate for m in models):
+        best = min(models, key=lambda m: m.cost)
+        return result(
+            "unknown",
+            f"no candidate makes the model adequate: the best, {best.name}, leaves χ²/N = "
+            f"{best.chi2_per_point:.4g}; {_where_large(best, fit, measurement)}",
+            model=best,
+        )
+    if not significant:
+        if not healthy.adequate:
+            return result(
+                "unknown",
+                f"the healthy model is not adequate and no candidate is: {'; '.join(healthy.reasons)}",
+                model=healthy,
+            )
+        unclear = _unclear(fit, candidates)
+        if unclear:
+            return result(
+                "inconclusive",
+                "the record does not show " + "; ".join(unclear) + " well enough to tell",
+                model=healthy,
+            )
+        return result("healthy", "no candidate improves on the healthy model beyond its limit", model=healthy)
+    best = min(significant, key=lambda m: m.cost)
+    rivals = [
+        m for m in significant if m is not best and (m.cost - best.cost) / scale <= quantiles[best.name]
+    ]
+    if rivals:
+        group = [best, *rivals]
+        return result(
+            "ambiguous",
+            "the record is explained equally by " + ", ".join(m.name for m in group),
+            ambiguous=[sorted({key for m in group for key in m.faults})],
+            model=best,
+            separating=_separating(group, fit),
+        )
+    if not best.adequate:
+        return result(
+            "unknown",
+            f"the best candidate, {best.name}, improves on the healthy model but leaves χ²/N = "
+            f"{best.chi2_per_point:.4g}: the fault is likely outside the list; "
+            + _where_large(best, fit, measurement),
+            model=best,
+        )
+    found = [_fault(spec, key, best.fit.parameters[key]) for key in best.faults]
+    chances = [f["probability"] for f in found]
+    if all(p >= CALL_PROBABILITY for p in chances):
+        return result("fault", f"{best.name} explains the record, beyond its limit", faults=found, model=best)
+    if all(p <= 1 - CALL_PROBABILITY for p in chances) and healthy.adequate:
+        return result(
+            "healthy", f"{best.name} improves on the healthy model, but within its limit", model=healthy
+        )
+    return result(
+        "inconclusive",
+        f"{best.name} explains the record, but too close to its limit to call "
+        f"(probability beyond it {', '.join(f'{p:.2f}' for p in chances)})",
+        model=best,
+    )
+
+
+def _fault(spec: DiagnosisFile, key: str, estimate) -> dict[str, Any]:
+    """A found fault: its value, interval and the probability it lies beyond its limit."""
+    from scipy.special import ndtr
+
+    bounds = spec.faults[key]
+    beyond = bounds.beyond(estimate.value)
+    probability = float(ndtr(beyond / estimate.std)) if 0 < estimate.std < math.inf else float(beyond > 0)
+    return {"key": key, "value": estimate.value, "ci95": list(estimate.ci95), "probability": probability}
+
+
+def _unclear(fit: Fit, candidates: list[Model]) -> list[str]:
+    """The single candidates whose fitted interval reaches their limit (the record does
+    not tell them from it)."""
+    unclear = []
+    for model in candidates:
+        if len(model.faults) != 1 or model.fit is None:
+            continue
+        key = model.faults[0]
+        estimate, bounds = model.fit.parameters[key], fit.spec.faults[key]
+        low, high = estimate.ci95
+        if (
+            not (estimate.identifiable and math.isfinite(low) and math.isfinite(high))
+            or low <= bounds.limit <= high
+        ):
+            unclear.append(
+                f"{key} (its 95 % interval [{low:.4g}, {high:.4g}] reaches its limit {bounds.limit:g})"
+            )
+    return unclear
+
+
+def _separating(group: list[Model], fit: Fit) -> str:
+    """The channel not recorded on which the ambiguous models' fitted runs differ most,
+    relative to its range in them."""
+    from ..simulation import simulate
+
+    recorded = set(fit.spec.outputs) | {fit.spec.inputs.command, fit.spec.inputs.load}
+    results = [simulate(m.fit.scenario) for m in group if m.fit is not None]
+    spreads = {}
+    for name in ("xs", "dxj", "p1", "p2", "qj", "cor", "xj", "p12"):
+        if name in recorded or len(results) < 2 or any(name not in r.channels for r in results):
+            continue
+        runs = np.array([group[0].fit.record.sampled(r, [name])[name] for r in results])
+        span = np.ptp(runs)
+        if span > 0:
+            spreads[name] = float(np.max(np.ptp(runs, axis=0)) / span)
+    if not spreads:
+        return ""
+    name = max(spreads, key=spreads.get)
+    unit = TRACES[name][0] if name in TRACES else "SI"
+    return (
+        f"a record of {name} [{unit}] would separate them: their fitted models differ there by up "
+        f"to {spreads[name]:.0%} of its range"
+    )
+
+
+def _where_large(model: Model, fit: Fit, measurement: Measurement) -> str:
+    """Where the model's residuals are largest: the output and the time."""
+    if model.fit is None:
+        return "the residuals are those of the scenario's run"
+    worst, when, size = "", 0.0, 0.0
+    for name, sigma in fit.spec.outputs.items():
+        r = np.abs(model.fit.output(name) - measurement[name]) / sigma
+        k = int(np.argmax(r))
+        if r[k] > size:
+            worst, when, size = name, float(model.fit.record.times[k]), float(r[k])
+    return f"its residuals are largest in {worst}, {size:.3g}σ at t = {when:.4g} s"
