@@ -61,6 +61,9 @@ _LAZY = {
     "fleet": "ehsa.health.fleet",
     "Fleet": "ehsa.health.fleet",
     "identify_fleet": "ehsa.health.fleet",
+    "diagnose": "ehsa.health.diagnosis",
+    "load_diagnosis": "ehsa.health.diagnosis",
+    "Diagnosis": "ehsa.health.diagnosis",
     "Stepper": "ehsa.stepper",
     "Outputs": "ehsa.stepper",
 }

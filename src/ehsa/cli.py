@@ -710,6 +710,38 @@ def identify(
     typer.echo(f"{plan.runs} records in {table}")
 
 
+@app.command()
+def diagnose(
+    path: Annotated[Path, typer.Argument(help="diagnosis file (TOML): a fit file with [faults]")],
+    out: Annotated[Path, typer.Option(help="output folder (it belongs to this diagnosis)")] = Path(
+        "diagnosis"
+    ),
+    set_: SetOption = None,
+) -> None:
+    """Which of the candidate faults the record shows, how sure that is, or that it
+    cannot say: healthy, fault, ambiguous, unknown or inconclusive (OUT/diagnosis.json,
+    diagnosis.png, report.md)."""
+    from .health.diagnosis import OUTPUT_FILES, load_diagnosis
+    from .health.diagnosis import diagnose as run_diagnosis
+    from .health.identification import result_folder
+
+    spec = load_diagnosis(path, _overrides(set_))
+    record = spec.read()
+    with result_folder(out, "diagnosis", OUTPUT_FILES, spec, record):  # the folder is ours before the work
+        found = run_diagnosis(spec, measurement=record)
+        typer.echo(f"verdict: {found.verdict}: {found.explanation}")
+        for fault in found.faults:
+            low, high = fault["ci95"]
+            typer.echo(
+                f"  {fault['key']} = {fault['value']:.6g} [{low:.6g}, {high:.6g}], "
+                f"probability beyond its limit {fault['probability']:.3f}"
+            )
+        if found.separating:
+            typer.echo(f"  {found.separating}")
+        written = found.write(out)
+    typer.echo(f"wrote {', '.join(str(p) for p in written.values())}")
+
+
 def _print_identification(found) -> None:
     """The estimates, the fit's figures and each threshold's verdict; on stderr, why the
     fit is not converged."""

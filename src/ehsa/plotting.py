@@ -454,6 +454,41 @@ def plot_identification(fit) -> Figure:
     return figure
 
 
+def plot_diagnosis(found) -> Figure:
+    """Each output's residuals in units of its σ for the healthy model and the model the
+    verdict rests on (left), and every model's χ²/N against the adequacy limit (right)."""
+    from .health.diagnosis import ADEQUATE_CHI2
+
+    spec = found.fit.spec
+    names = list(spec.outputs)
+    healthy, chosen = found.models[0], found._model
+    figure = Figure(figsize=(11, 2.2 * len(names) + 1.0), layout="constrained")
+    grid = figure.add_gridspec(len(names), 3)
+    for k, name in enumerate(names):
+        ax = figure.add_subplot(grid[k, :2])
+        sigma = spec.outputs[name]
+        t = found.record.t - found.record.t[0]
+        for model, color in [(healthy, "C3")] + ([(chosen, "C0")] if chosen is not healthy else []):
+            residual = (model.outputs[name] - found.record[name]) / sigma
+            ax.plot(*_drawn(t, residual), color=color, lw=0.7, label=model.name)
+        for level in (-2.0, 2.0):
+            ax.axhline(level, color="0.6", lw=0.6, ls=":")
+        ax.set_ylabel(f"{name} residual [σ = {sigma:.3g}]")
+        ax.legend(fontsize=7, loc="best")
+    ax.set_xlabel("t [s] from the record's start")
+    bars = figure.add_subplot(grid[:, 2])
+    labels = [m.name.replace("degradation.", "") for m in found.models]
+    values = [m.chi2_per_point for m in found.models]
+    bars.barh(range(len(values)), values, color=["C0" if m.adequate else "0.6" for m in found.models])
+    bars.set_yticks(range(len(values)), labels, fontsize=7)
+    bars.set_xscale("log")
+    bars.axvline(ADEQUATE_CHI2, color="C3", lw=0.8, ls="--")
+    bars.set_xlabel("χ²/N (blue: adequate)")
+    bars.invert_yaxis()
+    figure.suptitle(f"diagnosis: {found.verdict} — {found.explanation[:140]}", fontsize=9)
+    return figure
+
+
 def axis_label(table, name: str) -> str:
     """A swept parameter's or metric's name with its unit: ``final_error [m]``."""
     from .metrics import METRICS

@@ -34,6 +34,7 @@ A model is *adequate* when its fit converged and its ``χ²/N`` stays within
 :data:`ADEQUATE_CHI2` of the noise the fit file states.
 """
 
+import json
 import math
 import time
 from collections.abc import Mapping, Sequence
@@ -46,13 +47,14 @@ import numpy as np
 from pydantic import Field, model_validator
 from scipy.stats import chi2 as chi_squared
 
+from .._io import write_all_atomically
 from .._table import Table
 from ..errors import ScenarioError
 from ..measurement import Measurement
 from ..records import on_record
 from ..result import TRACES
 from .fitfile import Fit, FitFile, ParameterBounds, load_fit, offset_channel
-from .identification import Identification, identify
+from .identification import Identification, identify, json_numbers, result_folder
 from .objective import Objective
 
 #: χ²/N above this: the model leaves more than the noise in the record (inadequate).
@@ -162,11 +164,13 @@ def _candidate_fit(fit: Fit, faults: Sequence[str], starts: Mapping[str, float |
 @dataclass(frozen=True, eq=False)
 class Model:
     """A model fitted to the record: the candidate ``faults`` it adds to the nuisances
-    (none: the healthy model), its fit (None where it has no free parameter), its χ²,
-    χ²/N and whether it is adequate (``reasons`` why not)."""
+    (none: the healthy model), its fit (None where it has no free parameter), its
+    ``outputs`` as the record's sensors read them at the measured times, its χ², χ²/N
+    and whether it is adequate (``reasons`` why not)."""
 
     faults: tuple[str, ...]
     fit: Identification | None
+    outputs: dict[str, np.ndarray]
     cost: float
     chi2_per_point: float
     adequate: bool
@@ -177,7 +181,9 @@ class Model:
         return " + ".join(self.faults) or "healthy"
 
 
-def _judged(faults: tuple[str, ...], found: Identification | None, cost: float, points: int) -> Model:
+def _judged(
+    faults: tuple[str, ...], found: Identification | None, outputs: dict, cost: float, points: int
+) -> Model:
     chi2 = cost / points
     reasons = []
     if found is not None and not found.converged:
@@ -186,19 +192,26 @@ def _judged(faults: tuple[str, ...], found: Identification | None, cost: float, 
         reasons.append(
             f"χ²/N = {chi2:.4g} above {ADEQUATE_CHI2:g}: it leaves more than the noise in the record"
         )
-    return Model(faults, found, cost, chi2, not reasons, tuple(reasons))
+    return Model(faults, found, outputs, cost, chi2, not reasons, tuple(reasons))
 
 
 def _healthy(fit: Fit, measurement: Measurement) -> Model:
     """The healthy model: the nuisances fitted, or the scenario's one run."""
     if fit.spec.parameters:
-        found = identify(_candidate_fit(fit, (), {}), measurement=measurement)
-        return _judged((), found, found.cost, found.points)
+        return _fitted((), identify(_candidate_fit(fit, (), {}), measurement=measurement))
     inputs = fit.spec.inputs
     record = on_record(fit.base, measurement, inputs.command, inputs.load, inputs.hold, inputs.delay)
     objective = Objective(record, [], dict(fit.spec.outputs))
-    cost = float(objective.costs(np.empty((1, 0)))[0])
-    return _judged((), None, cost, objective.points)
+    (run,) = objective.results(np.empty((1, 0)))
+    if isinstance(run, ScenarioError):
+        raise run
+    cost = float(np.sum(objective.weighted(run) ** 2))
+    return _judged((), None, record.sampled(run, list(fit.spec.outputs)), cost, objective.points)
+
+
+def _fitted(faults: tuple[str, ...], found: Identification) -> Model:
+    outputs = {name: found.output(name) for name in found.fit.spec.outputs}
+    return _judged(faults, found, outputs, found.cost, found.points)
 
 
 def _candidate(fit: Fit, measurement: Measurement, faults: tuple[str, ...]) -> Model:
@@ -216,10 +229,8 @@ def _candidate(fit: Fit, measurement: Measurement, faults: tuple[str, ...]) -> M
     )
     candidates = np.hstack([np.repeat(nuisances[None, :], len(grid), axis=0), grid])
     best = grid[int(np.argmin(objective.costs(candidates)))]
-    found = identify(
-        _candidate_fit(fit, faults, dict(zip(faults, map(float, best)))), measurement=measurement
-    )
-    return _judged(faults, found, found.cost, found.points)
+    starts = dict(zip(faults, map(float, best)))
+    return _fitted(faults, identify(_candidate_fit(fit, faults, starts), measurement=measurement))
 
 
 # ------------------------------------------------------------------ the verdict
@@ -234,6 +245,7 @@ class Diagnosis:
     (``statistics``) and its test's quantile (``quantiles``), the runs made and the wall
     time."""
 
+    fit: Fit
     verdict: str
     faults: list[dict[str, Any]]
     ambiguous: list[list[str]]
@@ -300,7 +312,91 @@ class Diagnosis:
             "evaluations": self.evaluations,
             "wall_time": self.wall_time,
             "ehsa_version": __version__,
+            "fit": self.fit.resolved(),
         }
+
+    def to_json(self) -> str:
+        """:meth:`to_dict` as JSON, an infinite or undefined number as ``null``."""
+        return json.dumps(json_numbers(self.to_dict()), indent=1, allow_nan=False, default=str)
+
+    def plot(self, path: str | Path | None = None):
+        """Each output's residuals, in units of its σ, for the healthy model and the
+        verdict's, and each model's χ²/N (a matplotlib Figure, saved to ``path`` when
+        given, by its suffix)."""
+        from ..plotting import plot_diagnosis, save_figure
+
+        figure = plot_diagnosis(self)
+        if path is not None:
+            save_figure(figure, path, self.header())
+        return figure
+
+    def header(self) -> str:
+        """The provenance stamped into the figure."""
+        from .. import __version__
+
+        return f"ehsa {__version__} diagnosis of {self.record.path}: {self.verdict}"
+
+    def report(self) -> str:
+        """The diagnosis as Markdown: the verdict and why, the faults, every model."""
+        return _report(self)
+
+    def write(self, out: str | Path) -> dict[str, Path]:
+        """``out/diagnosis.json``, ``out/diagnosis.png`` and ``out/report.md``, all whole
+        or none, in a folder that belongs to this diagnosis."""
+        from ..plotting import figure_writer
+
+        out = Path(out)
+        with result_folder(out, "diagnosis", OUTPUT_FILES, self.fit, self.record):
+            writes = {
+                out / "diagnosis.json": lambda tmp: tmp.write_text(self.to_json() + "\n", encoding="utf-8"),
+                out / "diagnosis.png": figure_writer(self.plot(), self.header()),
+                out / "report.md": lambda tmp: tmp.write_text(self.report(), encoding="utf-8"),
+            }
+            write_all_atomically(writes)
+        return {path.name: path for path in writes}
+
+
+#: The files :meth:`Diagnosis.write` makes; the first is put in place last.
+OUTPUT_FILES = ("diagnosis.json", "diagnosis.png", "report.md")
+
+
+def _report(found: Diagnosis) -> str:
+    from .. import __version__
+
+    lines = [
+        "# Diagnosis",
+        "",
+        f"ehsa {__version__}; scenario `{found.fit.spec.scenario}`, record `{found.record.path}`, "
+        f"{len(found.models) - 1} candidate models, {found.evaluations} runs in {found.wall_time:.1f} s.",
+        "",
+        f"**Verdict: {found.verdict}.** {found.explanation[0].upper() + found.explanation[1:]}.",
+    ]
+    if found.separating:
+        lines += ["", found.separating[0].upper() + found.separating[1:] + "."]
+    if found.faults:
+        lines += ["", "| fault | value | 95 % interval | probability beyond its limit |", "|---|---|---|---|"]
+        for f in found.faults:
+            lines.append(
+                f"| `{f['key']}` | {f['value']:.6g} | [{f['ci95'][0]:.6g}, {f['ci95'][1]:.6g}] | "
+                f"{f['probability']:.3f} |"
+            )
+    lines += [
+        "",
+        f"The models (the noise widened by {found.scale:.4g}, the best model's χ²/N where above 1; "
+        "Λ the likelihood ratio against the healthy model, significant above its quantile):",
+        "",
+        "| model | χ²/N | Λ | quantile | adequate |",
+        "|---|---|---|---|---|",
+    ]
+    for m in found.models:
+        statistic, quantile = found.statistics.get(m.name), found.quantiles.get(m.name)
+        said = "yes" if m.adequate else "no: " + "; ".join(m.reasons)
+        lines.append(
+            f"| {m.name} | {m.chi2_per_point:.4g} | {'' if statistic is None else f'{statistic:.4g}'} | "
+            f"{'' if quantile is None else f'{quantile:.3g}'} | {said} |"
+        )
+    lines += ["", "![diagnosis](diagnosis.png)", ""]
+    return "\n".join(lines)
 
 
 def diagnose(
@@ -356,6 +452,7 @@ def _verdict(fit: Fit, measurement: Measurement, models: list[Model], wall_time:
     def result(verdict, explanation, faults=(), ambiguous=(), model=None, separating=""):
         model = model or min(models, key=lambda m: m.cost)
         return Diagnosis(
+            fit,
             verdict, list(faults), [list(a) for a in ambiguous], model.adequate, list(model.reasons),
             explanation, separating, **common,
         )  # fmt: skip
@@ -477,12 +574,11 @@ def _separating(group: list[Model], fit: Fit) -> str:
 
 def _where_large(model: Model, fit: Fit, measurement: Measurement) -> str:
     """Where the model's residuals are largest: the output and the time."""
-    if model.fit is None:
-        return "the residuals are those of the scenario's run"
+    times = measurement.t - measurement.t[0]
     worst, when, size = "", 0.0, 0.0
     for name, sigma in fit.spec.outputs.items():
-        r = np.abs(model.fit.output(name) - measurement[name]) / sigma
+        r = np.abs(model.outputs[name] - measurement[name]) / sigma
         k = int(np.argmax(r))
         if r[k] > size:
-            worst, when, size = name, float(model.fit.record.times[k]), float(r[k])
+            worst, when, size = name, float(times[k]), float(r[k])
     return f"its residuals are largest in {worst}, {size:.3g}σ at t = {when:.4g} s"

@@ -126,7 +126,7 @@ class Identification:
 
     def to_json(self) -> str:
         """:meth:`to_dict` as JSON, an infinite or undefined number as ``null``."""
-        return json.dumps(_json_numbers(self.to_dict()), indent=1, allow_nan=False, default=str)
+        return json.dumps(json_numbers(self.to_dict()), indent=1, allow_nan=False, default=str)
 
     def plot(self, path: str | Path | None = None):
         """Measured, start and fitted responses of each output and the fit's residuals
@@ -192,12 +192,12 @@ def _csv_writer(table: np.ndarray):
     return write
 
 
-def _json_numbers(value: Any) -> Any:
+def json_numbers(value: Any) -> Any:
     """``value`` with every infinite or NaN float as None: JSON has no such numbers."""
     if isinstance(value, dict):
-        return {key: _json_numbers(item) for key, item in value.items()}
+        return {key: json_numbers(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_json_numbers(item) for item in value]
+        return [json_numbers(item) for item in value]
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
@@ -390,25 +390,37 @@ def identification_folder(out: str | Path, fit: Fit, measurement: Measurement) -
     another fit file or record), a fleet's, or anything else; clear what a killed write
     of this kind left there (its temporaries and, without ``fit.json``, the files it
     had put in place)."""
+    with result_folder(out, "identification", OUTPUT_FILES, fit, measurement) as folder:
+        yield folder
+
+
+@contextmanager
+def result_folder(
+    out: str | Path, noun: str, files: tuple[str, ...], fit: Fit, measurement: Measurement
+) -> Iterator[Path]:
+    """Hold ``out`` for the ``noun`` (an identification, a diagnosis) of ``measurement``
+    under ``fit``, whose results are ``files`` (the first, a JSON holding ``fit`` and
+    ``measurement``, put in place last): as :func:`identification_folder` says."""
     out = Path(out)
-    with locked_folder(out, "identification"):
-        _claim(out, fit, measurement)
+    with locked_folder(out, noun):
+        _claim(out, noun, files, fit, measurement)
         yield out
 
 
-def _claim(out: Path, fit: Fit, measurement: Measurement) -> None:
+def _claim(out: Path, noun: str, files: tuple[str, ...], fit: Fit, measurement: Measurement) -> None:
     if (out / FLEET_MANIFEST).exists():
         raise ScenarioError(f"out = {str(out)!r}: holds a fleet's results; choose another folder", "out")
-    interrupted = remove_temporaries(out, *OUTPUT_FILES)
-    previous = out / "fit.json"
+    marker = files[0]
+    interrupted = remove_temporaries(out, *files)
+    previous = out / marker
     if not previous.exists():
-        if "fit.json" in interrupted:  # a write killed before its last file: none is a result
-            for name in OUTPUT_FILES:
+        if marker in interrupted:  # a write killed before its last file: none is a result
+            for name in files:
                 (out / name).unlink(missing_ok=True)
         others = sorted(p.name for p in out.iterdir() if p.name != LOCK)
         if others:
             raise ScenarioError(
-                f"out = {str(out)!r}: not empty and not an identification's folder (it holds "
+                f"out = {str(out)!r}: not empty and not an {noun}'s folder (it holds "
                 f"{', '.join(others[:3])}{'…' if len(others) > 3 else ''}); choose an empty or new folder",
                 "out",
             )
@@ -423,7 +435,7 @@ def _claim(out: Path, fit: Fit, measurement: Measurement) -> None:
         same = False
     if not same:
         raise ScenarioError(
-            f"out = {str(out)!r}: holds another identification's results (its fit.json is of "
+            f"out = {str(out)!r}: holds another {noun}'s results (its {marker} is of "
             "another fit file or record); choose another folder",
             "out",
         )
