@@ -119,6 +119,13 @@ class DiagnosisFile(FitFile):
     faults: dict[str, Fault] = Field(min_length=1, description="the candidate faults, each a scenario key")
     diagnosis: DiagnosisOptions = Field(default_factory=DiagnosisOptions, description="how they are compared")
 
+    @model_validator(mode="before")
+    @classmethod
+    def _no_thresholds(cls, data):
+        if isinstance(data, dict) and data.get("thresholds"):
+            raise ValueError("thresholds: a diagnosis file gives its limits in [faults]")
+        return data
+
     @model_validator(mode="after")
     def _faults_apart(self):
         for key in self.faults:
@@ -126,8 +133,6 @@ class DiagnosisFile(FitFile):
                 raise ValueError(f"faults.{key}: also in [parameters]; a fault is not a nuisance")
             if offset_channel(key) is not None:
                 raise ValueError(f"faults.{key}: a sensor's offset is a nuisance, never a fault")
-        if self.thresholds:
-            raise ValueError("thresholds: a diagnosis file gives its limits in [faults]")
         return self
 
 

@@ -1,0 +1,144 @@
+"""Diagnosis as a product: on records of known faults (and of faults outside the list)
+the verdict is the right one of healthy, fault, ambiguous, unknown and inconclusive, a
+found fault's interval holds its truth, and the files and messages keep the contract."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.csv as pacsv
+import pytest
+
+import ehsa
+from tests import synthetic
+
+EHSA = Path(sys.executable).with_name("ehsa")
+
+#: Candidates the profile's record shows (its rests are short: the static friction and
+#: the viscous coefficient it hardly shows, see the inconclusive test).
+FAULTS = {
+    "degradation.torque_motor_loss": {"min": 0.0, "max": 0.5, "above": 0.1},
+    "degradation.dynamic_friction_growth": {"min": -0.3, "max": 0.4, "above": 0.1},
+    "degradation.spool_slowdown": {"min": 0.0, "max": 2.0, "above": 0.3},
+}
+
+
+def diagnosis_file(faults: dict | None = None, **tables) -> dict:
+    spec = synthetic.fit_file({}, "local")
+    spec.pop("parameters")
+    return {**spec, "faults": faults or FAULTS, **tables}
+
+
+def diagnosed(truth: dict, faults: dict | None = None, seed: int = 2, **tables) -> ehsa.Diagnosis:
+    return ehsa.diagnose(
+        diagnosis_file(faults, **tables), measurement=synthetic.record(truth, noise=1.0, seed=seed)
+    )
+
+
+def test_a_healthy_record_is_healthy():
+    found = diagnosed({})
+    assert found.verdict == "healthy" and not found.faults and found.adequate
+    assert all(found.statistics[m.name] < found.quantiles[m.name] for m in found.models[1:])
+
+
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("degradation.torque_motor_loss", 0.2),
+        ("degradation.dynamic_friction_growth", 0.2),
+        ("degradation.spool_slowdown", 0.6),
+    ],
+)
+def test_a_fault_at_twice_its_limit_is_named_and_its_interval_holds_it(key, value):
+    found = diagnosed({key: value})
+    assert found.verdict == "fault", found.explanation
+    (fault,) = found.faults
+    assert fault["key"] == key and fault["ci95"][0] <= value <= fault["ci95"][1]
+    assert fault["probability"] > 0.95 and found.adequate
+
+
+def test_faults_that_act_alike_on_what_was_measured_are_ambiguous_and_the_spool_would_tell():
+    """A weaker torque motor and a lower flow gain both scale the flow per ampere:
+    without the spool's position the record cannot tell them apart."""
+    faults = {**FAULTS, "degradation.flow_gain_loss": {"min": 0.0, "max": 0.5, "above": 0.1}}
+    found = diagnosed({"degradation.torque_motor_loss": 0.2}, faults)
+    assert found.verdict == "ambiguous" and not found.faults
+    assert found.ambiguous == [["degradation.flow_gain_loss", "degradation.torque_motor_loss"]]
+    assert found.separating.startswith("a record of xs [m] would separate them")
+
+
+@pytest.mark.parametrize(
+    "truth", [{"degradation.piston_leakage": 3e-12}, {"degradation.spool_leakage": 3e-13}]
+)
+def test_a_fault_outside_the_list_is_unknown(truth):
+    found = diagnosed(truth, {k: v for k, v in FAULTS.items() if k != "degradation.spool_slowdown"})
+    assert found.verdict == "unknown" and not found.faults and not found.adequate
+    assert "residuals are largest in" in found.explanation
+
+
+def test_a_fault_the_record_hardly_shows_is_inconclusive():
+    """The profile's holds are short and its loads small: the static friction's 95 %
+    interval spans its limit on a healthy record; the diagnosis says it cannot tell."""
+    faults = {"degradation.static_friction_growth": {"min": -0.3, "max": 1.0, "above": 0.2}}
+    found = diagnosed({}, faults)
+    assert found.verdict == "inconclusive" and "degradation.static_friction_growth" in found.explanation
+
+
+def test_the_command_writes_the_verdict_and_keeps_its_folder(tmp_path):
+    record = synthetic.record({"degradation.dynamic_friction_growth": 0.3}, noise=1.0, seed=2)
+    pacsv.write_csv(pa.table({"t": record.t, **record.channels}), tmp_path / "rec.csv")
+    spec = diagnosis_file(measurement="rec.csv")
+    lines = [f'scenario = "{spec["scenario"]}"', 'measurement = "rec.csv"', "[inputs]", 'command = "com"',
+             'load = "fr"', "[outputs]", "xj = 2e-7", "p12 = 5e4", "[faults]"]  # fmt: skip
+    lines += [
+        f'"{k}" = {{ min = {v["min"]}, max = {v["max"]}, above = {v["above"]} }}' for k, v in FAULTS.items()
+    ]
+    (tmp_path / "diag.toml").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [EHSA, "diagnose", tmp_path / "diag.toml", "--out", out], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("verdict: fault: degradation.dynamic_friction_growth explains the record")
+    found = json.loads((out / "diagnosis.json").read_text())
+    assert found["verdict"] == "fault" and found["ambiguous"] == [] and found["adequate"] is True
+    (fault,) = found["faults"]
+    assert (
+        set(fault) == {"key", "value", "ci95", "probability"} and fault["ci95"][0] <= 0.3 <= fault["ci95"][1]
+    )
+    assert set(found["quality"]) == {"xj", "p12"} and (out / "report.md").read_text().startswith(
+        "# Diagnosis"
+    )
+    assert (out / "diagnosis.png").stat().st_size > 0
+    other = subprocess.run(
+        [EHSA, "diagnose", tmp_path / "diag.toml", "--out", out, "--set", "outputs.xj=3e-7"],
+        capture_output=True,
+        text=True,
+    )
+    assert other.returncode == 2 and other.stderr.count("\n") == 1
+    assert "holds another diagnosis's results" in other.stderr
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        ({"faults": {}}, r"^faults = \{\}: Dictionary should have at least 1 item"),
+        ({"faults": {"degradation.rust": {"min": 0.0, "max": 1.0, "above": 0.1}}}, r"degradation\.rust: unknown key"),
+        (
+            {"faults": {"degradation.torque_motor_loss": {"min": 0.0, "max": 0.5, "above": 0.1, "below": 0.2}}},
+            r"give one of above = LIMIT or below = LIMIT",
+        ),
+        (
+            {"faults": {"degradation.torque_motor_loss": {"min": 0.0, "max": 0.5, "above": 0.9}}},
+            r"the limit 0\.9 must lie within \[0\.0, 0\.5\]",
+        ),
+        ({"faults": {"offsets.xj": {"min": -1.0, "max": 1.0, "above": 0.5}}}, r"a sensor's offset is a nuisance, never a fault"),
+        ({"thresholds": {"degradation.torque_motor_loss": 0.1}}, r"^thresholds: a diagnosis file gives its limits in \[faults\]$"),
+    ],
+)  # fmt: skip
+def test_a_bad_diagnosis_file_is_one_line(edit, message):
+    with pytest.raises(ehsa.ScenarioError, match=message) as caught:
+        ehsa.load_diagnosis({**diagnosis_file(), **edit})
+    assert "\n" not in str(caught.value)
