@@ -142,3 +142,22 @@ def test_a_bad_diagnosis_file_is_one_line(edit, message):
     with pytest.raises(ehsa.ScenarioError, match=message) as caught:
         ehsa.load_diagnosis({**diagnosis_file(), **edit})
     assert "\n" not in str(caught.value)
+
+
+def test_a_fleet_of_records_gets_a_diagnosis_row_each(tmp_path):
+    import pyarrow.parquet as pq
+
+    truths = {"healthy.csv": {}, "worn.csv": {"degradation.dynamic_friction_growth": 0.3}}
+    for name, truth in truths.items():
+        record = synthetic.record(truth, noise=1.0, seed=2)
+        pacsv.write_csv(pa.table({"t": record.t, **record.channels}), tmp_path / name)
+    plan = ehsa.fleet(diagnosis_file(), str(tmp_path / "*.csv"), diagnose=True)
+    rows = {
+        Path(r["file"]).name: r
+        for r in pq.read_table(ehsa.identify_fleet(plan, tmp_path / "out", 1)).to_pylist()
+    }
+    assert rows["healthy.csv"]["verdict"] == "healthy" and rows["healthy.csv"]["faults"] == ""
+    worn = rows["worn.csv"]
+    assert worn["verdict"] == "fault" and worn["faults"] == "degradation.dynamic_friction_growth"
+    assert worn["degradation.dynamic_friction_growth.value"] == pytest.approx(0.3, abs=0.01)
+    assert worn["degradation.dynamic_friction_growth.probability"] > 0.95

@@ -717,14 +717,34 @@ def diagnose(
         "diagnosis"
     ),
     set_: SetOption = None,
+    measurements: Annotated[
+        str | None,
+        typer.Option(
+            help='diagnose each record a glob matches, e.g. "records/*.csv", into OUT/diagnosed.parquet'
+        ),
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(help="with --measurements: local processes (default: one per core)")
+    ] = None,
+    resume: Annotated[bool, typer.Option(help="with --measurements: complete an interrupted fleet")] = False,
 ) -> None:
     """Which of the candidate faults the record shows, how sure that is, or that it
     cannot say: healthy, fault, ambiguous, unknown or inconclusive (OUT/diagnosis.json,
-    diagnosis.png, report.md)."""
+    diagnosis.png, report.md), or for every record of a fleet (OUT/diagnosed.parquet)."""
     from .health.diagnosis import OUTPUT_FILES, load_diagnosis
     from .health.diagnosis import diagnose as run_diagnosis
     from .health.identification import result_folder
 
+    if measurements is not None:
+        from .health.fleet import fleet, identify_fleet
+
+        plan = fleet(path, measurements, _overrides(set_), diagnose=True)
+        table = identify_fleet(plan, out, workers, resume)
+        typer.echo(f"{plan.runs} records in {table}")
+        return
+    for name, given in (("--workers", workers), ("--resume", resume)):
+        if given:
+            raise ScenarioError(f"{name}: only with --measurements (a fleet)")
     spec = load_diagnosis(path, _overrides(set_))
     record = spec.read()
     with result_folder(out, "diagnosis", OUTPUT_FILES, spec, record):  # the folder is ours before the work

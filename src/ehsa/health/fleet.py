@@ -102,17 +102,84 @@ class Fleet:
         return rows, None
 
 
+@dataclass(frozen=True, eq=False)
+class DiagnosisFleet(Fleet):
+    """The diagnosis of every record of a list with one diagnosis file, one row each in
+    ``diagnosed.parquet``: the verdict, its explanation, the faults found and the
+    ambiguous sets (keys joined by ``, ``, sets by ``; ``), and each candidate's fitted
+    value and probability of lying beyond its limit."""
+
+    table_name = "diagnosed.parquet"
+    fewer_runs = "diagnose fewer records"
+
+    @cached_property
+    def column_types(self) -> dict[str, str]:
+        types = {"run": "int64", "file": "string", "status": "string", "message": "string"}
+        types.update(
+            verdict="string", explanation="string", adequate="bool_", faults="string", ambiguous="string"
+        )
+        for key in self.fit.spec.faults:
+            types.update({f"{key}.value": "float64", f"{key}.probability": "float64"})
+        types.update(evaluations="int64")
+        return types
+
+    def run_chunk(self, runs: range) -> tuple[list[dict[str, Any]], None]:
+        """A row per record: its diagnosis, or why it could not be made."""
+        from .diagnosis import _fault, diagnose
+
+        rows = []
+        for run in runs:
+            row: dict[str, Any] = dict.fromkeys(self.column_types)
+            row.update(run=run, file=self.files[run])
+            try:
+                found = diagnose(self.fit, measurement=self.files[run])
+            except ScenarioError as error:
+                row.update(status="invalid", message=str(error))
+                rows.append(row)
+                continue
+            except Exception as error:  # one record's unforeseen failure must not stop the fleet
+                from ..simulation import run_failure
+
+                row.update(status="failed", message=str(run_failure(error)))
+                rows.append(row)
+                continue
+            for model in found.models:
+                if len(model.faults) == 1 and model.fit is not None:
+                    (key,) = model.faults
+                    fault = _fault(self.fit.spec, key, model.fit.parameters[key])
+                    row.update({f"{key}.value": fault["value"], f"{key}.probability": fault["probability"]})
+            row.update(
+                status="ok",
+                message="",
+                verdict=found.verdict,
+                explanation=found.explanation,
+                adequate=found.adequate,
+                faults=", ".join(f["key"] for f in found.faults),
+                ambiguous="; ".join(", ".join(group) for group in found.ambiguous),
+                evaluations=found.evaluations,
+            )
+            rows.append(row)
+        return rows, None
+
+
 def fleet(
     source: str | Path | Mapping[str, Any],
     measurements: str | Sequence[str | Path],
     overrides: Mapping[str, Any] | None = None,
+    diagnose: bool = False,
 ) -> Fleet:
     """The fleet of the records ``measurements`` (a glob pattern such as
-    ``"records/*.csv"``, or a list of paths) under the fit file ``source``."""
+    ``"records/*.csv"``, or a list of paths) under the fit file ``source`` (or, with
+    ``diagnose``, the diagnosis file: a :class:`DiagnosisFleet`)."""
     import glob
     import hashlib
 
-    fit = load_fit(source, overrides)
+    if diagnose:
+        from .diagnosis import load_diagnosis
+
+        fit = load_diagnosis(source, overrides)
+    else:
+        fit = load_fit(source, overrides)
     if isinstance(measurements, (str, Path)):
         files = sorted(glob.glob(str(measurements)))
         if not files:
@@ -131,7 +198,8 @@ def fleet(
             for block in iter(lambda: content.read(2**20), b""):
                 digest.update(block)
         digests.append(digest.hexdigest())
-    return Fleet(fit, tuple(str(Path(f).resolve()) for f in files), tuple(digests))
+    job = DiagnosisFleet if diagnose else Fleet
+    return job(fit, tuple(str(Path(f).resolve()) for f in files), tuple(digests))
 
 
 def identify_fleet(
