@@ -191,8 +191,11 @@ def _judged(
 ) -> Model:
     chi2 = cost / points
     reasons = []
-    if found is not None and not found.converged:
-        reasons.append(f"the fit did not converge ({found.message})")
+    problems = (
+        [] if found is None else [p for p in found.message.split("; ") if p and not p.startswith("χ²/N =")]
+    )
+    if found is not None and not found.converged and problems:
+        reasons.append(f"the fit did not converge ({'; '.join(problems)})")
     if chi2 > ADEQUATE_CHI2:
         reasons.append(
             f"χ²/N = {chi2:.4g} above {ADEQUATE_CHI2:g}: it leaves more than the noise in the record"
@@ -374,10 +377,10 @@ def _report(found: Diagnosis) -> str:
         f"ehsa {__version__}; scenario `{found.fit.spec.scenario}`, record `{found.record.path}`, "
         f"{len(found.models) - 1} candidate models, {found.evaluations} runs in {found.wall_time:.1f} s.",
         "",
-        f"**Verdict: {found.verdict}.** {found.explanation[0].upper() + found.explanation[1:]}.",
+        f"**Verdict: {found.verdict}**: {found.explanation}.",
     ]
     if found.separating:
-        lines += ["", found.separating[0].upper() + found.separating[1:] + "."]
+        lines += ["", f"To separate them: {found.separating}."]
     if found.faults:
         lines += ["", "| fault | value | 95 % interval | probability beyond its limit |", "|---|---|---|---|"]
         for f in found.faults:
