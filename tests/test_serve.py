@@ -70,6 +70,8 @@ def folder(tmp_path_factory):
     ehsa.run_sweep(ehsa.load_sweep(root / "sweep.toml"), root / "faults")
     shutil.copytree(ROOT / "examples" / "identify", root / "identify")
     ehsa.identify(root / "identify" / "fit.toml", {"optimizer.method": "local"}).write(root / "identified")
+    shutil.copytree(ROOT / "examples" / "diagnose", root / "diagnose")
+    ehsa.diagnose(root / "diagnose" / "diagnose.toml", {"diagnosis.pairs": False}).write(root / "diagnosed")
     # What a hostile folder holds: links that loop, a fit and kept traces with NaN in them.
     (root / "loop").mkdir()
     (root / "loop" / "a").symlink_to("b")
@@ -252,6 +254,12 @@ def test_the_sweep_and_the_fit_are_served_as_written(server, folder):
     assert fit["fit"] == json.loads((folder / "identified" / "fit.json").read_text())
     status, image = request(server + "api/image?path=" + fit["figure"])
     assert status == 200 and image[:8] == b"\x89PNG\r\n\x1a\n"
+    status, found = request(server + "api/diagnosis?path=diagnosed")
+    assert status == 200 and found["diagnosis"] == json.loads(
+        (folder / "diagnosed" / "diagnosis.json").read_text()
+    )
+    status, refused = request(server + "api/diagnosis?path=identified")
+    assert status == 400 and "not a diagnosis folder" in refused["error"]
 
 
 def test_downloads_are_the_resolved_scenario_and_its_traces(server):
@@ -566,6 +574,15 @@ def test_the_results_view_draws_the_sweep_and_a_chosen_runs_traces(server, brows
         for row in browser.find_elements("css selector", "tr[data-parameter]")
     }
     assert shown == set(fit["parameters"])
+
+    Select(browser.find_element("id", "folder")).select_by_value("diagnosis:diagnosed")
+    wait_for(browser, "return document.querySelector('h2[data-verdict]') !== null")
+    found = json.loads((folder / "diagnosed" / "diagnosis.json").read_text())
+    verdict = browser.find_element("css selector", "h2[data-verdict]").get_attribute("data-verdict")
+    faults = {
+        row.get_attribute("data-fault") for row in browser.find_elements("css selector", "tr[data-fault]")
+    }
+    assert verdict == found["verdict"] and faults == {f["key"] for f in found["faults"]}
 
 
 def test_a_new_signal_shape_starts_from_values_and_runs(server, browser):

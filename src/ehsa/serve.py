@@ -16,6 +16,7 @@ The API, every answer JSON unless said otherwise::
     GET  /api/sweep?path=            a sweep folder's runs table, its axes and units
     GET  /api/sweep/traces?path=&run=  one run's kept traces
     GET  /api/fit?path=              an identification's fit.json
+    GET  /api/diagnosis?path=        a diagnosis's diagnosis.json
     GET  /api/image?path=            a PNG of a result folder
 
 A ``source`` is ``{"preset": NAME}``, ``{"file": PATH}`` or ``{"toml": TEXT}`` (a file
@@ -135,7 +136,7 @@ class Explorer:
     def listing(self) -> dict:
         """Scenario files and result folders under the root: a walk that skips hidden,
         cache and environment folders and stops at :data:`LIMITS` ``folders`` of each."""
-        found: dict[str, list[str]] = {"files": [], "sweeps": [], "fits": []}
+        found: dict[str, list[str]] = {"files": [], "sweeps": [], "fits": [], "diagnoses": []}
         for folder, subfolders, files in os.walk(self.root):
             subfolders[:] = sorted(d for d in subfolders if not d.startswith((".", "_")) and d not in SKIPPED)
             here = Path(folder)
@@ -144,6 +145,8 @@ class Explorer:
                 found["sweeps"].append(where)
             if "fit.json" in files:
                 found["fits"].append(where)
+            if "diagnosis.json" in files:
+                found["diagnoses"].append(where)
             for name in sorted(f for f in files if f.endswith(".toml") and f != "pyproject.toml"):
                 if _is_scenario_file(here / name, self.root):
                     found["files"].append((here / name).relative_to(self.root).as_posix())
@@ -402,6 +405,15 @@ class Explorer:
         figure = self.inside(folder / "fit.png")
         return {
             "fit": _json_object(fit_path, path, "fit.json"),
+            "figure": figure.relative_to(self.root).as_posix() if figure else None,
+        }
+
+    def diagnosis(self, path: str) -> dict:
+        """A diagnosis folder's ``diagnosis.json`` and the path of its figure."""
+        folder, found = self.result_file(path, "diagnosis.json", "not a diagnosis folder")
+        figure = self.inside(folder / "diagnosis.png")
+        return {
+            "diagnosis": _json_object(found, path, "diagnosis.json"),
             "figure": figure.relative_to(self.root).as_posix() if figure else None,
         }
 
@@ -772,6 +784,8 @@ def route(explorer: Explorer, method: str, path: str, query: dict, body: dict) -
         return _as_json(explorer.sweep_traces(query.get("path"), query.get("run")))
     if method == "GET" and path == "/api/fit":
         return _as_json(explorer.fit(query.get("path")))
+    if method == "GET" and path == "/api/diagnosis":
+        return _as_json(explorer.diagnosis(query.get("path")))
     if method == "GET" and path == "/api/image":
         return "image/png", explorer.image(query.get("path"))
     if path in ROUTES:
@@ -791,6 +805,7 @@ ROUTES = {
     "/api/sweep": "GET",
     "/api/sweep/traces": "GET",
     "/api/fit": "GET",
+    "/api/diagnosis": "GET",
     "/api/image": "GET",
 }
 

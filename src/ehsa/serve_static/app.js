@@ -360,6 +360,9 @@ async function openFolder(value) {
       fill($("parameter"), results.sweep.parameters);
       $("sweep-controls").hidden = false;
       drawSweep();
+    } else if (kind === "diagnosis") {
+      const found = await api(`/api/diagnosis?path=${encodeURIComponent(path)}`);
+      if (sequence === results.sequence) drawDiagnosis(found);
     } else {
       const fit = await api(`/api/fit?path=${encodeURIComponent(path)}`);
       if (sequence === results.sequence) drawFit(fit);
@@ -489,6 +492,27 @@ function drawFit(answer) {
   if (answer.figure) out.append(el("img", { class: "figure", alt: "the fit", src: `/api/image?path=${encodeURIComponent(answer.figure)}` }));
 }
 
+function drawDiagnosis(answer) {
+  const d = answer.diagnosis, out = $("results-output");
+  const number = (v, digits) => (v === null || v === undefined ? "–" : Number(v.toPrecision(digits)).toString());
+  out.replaceChildren(
+    el("h2", { text: `diagnosis: ${d.verdict}`, "data-verdict": d.verdict }),
+    el("p", { text: d.explanation }));
+  if (d.separating) out.append(el("p", { text: d.separating }));
+  if (d.faults.length) {
+    out.append(el("table", {},
+      el("tr", {}, ...["fault", "value", "95 % interval", "probability beyond its limit"].map((h) => el("th", { text: h }))),
+      ...d.faults.map((f) => el("tr", { "data-fault": f.key }, el("td", { text: f.key }), el("td", { text: number(f.value, 6) }),
+        el("td", { text: `[${f.ci95.map((v) => number(v, 6)).join(", ")}]` }), el("td", { text: f.probability.toFixed(3) })))));
+  }
+  out.append(el("table", {},
+    el("tr", {}, ...["model", "χ²/N", "Λ", "quantile", "adequate"].map((h) => el("th", { text: h }))),
+    ...d.models.map((m) => el("tr", {}, el("td", { text: m.faults.join(" + ") || "healthy" }),
+      el("td", { text: number(m.chi2_per_point, 4) }), el("td", { text: number(m.statistic, 4) }),
+      el("td", { text: number(m.quantile, 3) }), el("td", { text: m.adequate ? "yes" : "no: " + m.reasons.join("; ") })))));
+  if (answer.figure) out.append(el("img", { class: "figure", alt: "the diagnosis", src: `/api/image?path=${encodeURIComponent(answer.figure)}` }));
+}
+
 // ---- downloads and start ---------------------------------------------------------
 
 async function download(what, name) {
@@ -529,7 +553,8 @@ async function start() {
   const folder = $("folder");
   folder.replaceChildren(el("option", { value: "", text: "(choose)" }),
     ...info.sweeps.map((p) => el("option", { value: "sweep:" + p, text: "sweep: " + p })),
-    ...info.fits.map((p) => el("option", { value: "fit:" + p, text: "identification: " + p })));
+    ...info.fits.map((p) => el("option", { value: "fit:" + p, text: "identification: " + p })),
+    ...info.diagnoses.map((p) => el("option", { value: "diagnosis:" + p, text: "diagnosis: " + p })));
   folder.addEventListener("change", () => openFolder(folder.value));
   $("metric").addEventListener("change", drawSweep);
   $("parameter").addEventListener("change", drawSweep);
