@@ -290,3 +290,30 @@ def test_each_generation_and_each_jacobian_is_one_batch_call(clean, monkeypatch)
     assert calls[0] == population and calls.count(population) >= 2  # the first generations
     assert 2 * len(TRUTH) in calls  # a Jacobian's perturbed runs
     assert found.evaluations == sum(calls)
+
+
+def test_a_start_on_the_bound_of_a_tiny_parameter_stays_in_its_bounds_scale():
+    """A leakage of at most 2e-11 m³/(s·Pa), started at its lower bound 0 on a healthy
+    record of the independent simulator (orifice valve, compressible oil): least squares
+    steps in fractions of the bounds, so the start stays at 0, where the model meets the
+    record. Nudged inside by least squares' absolute 1e-10, it started at half the bounds
+    and stalled in another basin, at χ²/N ≈ 18 000."""
+    from tests import independent_servo as independent
+
+    steps = independent.PiecewiseLinear(
+        (0.0, 0.01, 0.01, 0.04, 0.04, 0.07, 0.07, 0.10, 0.16),
+        (0.0, 0.0, 6e-4, 6e-4, -4e-4, -4e-4, 2e-4, 2e-4, 8e-4),
+    )
+    load = independent.PiecewiseLinear((0.0, 0.2, 0.2), (0.0, 0.0, 5e3))
+    record = independent.record(
+        independent.simulate(None, steps, load, duration=0.25), noise=synthetic.SIGMA, seed=3
+    )
+    fit = {
+        **synthetic.fit_file(
+            {"degradation.piston_leakage": {"min": 0.0, "max": 2e-11, "start": 0.0}}, "local"
+        ),
+        "overrides": {**independent.EHSA_OPTIONS, "solver.method": "trapezoidal", "solver.dt": 2e-6},
+    }
+    found = ehsa.identify(fit, measurement=record)
+    assert found.parameters["degradation.piston_leakage"].value < 1e-15
+    assert found.chi2_per_point == pytest.approx(1.0, abs=0.15)

@@ -15,9 +15,10 @@ discrepancy between the model and the record widens the noise), against the χ²
 quantile of its extra parameters at the level ``[diagnosis] significance``. The verdict
 is one of:
 
-- ``healthy``: the healthy model is adequate, no candidate improves on it significantly
-  beyond its limit, and the record shows each fault's parameter well enough that its
-  interval keeps clear of the limit;
+- ``healthy``: the healthy model is adequate, no candidate improves on it significantly,
+  and the record shows each fault's parameter well enough that its interval keeps clear
+  of the limit; or the one candidate that does improve on it is adequate and lies within
+  its limit (a drift, not a fault);
 - ``fault``: one candidate improves significantly on the healthy model and on every
   other, its model is adequate, and its value lies beyond the limit with a probability
   of at least 0.95 (its magnitude, interval and that probability are given);
@@ -222,6 +223,14 @@ def _fitted(faults: tuple[str, ...], found: Identification) -> Model:
     return _judged(faults, found, outputs, found.cost, found.points)
 
 
+def _scanned(bounds: Fault, healthy: float, count: int) -> np.ndarray:
+    """A candidate's values scanned: ``count`` across its bounds and its healthy value
+    (so that the scan, and the fit from its best, never does worse than the healthy
+    model the candidate contains)."""
+    values = np.linspace(bounds.min, bounds.max, count)
+    return np.union1d(values, [healthy]) if bounds.min <= healthy <= bounds.max else values
+
+
 def _candidate(fit: Fit, measurement: Measurement, faults: tuple[str, ...]) -> Model:
     """A candidate: its faults' values scanned over a grid (the nuisances at their
     starts) in one batch, then the nuisances and the faults fitted from the best."""
@@ -230,7 +239,7 @@ def _candidate(fit: Fit, measurement: Measurement, faults: tuple[str, ...]) -> M
     inputs = spec.inputs
     record = on_record(scan.base, measurement, inputs.command, inputs.load, inputs.hold, inputs.delay)
     objective = Objective(record, scan.keys, dict(spec.outputs))
-    axes = [np.linspace(spec.faults[key].min, spec.faults[key].max, spec.diagnosis.grid) for key in faults]
+    axes = [_scanned(spec.faults[key], scan._value_of(key), spec.diagnosis.grid) for key in faults]
     grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(faults), -1).T
     nuisances = np.array(
         [scan._value_of(key) if b.start is None else b.start for key, b in spec.parameters.items()]
@@ -513,10 +522,9 @@ def _verdict(fit: Fit, measurement: Measurement, models: list[Model], wall_time:
     chances = [f["probability"] for f in found]
     if all(p >= CALL_PROBABILITY for p in chances):
         return result("fault", f"{best.name} explains the record, beyond its limit", faults=found, model=best)
-    if all(p <= 1 - CALL_PROBABILITY for p in chances) and healthy.adequate:
-        return result(
-            "healthy", f"{best.name} improves on the healthy model, but within its limit", model=healthy
-        )
+    if all(p <= 1 - CALL_PROBABILITY for p in chances):
+        drift = ", ".join(f"{f['key']} = {f['value']:.4g}" for f in found)
+        return result("healthy", f"the record shows {drift}, within its limit", model=best)
     return result(
         "inconclusive",
         f"{best.name} explains the record, but too close to its limit to call "

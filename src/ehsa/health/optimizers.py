@@ -110,33 +110,38 @@ def _local(
     objective: Objective, start: np.ndarray, lower: np.ndarray, upper: np.ndarray, budget: int
 ) -> _Optimum:
     """Bounded least squares from ``start``, each Jacobian one batch-core call, until
-    its tolerances or ``budget`` runs (then its lowest cost so far)."""
+    its tolerances or ``budget`` runs (then its lowest cost so far). It steps in the
+    fraction of each parameter's bounds, ``u = (x − min)/(max − min)`` in [0, 1]: a start
+    on a bound is nudged inside by a fraction of the bounds then, never by the absolute
+    amount least squares takes (10⁻¹⁰, which would be half the bounds of a leakage of
+    10⁻¹¹ m³/(s·Pa))."""
     from scipy.optimize import least_squares
 
+    span = upper - lower
     cache: dict[bytes, np.ndarray] = {}
 
-    def fun(x):
+    def fun(u):
+        x = lower + u * span
         r = objective.residuals(np.atleast_2d(x))[0]
         if not np.all(np.isfinite(r)):
             r = np.full_like(r, math.sqrt(FAILED_COST / r.size))
         cache.clear()
-        cache[np.asarray(x).tobytes()] = r
+        cache[np.asarray(u).tobytes()] = r
         return r
 
-    def jac(x):
-        r0 = cache.get(np.asarray(x).tobytes())
+    def jac(u):
+        r0 = cache.get(np.asarray(u).tobytes())
         if r0 is None:
-            r0 = fun(x)
-        return jacobian(objective, x, r0, lower, upper)[0]
+            r0 = fun(u)
+        return jacobian(objective, lower + u * span, r0, lower, upper)[0] * span
 
     try:
         with objective.capped(budget):
             found = least_squares(
                 fun,
-                np.clip(start, lower, upper),
+                np.clip((start - lower) / span, 0.0, 1.0),
                 jac=jac,
-                bounds=(lower, upper),
-                x_scale=upper - lower,
+                bounds=(np.zeros_like(span), np.ones_like(span)),
                 method="trf",
                 xtol=1e-10,
                 ftol=1e-10,
@@ -152,7 +157,9 @@ def _local(
         return _Optimum(start, FAILED_COST, False, f"least squares failed ({error})")
     cost = float(np.sum(found.fun**2))
     ended = found.status > 0 and cost < FAILED_COST
-    return _Optimum(found.x, cost, ended, "least squares: " + found.message)
+    return _Optimum(
+        np.clip(lower + found.x * span, lower, upper), cost, ended, "least squares: " + found.message
+    )
 
 
 def jacobian(
