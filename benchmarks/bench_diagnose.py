@@ -183,8 +183,9 @@ def main() -> None:
         began = time.perf_counter()
         found = ehsa.identify(fit, measurement=record)
         seconds = time.perf_counter() - began
+        verdict = "met" if seconds <= 30 else "MISSED"
         print(f"a global 3-parameter fit of a 0.6 s record: {seconds:.1f} s, {found.evaluations} runs, "
-              f"χ²/N = {found.chi2_per_point:.3g} (target ≤ 30 s) {'met' if seconds <= 30 else 'MISSED'}")  # fmt: skip
+              f"χ²/N = {found.chi2_per_point:.3g} (target ≤ 30 s) {verdict}")  # fmt: skip
 
 
 def _truth(key: str, fault: dict) -> float:
