@@ -47,7 +47,7 @@ def test_global_recovers_the_truth_from_the_bounds(clean):
         assert found.parameters[key].value == pytest.approx(value, rel=1e-4), key
         assert found.parameters[key].identifiable, found.parameters[key].reason
     assert found.converged and found.message == ""
-    assert found.stopped.startswith("differential evolution: the population shrank within 1e-06")
+    assert "differential evolution: the population shrank within 1e-06" in found.stopped
     assert found.evaluations <= 20000
     assert found.chi2_per_point < 1e-6
 
@@ -110,7 +110,7 @@ def test_a_stall_where_the_jacobian_jumps_is_reported_not_fitted(clean, monkeypa
         return J, np.where(np.arange(jumps.size) == 0, 1.0, jumps)
 
     original = identification.jacobian
-    monkeypatch.setattr(identification, "_local", stop_there)
+    monkeypatch.setattr(optimizers, "_local", stop_there)
     monkeypatch.setattr(identification, "jacobian", jumping)
     found = ehsa.identify(synthetic.fit_file(parameters(LOCAL_START), "local"), measurement=clean)
     assert not found.converged
@@ -317,3 +317,58 @@ def test_a_start_on_the_bound_of_a_tiny_parameter_stays_in_its_bounds_scale():
     found = ehsa.identify(fit, measurement=record)
     assert found.parameters["degradation.piston_leakage"].value < 1e-15
     assert found.chi2_per_point == pytest.approx(1.0, abs=0.15)
+
+
+@pytest.fixture(scope="module")
+def independent_record():
+    """A healthy servo of the independent simulator (orifice valve, compressible oil,
+    stick-slip solved exactly) under steps of both signs, a ramp and a load step, 0.25 s
+    at 10 kHz with the stated noise."""
+    from tests import independent_servo as independent
+
+    steps = independent.PiecewiseLinear(
+        (0.0, 0.01, 0.01, 0.04, 0.04, 0.07, 0.07, 0.10, 0.16),
+        (0.0, 0.0, 6e-4, 6e-4, -4e-4, -4e-4, 2e-4, 2e-4, 8e-4),
+    )
+    load = independent.PiecewiseLinear((0.0, 0.2, 0.2), (0.0, 0.0, 5e3))
+    return independent.record(
+        independent.simulate(None, steps, load, duration=0.25), noise=synthetic.SIGMA, seed=5
+    )
+
+
+@pytest.mark.parametrize("horizons, converges", [(5, True), (1, False)])
+def test_a_growing_horizon_fits_the_friction_forces_from_30_percent_off(
+    independent_record, horizons, converges
+):
+    """The static and dynamic friction forces and the viscous coefficient, each started
+    30 % off: grown from the record's first 16 ms (its first step), least squares lands
+    on the truth, inside every interval; over the whole record at once it stalls on the
+    rough cost that the record's stick-slip makes, far from the noise."""
+    from tests import independent_servo as independent
+
+    truth = {
+        "friction.dynamic_force": 1400.0,
+        "friction.static_force": 2000.0,
+        "actuator.viscous_coefficient": 1000.0,
+    }
+    bounds = {"friction.dynamic_force": (500.0, 1990.0), "friction.static_force": (1000.0, 4000.0),
+              "actuator.viscous_coefficient": (100.0, 5000.0)}  # fmt: skip
+    starts = {
+        "friction.dynamic_force": 0.7,
+        "friction.static_force": 1.3,
+        "actuator.viscous_coefficient": 0.7,
+    }
+    parameters = {
+        k: {"min": low, "max": high, "start": starts[k] * truth[k]} for k, (low, high) in bounds.items()
+    }
+    fit = {
+        **synthetic.fit_file(parameters, "local", optimizer={"method": "local", "horizons": horizons}),
+        "overrides": {**independent.EHSA_OPTIONS, "solver.method": "trapezoidal", "solver.dt": 2e-6},
+    }
+    found = ehsa.identify(fit, measurement=independent_record)
+    if converges:
+        assert found.converged and found.chi2_per_point == pytest.approx(1.0, abs=0.1)
+        for key, value in truth.items():
+            assert found.parameters[key].ci95[0] <= value <= found.parameters[key].ci95[1], key
+    else:
+        assert found.chi2_per_point > 10

@@ -78,13 +78,16 @@ def test_a_global_fit_stopped_by_its_budget_is_not_converged_nor_identifiable(no
         global_fit(150, thresholds={"servovalve.torque_motor_gain": {"below": 45.0}}), measurement=noisy
     )
     assert not found.converged
-    assert found.stopped.startswith("stopped: evaluation budget of 150 runs spent after ")
+    assert "stopped: evaluation budget of 150 runs spent after " in found.stopped
     assert "of differential evolution, the population still spanning" in found.stopped
     assert found.stopped in found.message
     for key, e in found.parameters.items():
         assert not e.identifiable and e.reason.startswith("the fit did not converge"), key
     assert found.diagnosis["servovalve.torque_motor_gain"]["verdict"] == "inconclusive"
-    assert "**Not converged**: stopped: evaluation budget of 150 runs spent" in found.report()
+    assert (
+        "**Not converged**: grown over " in found.report()
+        and "stopped: evaluation budget of 150 runs spent" in found.report()
+    )
     assert found.evaluations <= 150
 
 

@@ -116,6 +116,13 @@ class Optimizer(Table):
         description="global: differential evolution, then a polish; local: bounded least squares from start",
     )
     seed: int = Field(default=0, ge=0, lt=2**63, description="the differential evolution's seed")
+    horizons: int = Field(
+        default=5,
+        ge=1,
+        le=12,
+        description="stages of the growing horizon: the fit over the record's first 1/2^(n − 1), then over "
+        "twice as much from there, to the whole record (1: the whole record at once)",
+    )
     max_evaluations: int = Field(default=20000, ge=1, description="the most runs the fit makes")
 
 

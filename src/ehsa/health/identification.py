@@ -56,7 +56,7 @@ from ..result import Result
 from ..scenario import Scenario
 from .fitfile import Fit, final_runs, load_fit
 from .objective import FAILED_COST, Objective
-from .optimizers import JUMP_LIMIT, PROBE_STEPS, _global, _local, _Optimum, jacobian, probe
+from .optimizers import JUMP_LIMIT, PROBE_STEPS, _Optimum, grown, jacobian, probe
 from .thresholds import diagnosis
 from .uncertainty import Estimate, correlation, covariance, estimates
 
@@ -303,10 +303,11 @@ def identify(
     objective = Objective(record, fit.keys, dict(spec.outputs), spec.optimizer.max_evaluations)
     lower, upper, start = fit.lower, fit.upper, np.clip(fit.start, fit.lower, fit.upper)
     share = objective.budget - final_runs(len(start))
-    if spec.optimizer.method == "global":
-        optimum = _global(objective, fit, share)
-    else:
-        optimum = _local(objective, start, lower, upper, share)
+    stages = [
+        Objective(part, fit.keys, dict(spec.outputs), objective.budget)
+        for part in leading_records(fit, measurement, record)
+    ]
+    optimum = grown(stages, objective, fit, start, share)
     if not optimum.cost < FAILED_COST:
         raise ScenarioError(f"identify: no candidate has a finite χ²: {objective.why_unfit()}")
     fitted, started = objective.results(np.array([optimum.x, start]))
@@ -339,6 +340,29 @@ def identify(
         fitted,
         None if isinstance(started, ScenarioError) else started,
     )
+
+
+#: The fewest samples a leading part of a record spans in a growing horizon.
+HORIZON_SAMPLES = 50
+
+
+def leading_records(fit: Fit, measurement: Measurement, record: Record) -> list[Record]:
+    """The record's leading parts a growing horizon fits first (shortest first): its
+    first ``1/2^k`` for ``k = horizons − 1 … 1`` (``[optimizer] horizons``), each of at
+    least :data:`HORIZON_SAMPLES` samples, driven as the whole record is."""
+    inputs, t = fit.spec.inputs, measurement.t
+    parts = []
+    for k in range(fit.spec.optimizer.horizons - 1, 0, -1):
+        end = t[0] + (t[-1] - t[0]) / 2**k
+        count = int(np.searchsorted(t, end, side="right"))
+        if count < HORIZON_SAMPLES or count >= t.size:
+            continue
+        head = Measurement(
+            measurement.path, t[:count], {name: v[:count] for name, v in measurement.channels.items()},
+            measurement.columns,
+        )  # fmt: skip
+        parts.append(on_record(record.scenario, head, inputs.command, inputs.load, inputs.hold, inputs.delay))
+    return parts
 
 
 def _problems(objective: Objective, fit: Fit, optimum: _Optimum, cost: float, jumps: np.ndarray) -> list[str]:

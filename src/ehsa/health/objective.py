@@ -58,6 +58,14 @@ class Objective:
         """The runs that may still be made."""
         return self.limit - self.evaluations
 
+    def absorb(self, part: "Objective") -> None:
+        """Count a fit of a part of the record (a growing horizon's) as this one's: its
+        runs and why they had no finite cost."""
+        self.evaluations += part.evaluations
+        self.unrunnable += part.unrunnable
+        self.first_error = self.first_error or part.first_error
+        self.overflows.update(part.overflows)
+
     @contextmanager
     def capped(self, runs: int) -> Iterator[None]:
         """At most ``runs`` more runs within the block (:class:`BudgetSpent` beyond)."""

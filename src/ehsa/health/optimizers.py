@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .fitfile import POPULATION_PER_PARAMETER, Fit, population
+from .fitfile import POPULATION_PER_PARAMETER, Fit, final_runs, minimum_evaluations, population
 from .objective import FAILED_COST, BudgetSpent, Objective
 
 #: The population's spread, per parameter and as a fraction of its bounds, at which the
@@ -160,6 +160,53 @@ def _local(
     return _Optimum(
         np.clip(lower + found.x * span, lower, upper), cost, ended, "least squares: " + found.message
     )
+
+
+def grown(
+    stages: list[Objective], objective: Objective, fit: Fit, start: np.ndarray, budget: int
+) -> _Optimum:
+    """The fit over a growing horizon: over each of ``stages`` (the record's leading
+    parts, shortest first) and then ``objective`` (the whole record), each from the
+    optimum of the one before — the global method's evolution over the shortest, least
+    squares over the others. A stick-slip servo's record makes a rough cost of its
+    friction forces (a rest ends where the stops before it left the jack, a breakaway
+    happens or not): its first moves alone make a smooth one, from which each longer
+    part is a short step. At most ``budget`` runs in all, counted in ``objective``'s:
+    the whole record keeps at least a third of them (and a least-squares step), the
+    evolution takes what the other parts leave, a part too small for a step is skipped."""
+    lower, upper = fit.lower, fit.upper
+    step = 1 + 2 * len(lower)  # a run and a Jacobian
+    evolving = fit.spec.optimizer.method == "global"
+    began = objective.evaluations
+    x, messages, ended = np.clip(start, lower, upper), [], True
+    for k, stage in enumerate(stages):
+        left = budget - (objective.evaluations - began)
+        spare = left - max(step, left // 3)  # beyond the whole record's share
+        if evolving and k == 0:
+            share = spare - (len(stages) - 1) * step
+            if share < minimum_evaluations("global", len(lower)) - final_runs(len(lower)):
+                stages = []  # too few runs to grow: the evolution over the whole record
+                break
+            found = _global(stage, fit, share)
+            ended, messages = found.ended_well, [found.message]
+        else:
+            share = spare // (len(stages) - k)
+            if share < step:
+                continue
+            found = _local(stage, x, lower, upper, share)
+        objective.absorb(stage)
+        if found.cost < FAILED_COST:
+            x = found.x
+        elif evolving and k == 0:
+            evolving = False  # the shortest part cannot be run: the whole record decides
+    if evolving and not messages:  # no part took the evolution: the whole record does
+        return _global(objective, fit, budget - (objective.evaluations - began))
+    found = _local(objective, x, lower, upper, budget - (objective.evaluations - began))
+    messages.append(found.message)
+    if stages:
+        span = f"{len(stages) + 1} horizons, {stages[0].record.times[-1] * 1e3:.3g} ms to the whole record"
+        messages[0] = f"grown over {span}: {messages[0]}"
+    return _Optimum(found.x, found.cost, ended and found.ended_well, "; then ".join(messages))
 
 
 def jacobian(
