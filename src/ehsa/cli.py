@@ -777,6 +777,15 @@ def _print_identification(found) -> None:
     ]
     _print_table(["parameter", "value", "std", "95 % interval", "identifiable"], rows, numbers=False)
     typer.echo(f"χ²/N = {found.chi2_per_point:.4g}; {found.evaluations} runs in {found.wall_time:.1f} s")
+    rows = [
+        [name, _g(q.chi2_per_point, 4), _g(q.correlated, 3), _g(q.p_value, 2)]
+        + ([] if not found.quality.held_out else [_g(q.held_out_chi2_per_point, 4)])
+        for name, q in found.quality.outputs.items()
+    ]
+    held = ["held-out χ²/N"] if found.quality.held_out else []
+    _print_table(["output", "χ²/N", "γ₁ [σ²]", "Ljung–Box p", *held], rows)
+    for line in found.quality.summary():
+        typer.echo(line)
     for key, d in found.diagnosis.items():
         limit = f"{d['direction']} {d['threshold']:g}"
         if d["verdict"] == "inconclusive":

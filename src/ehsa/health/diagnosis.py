@@ -31,8 +31,10 @@ is one of:
   (its interval reaches its limit), or the best candidate's value is too close to its
   limit to call.
 
-A model is *adequate* when its fit converged and its ``χ²/N`` stays within
-:data:`ADEQUATE_CHI2` of the noise the fit file states.
+A model is *adequate* as :mod:`ehsa.health.quality` judges it: its fit converged, and
+in each output its ``χ²/N`` stays within :data:`~ehsa.health.quality.ADEQUATE_CHI2` of
+the noise the file states, its residuals are white or nearly so, and it follows the
+held-out part (``[validation]``) as well.
 """
 
 import json
@@ -57,9 +59,8 @@ from ..result import TRACES
 from .fitfile import Fit, FitFile, ParameterBounds, load_fit, offset_channel
 from .identification import Identification, identify, json_numbers, result_folder
 from .objective import Objective
+from .quality import ADEQUATE_CHI2, Quality, assess, held_out
 
-#: χ²/N above this: the model leaves more than the noise in the record (inadequate).
-ADEQUATE_CHI2 = 1.5
 #: A fault is called where its value lies beyond its limit with this probability;
 #: healthy where it does with less than one minus it.
 CALL_PROBABILITY = 0.95
@@ -172,15 +173,23 @@ class Model:
     """A model fitted to the record: the candidate ``faults`` it adds to the nuisances
     (none: the healthy model), its fit (None where it has no free parameter), its
     ``outputs`` as the record's sensors read them at the measured times, its χ², χ²/N
-    and whether it is adequate (``reasons`` why not)."""
+    and its ``quality`` (:mod:`ehsa.health.quality`): whether it is adequate, and the
+    ``reasons`` why not."""
 
     faults: tuple[str, ...]
     fit: Identification | None
     outputs: dict[str, np.ndarray]
     cost: float
     chi2_per_point: float
-    adequate: bool
-    reasons: tuple[str, ...]
+    quality: Quality
+
+    @property
+    def adequate(self) -> bool:
+        return self.quality.adequate
+
+    @property
+    def reasons(self) -> list[str]:
+        return self.quality.reasons
 
     @property
     def name(self) -> str:
@@ -188,20 +197,14 @@ class Model:
 
 
 def _judged(
-    faults: tuple[str, ...], found: Identification | None, outputs: dict, cost: float, points: int
+    faults: tuple[str, ...],
+    found: Identification | None,
+    outputs: dict,
+    cost: float,
+    points: int,
+    quality: Quality,
 ) -> Model:
-    chi2 = cost / points
-    reasons = []
-    problems = (
-        [] if found is None else [p for p in found.message.split("; ") if p and not p.startswith("χ²/N =")]
-    )
-    if found is not None and not found.converged and problems:
-        reasons.append(f"the fit did not converge ({'; '.join(problems)})")
-    if chi2 > ADEQUATE_CHI2:
-        reasons.append(
-            f"χ²/N = {chi2:.4g} above {ADEQUATE_CHI2:g}: it leaves more than the noise in the record"
-        )
-    return Model(faults, found, outputs, cost, chi2, not reasons, tuple(reasons))
+    return Model(faults, found, outputs, cost, cost / points, quality)
 
 
 def _healthy(fit: Fit, measurement: Measurement) -> Model:
@@ -210,17 +213,19 @@ def _healthy(fit: Fit, measurement: Measurement) -> Model:
         return _fitted((), identify(_candidate_fit(fit, (), {}), measurement=measurement))
     inputs = fit.spec.inputs
     record = on_record(fit.base, measurement, inputs.command, inputs.load, inputs.hold, inputs.delay)
-    objective = Objective(record, [], dict(fit.spec.outputs))
+    held = held_out(fit, measurement)
+    objective = Objective(record, [], dict(fit.spec.outputs), kept=held.kept)
     (run,) = objective.results(np.empty((1, 0)))
     if isinstance(run, ScenarioError):
         raise run
     cost = float(np.sum(objective.weighted(run) ** 2))
-    return _judged((), None, record.sampled(run, list(fit.spec.outputs)), cost, objective.points)
+    quality = assess(objective, np.empty(0), run, [], held)
+    return _judged((), None, record.sampled(run, list(fit.spec.outputs)), cost, objective.points, quality)
 
 
 def _fitted(faults: tuple[str, ...], found: Identification) -> Model:
     outputs = {name: found.output(name) for name in found.fit.spec.outputs}
-    return _judged(faults, found, outputs, found.cost, found.points)
+    return _judged(faults, found, outputs, found.cost, found.points, found.quality)
 
 
 def _scanned(bounds: Fault, healthy: float, count: int) -> np.ndarray:
@@ -238,7 +243,7 @@ def _candidate(fit: Fit, measurement: Measurement, faults: tuple[str, ...]) -> M
     scan = _candidate_fit(fit, faults, {})
     inputs = spec.inputs
     record = on_record(scan.base, measurement, inputs.command, inputs.load, inputs.hold, inputs.delay)
-    objective = Objective(record, scan.keys, dict(spec.outputs))
+    objective = Objective(record, scan.keys, dict(spec.outputs), kept=held_out(fit, measurement).kept)
     axes = [_scanned(spec.faults[key], scan._value_of(key), spec.diagnosis.grid) for key in faults]
     grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(faults), -1).T
     nuisances = np.array(
@@ -279,16 +284,9 @@ class Diagnosis:
     wall_time: float
 
     @property
-    def quality(self) -> dict[str, dict[str, float]]:
-        """Per output of the verdict's model: χ²/N and the RMS error [SI]."""
-        model = self._model
-        if model.fit is None:
-            return {}
-        sigma = model.fit.fit.spec.outputs
-        return {
-            name: {"chi2_per_point": (rms / sigma[name]) ** 2, "rms": rms}
-            for name, rms in model.fit.rms.items()
-        }
+    def quality(self) -> Quality:
+        """The quality of the verdict's model (:mod:`ehsa.health.quality`)."""
+        return self._model.quality
 
     @property
     def _model(self) -> Model:
@@ -310,7 +308,8 @@ class Diagnosis:
             "reasons": self.reasons,
             "explanation": self.explanation,
             "separating": self.separating,
-            "quality": self.quality,
+            "quality": {name: vars(q) for name, q in self.quality.outputs.items()},
+            "warnings": self.quality.warnings,
             "scale": self.scale,
             "models": [
                 {
@@ -342,7 +341,7 @@ class Diagnosis:
         given, by its suffix)."""
         from ..plotting import plot_diagnosis, save_figure
 
-        figure = plot_diagnosis(self)
+        figure = plot_diagnosis(self, ADEQUATE_CHI2)
         if path is not None:
             save_figure(figure, path, self.header())
         return figure

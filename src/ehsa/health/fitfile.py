@@ -126,6 +126,37 @@ class Optimizer(Table):
     max_evaluations: int = Field(default=20000, ge=1, description="the most runs the fit makes")
 
 
+class Validation(Table):
+    """What the fit leaves out to judge the fitted model on (:mod:`ehsa.health.quality`):
+    a time ``window`` of the record, whose samples the fit skips, or a second
+    ``record``, run with the fitted parameters and driven as ``[inputs]`` say."""
+
+    window: list[float] | None = Field(
+        default=None,
+        min_length=2,
+        max_length=2,
+        description="held out: the record's samples with t0 ≤ t ≤ t1 [s, the record's times] are not "
+        "fitted; the fitted model is judged on them",
+    )
+    record: str | None = Field(
+        default=None,
+        description="a second record (relative to the fit file, read with [columns]) the fitted model "
+        "is judged on",
+    )
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.window is None) == (self.record is None):
+            raise ValueError("validation: give one of window = [t0, t1] or record = FILE")
+        if self.window is not None:
+            t0, t1 = self.window
+            if not (math.isfinite(t0) and math.isfinite(t1) and t0 < t1):
+                raise ValueError(
+                    f"validation.window = [{t0!r}, {t1!r}]: must be two finite times [s], t0 below t1"
+                )
+        return self
+
+
 class FitFile(Table):
     """The fit file's contract (see the module)."""
 
@@ -154,6 +185,9 @@ class FitFile(Table):
     thresholds: dict[str, float | Threshold] = Field(
         default_factory=dict,
         description="a fault where a parameter passes its limit (KEY = LIMIT, or {below = LIMIT})",
+    )
+    validation: Validation | None = Field(
+        default=None, description="a held-out window of the record, or a second record, to judge the fit on"
     )
 
     @model_validator(mode="before")
@@ -425,7 +459,8 @@ def _with_overrides(data: dict, overrides: Mapping[str, Any]) -> dict:
         if head in scenario_tables:
             data.setdefault("overrides", {})[key] = value
         elif rest and head in (
-            "inputs", "outputs", "parameters", "optimizer", "thresholds", "columns", "faults", "diagnosis"
+            "inputs", "outputs", "parameters", "optimizer", "thresholds", "columns", "faults", "diagnosis",
+            "validation",
         ):  # fmt: skip
             table = data.setdefault(head, {})
             if not isinstance(table, dict):

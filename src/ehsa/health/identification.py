@@ -57,6 +57,7 @@ from ..scenario import Scenario
 from .fitfile import Fit, final_runs, load_fit
 from .objective import FAILED_COST, Objective
 from .optimizers import JUMP_LIMIT, PROBE_STEPS, _Optimum, grown, jacobian, probe
+from .quality import Quality, assess, held_out, quality_lines
 from .thresholds import diagnosis
 from .uncertainty import Estimate, correlation, covariance, estimates
 
@@ -72,7 +73,8 @@ class Identification:
     ``χ²`` and ``χ²/N``, the RMS error per output [SI], the run count and wall time, the
     verdict (``converged``, and ``message`` saying why not), why the optimizer stopped
     (``stopped``), the ``diagnosis``, the identified ``scenario`` and its run ``result``
-    (with ``start_result``, the run from where the optimizer started)."""
+    (with ``start_result``, the run from where the optimizer started), and its
+    ``quality`` (:mod:`ehsa.health.quality`: whether the model is adequate, and why not)."""
 
     fit: Fit
     record: Record
@@ -92,6 +94,7 @@ class Identification:
     scenario: Scenario
     result: Result
     start_result: Result | None
+    quality: Quality
 
     def output(self, name: str, start: bool = False) -> np.ndarray:
         """The output ``name`` as the record's sensor reads it at the measured times: the
@@ -119,6 +122,7 @@ class Identification:
             "message": self.message,
             "stopped": self.stopped,
             "diagnosis": self.diagnosis,
+            "quality": self.quality.to_dict(),
             "measurement": {"path": self.record.measurement.path, "sha256": self.record.measurement.digest},
             "ehsa_version": __version__,
             "fit": self.fit.resolved(),
@@ -249,8 +253,7 @@ def _report(fit: Identification) -> str:
             f"| `{key}` | {e.value:.6g} | {e.std:.3g} | [{e.ci95[0]:.6g}, {e.ci95[1]:.6g}] | "
             f"{e.start:.6g} | [{e.min:.6g}, {e.max:.6g}] | {verdict} |"
         )
-    lines += ["", "| output | σ | RMS error |", "|---|---|---|"]
-    lines += [f"| `{name}` | {fit.fit.spec.outputs[name]:.3g} | {rms:.3g} |" for name, rms in fit.rms.items()]
+    lines += ["", *quality_lines(fit.quality, fit.fit.spec.outputs)]
     if fit.diagnosis:
         lines += [
             "",
@@ -300,13 +303,15 @@ def identify(
     measurement.require(list(spec.outputs), "comparing the outputs")
     inputs = spec.inputs
     record = on_record(fit.base, measurement, inputs.command, inputs.load, inputs.hold, inputs.delay)
-    objective = Objective(record, fit.keys, dict(spec.outputs), spec.optimizer.max_evaluations)
+    held = held_out(fit, measurement)
+    objective = Objective(record, fit.keys, dict(spec.outputs), spec.optimizer.max_evaluations, held.kept)
     lower, upper, start = fit.lower, fit.upper, np.clip(fit.start, fit.lower, fit.upper)
     share = objective.budget - final_runs(len(start))
-    stages = [
-        Objective(part, fit.keys, dict(spec.outputs), objective.budget)
-        for part in leading_records(fit, measurement, record)
-    ]
+    stages = []
+    for part in leading_records(fit, measurement, record):
+        kept = held.kept[: part.measurement.t.size]  # a part the held-out window fills is left out
+        if np.count_nonzero(kept) >= HORIZON_SAMPLES:
+            stages.append(Objective(part, fit.keys, dict(spec.outputs), objective.budget, kept))
     optimum = grown(stages, objective, fit, start, share)
     if not optimum.cost < FAILED_COST:
         raise ScenarioError(f"identify: no candidate has a finite χ²: {objective.why_unfit()}")
@@ -317,9 +322,7 @@ def identify(
     problems = _problems(objective, fit, optimum, cost, jumps)
     C = covariance(J, cost, objective.points, upper - lower)
     found = estimates(fit.keys, optimum.x, start, lower, upper, C, J, jumps, not problems)
-    offsets = objective.offsets(optimum.x)
-    model = record.sampled(fitted, list(spec.outputs))
-    residual = {name: model[name] + offsets[name] - measurement[name] for name in spec.outputs}
+    quality = assess(objective, optimum.x, fitted, problems, held)
     return Identification(
         fit,
         record,
@@ -329,7 +332,7 @@ def identify(
         cost,
         cost / objective.points,
         objective.points,
-        {name: float(np.sqrt(np.mean(e**2))) for name, e in residual.items()},
+        {name: q.rms for name, q in quality.outputs.items()},
         objective.evaluations,
         time.perf_counter() - began,
         not problems,
@@ -339,6 +342,7 @@ def identify(
         objective.scenario(optimum.x),
         fitted,
         None if isinstance(started, ScenarioError) else started,
+        quality,
     )
 
 

@@ -28,7 +28,8 @@ class BudgetSpent(Exception):
 @dataclass(eq=False)
 class Objective:
     """The σ-weighted residuals of candidates: each a vector of parameter values,
-    run through the batch core with the others of its call; at most ``budget`` runs in
+    run through the batch core with the others of its call, compared at the measured
+    samples ``kept`` (default: all; a held-out window's are not); at most ``budget`` runs in
     all (``limit`` while an optimizer spends its share), the lowest cost seen and its
     candidate (``best``), and why candidates had no finite cost (runs that could not be
     made, χ² that overflows in an output)."""
@@ -37,6 +38,7 @@ class Objective:
     keys: list[str]
     sigma: dict[str, float]
     budget: int = sys.maxsize
+    kept: np.ndarray | None = None
     evaluations: int = 0
     limit: int = field(init=False)
     best: tuple[float, np.ndarray | None] = (math.inf, None)
@@ -47,7 +49,11 @@ class Objective:
 
     def __post_init__(self):
         self.limit = self.budget
-        self.measured = np.concatenate([self.record.measurement[name] / s for name, s in self.sigma.items()])
+        if self.kept is None:
+            self.kept = np.ones(self.record.measurement.t.size, bool)
+        self.measured = np.concatenate(
+            [self.record.measurement[name][self.kept] / s for name, s in self.sigma.items()]
+        )
 
     @property
     def points(self) -> int:
@@ -114,11 +120,11 @@ class Objective:
 
     def weighted(self, result: Result, x: Sequence[float] | None = None) -> np.ndarray:
         """``(model + offset − measured)/σ`` of a run with the parameter values ``x``
-        (their sensor offsets; none without ``x``), every output at every measured time."""
+        (their sensor offsets; none without ``x``), every output at every kept sample."""
         model = self.record.sampled(result, list(self.sigma))
         offsets = self.offsets(x) if x is not None else dict.fromkeys(self.sigma, 0.0)
         return (
-            np.concatenate([(model[name] + offsets[name]) / s for name, s in self.sigma.items()])
+            np.concatenate([(model[name][self.kept] + offsets[name]) / s for name, s in self.sigma.items()])
             - self.measured
         )
 
@@ -144,7 +150,7 @@ class Objective:
         return R
 
     def _by_output(self, r: np.ndarray) -> Iterator[tuple[str, np.ndarray]]:
-        size = self.record.measurement.t.size
+        size = np.count_nonzero(self.kept)
         for k, name in enumerate(self.sigma):
             yield name, r[k * size : (k + 1) * size]
 
