@@ -183,7 +183,10 @@ def test_a_fit_ended_by_its_budget_is_not_converged(noisy):
     start = {key: {**b, "start": 0.9 * TRUTH[key]} for key, b in PARAMETERS.items()}
     found = fitted(noisy, parameters=start, optimizer={"method": "local", "max_evaluations": 11})
     assert not found.converged and not found.quality.converged and not found.quality.adequate
-    assert found.quality.reasons[0].startswith("the fit did not converge (stopped: evaluation budget of 11")
+    reason = found.quality.reasons[0]
+    assert (
+        reason.startswith("the fit did not converge (") and "stopped: evaluation budget of 11 runs" in reason
+    )
 
 
 @pytest.mark.parametrize(
@@ -201,8 +204,8 @@ def test_a_fit_ended_by_its_budget_is_not_converged(noisy):
             "validation.window = [0.1, 0.2]: must lie within the record's span [0, 0.12] s",
         ),
         (
-            {"window": [0.05, 0.0501]},
-            "validation.window = [0.05, 0.0501]: holds 2 of the record's 1201 samples",
+            {"window": [0.04955, 0.05045]},
+            "validation.window = [0.04955, 0.05045]: holds 9 of the record's 1201 samples; it must hold and leave 20",
         ),
         ({"record": "nowhere.csv"}, "validation.record = 'nowhere.csv': measurement "),
     ],
@@ -215,7 +218,9 @@ def test_a_bad_validation_is_one_line_naming_it(noisy, validation, message):
 
 def test_a_held_out_record_without_the_outputs_is_one_line(noisy, tmp_path):
     record = synthetic.record(TRUTH)
-    pacsv.write_csv(pa.table({"t": record.t, "com": record.com, "fr": record.fr}), tmp_path / "bare.csv")
+    pacsv.write_csv(
+        pa.table({"t": record.t, "com": record["com"], "fr": record["fr"]}), tmp_path / "bare.csv"
+    )
     with pytest.raises(ehsa.ScenarioError) as error:
         fitted(noisy, validation={"record": str(tmp_path / "bare.csv")})
     said = str(error.value)
