@@ -53,12 +53,13 @@ def main() -> None:
     own = synthetic.record(TRUTH, noise=1.0, seed=3)
     heavy = synthetic.record(HEAVY, noise=1.0, seed=3)
     wide = {**synthetic.SIGMA, "p12": 1.5 * synthetic.SIGMA["p12"]}
+    unloaded = {"inputs": {"command": "com"}, "validation": {"window": [0.1, 0.12]}}
     for name, record, tables in [
         ("the model's own", own, {}),
         ("twice the moving mass", heavy, {}),
         ("the same, σ of p12 × 1.5", heavy, {"outputs": wide}),
-        ("no load given, 0.1–0.12 s held out", own, {"inputs": {"command": "com"}, "validation": {"window": [0.1, 0.12]}}),
-    ]:  # fmt: skip
+        ("no load given, 0.1–0.12 s held out", own, unloaded),
+    ]:
         show(name, ehsa.identify(synthetic.fit_file(PARAMETERS, "local", **tables), measurement=record))
     print("the independent simulator's records (0.25 s), healthy:")
     for k, (mismatch, (change, options, nuisances, noise)) in enumerate(MISMATCHES.items()):
