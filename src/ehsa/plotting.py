@@ -421,10 +421,13 @@ def plot_replay(replay) -> Figure:
 
 def plot_identification(fit) -> Figure:
     """Each output, measured, from the start and fitted (left), and the fitted
-    residuals in units of the stated σ with the ±2σ band (right)."""
+    residuals in units of the stated σ with the ±2σ band (right); a held-out window
+    shaded."""
     names = list(fit.fit.spec.outputs)
     record = fit.record
     t = record.times
+    validation = fit.fit.spec.validation
+    window = None if validation is None or validation.window is None else validation.window
     figure = Figure(figsize=(11, 2.4 * len(names) + 0.9), layout="constrained")
     axes = figure.subplots(len(names), 2, squeeze=False, sharex=True)
     for (left, right), name in zip(axes, names):
@@ -443,6 +446,9 @@ def plot_identification(fit) -> Figure:
         for level in (-2.0, 2.0):
             right.axhline(level, color="0.6", lw=0.6, ls=":")
         right.set_ylabel(f"{name} residual [σ = {sigma:.3g}]")
+        if window is not None:
+            for ax in (left, right):
+                ax.axvspan(*(np.array(window) - record.measurement.t[0]), color="0.9", zorder=0)
     for ax in axes[-1]:
         ax.set_xlabel("t [s] from the record's start")
     values = ", ".join(
@@ -450,7 +456,9 @@ def plot_identification(fit) -> Figure:
         for key, e in fit.parameters.items()
     )
     verdict = "converged" if fit.converged else "NOT converged"
-    figure.suptitle(f"{values}\nχ²/N = {fit.chi2_per_point:.3g}, {verdict}", fontsize=9)
+    verdict += ", model adequate" if fit.quality.adequate else ", model INADEQUATE"
+    held = f" (shaded: {fit.quality.held_out})" if window is not None else ""
+    figure.suptitle(f"{values}\nχ²/N = {fit.chi2_per_point:.3g}, {verdict}{held}", fontsize=9)
     return figure
 
 

@@ -39,6 +39,7 @@ class Fleet:
         for key in self.fit.keys:
             types.update({key: "float64", f"{key}.std": "float64", f"{key}.identifiable": "bool_"})
         types.update(cost="float64", chi2_per_point="float64", converged="bool_", evaluations="int64")
+        types.update(adequate="bool_", reasons="string")
         for key in self.fit.spec.thresholds:
             types.update(
                 {f"{key}.verdict": "string", f"{key}.exceeded": "bool_", f"{key}.probability": "float64"}
@@ -97,6 +98,8 @@ class Fleet:
                 chi2_per_point=found.chi2_per_point,
                 converged=found.converged,
                 evaluations=found.evaluations,
+                adequate=found.quality.adequate,
+                reasons="; ".join(found.quality.reasons),
             )
             rows.append(row)
         return rows, None

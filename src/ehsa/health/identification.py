@@ -8,7 +8,10 @@ recorded: their measured channels replace the scenario's ``[command]`` and ``[lo
 whose keys can then be neither fitted nor overridden), the ``[outputs]`` compared, each
 with its noise σ [SI], the ``[parameters]`` to fit (dotted scenario keys with ``min``,
 ``max`` and an optional ``start``), the ``[optimizer]`` and optional ``[thresholds]``
-for the diagnosis; an ``[overrides]`` table sets scenario keys for every run.
+for the diagnosis; an ``[overrides]`` table sets scenario keys for every run; an optional
+``[validation]`` holds out a window of the record (not fitted) or names a second record,
+on which :mod:`ehsa.health.quality` judges the fitted model (``quality``: adequate or not,
+and why).
 
 The cost is ``χ² = Σ ((model − measured)/σ)²`` over every output at every measured
 time. ``method = "global"``: differential evolution over the bounds (scipy's, one

@@ -65,7 +65,13 @@ HELD_OUT_SAMPLES = 20
 def ljung_box(e: np.ndarray, lags: int, kept: np.ndarray | None = None) -> tuple[float, float]:
     """The Ljung–Box statistic ``Q`` of the residuals ``e`` over ``lags`` lags and its
     p-value (see the module); only the samples ``kept`` count (pairs across the others
-    are left out). Residuals that do not vary: ``Q = 0``, ``p = 1``."""
+    are left out). Residuals that do not vary: ``Q = 0``, ``p = 1``.
+
+    References
+    ----------
+    G. M. Ljung, G. E. P. Box, "On a measure of lack of fit in time series models",
+    Biometrika 65(2), 297–303 (1978), doi:10.1093/biomet/65.2.297.
+    """
     kept = np.ones(e.size, bool) if kept is None else kept
     n = int(np.count_nonzero(kept))
     z = np.where(kept, e - np.mean(e[kept]), 0.0)
@@ -128,7 +134,8 @@ class Quality:
 def quality_lines(quality: Quality, sigma: dict[str, float]) -> list[str]:
     """The quality as Markdown: the verdict and its reasons, each output's tests."""
     if quality.adequate:
-        verdict = ["**Model adequate**: every output's χ²/N, whiteness and held-out error pass."]
+        passed = "χ²/N, whiteness and " + quality.held_out if quality.held_out else "χ²/N and whiteness"
+        verdict = [f"**Model adequate**: every output passes its {passed}."]
     else:
         verdict = ["**Model inadequate**:", "", *(f"- {r}" for r in quality.reasons)]
     lines = [*verdict, *(["", *(f"- warning: {w}" for w in quality.warnings)] if quality.warnings else [])]
@@ -244,7 +251,7 @@ def judged(
         lags = max(1, min(WHITENESS_LAGS, n // 5))
         q, p = ljung_box(e, lags, kept)
         held_chi2 = None
-        if chi2 > ADEQUATE_CHI2:
+        if not chi2 <= ADEQUATE_CHI2:
             reasons.append(
                 f"{name}: χ²/N = {chi2:.4g} > {ADEQUATE_CHI2:g}: the model leaves more than its noise "
                 f"σ = {s:g} in it"
@@ -263,7 +270,7 @@ def judged(
         if outside is not None:
             h = outside[name] / s
             held_chi2 = float(np.mean(h**2))
-            if held_chi2 > ADEQUATE_CHI2:
+            if not held_chi2 <= ADEQUATE_CHI2:
                 reasons.append(f"{name}: {label}: χ²/N = {held_chi2:.4g} > {ADEQUATE_CHI2:g}")
         outputs[name] = OutputQuality(
             chi2, s * float(np.sqrt(chi2)), correlated, q, lags, p,
