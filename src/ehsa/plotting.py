@@ -454,11 +454,10 @@ def plot_identification(fit) -> Figure:
     return figure
 
 
-def plot_diagnosis(found) -> Figure:
+def plot_diagnosis(found, chi2_limit: float) -> Figure:
     """Each output's residuals in units of its σ for the healthy model and the model the
-    verdict rests on (left), and every model's χ²/N against the adequacy limit (right)."""
-    from .health.diagnosis import ADEQUATE_CHI2
-
+    verdict rests on (left), and every model's χ²/N against the adequacy limit
+    ``chi2_limit`` (right)."""
     spec = found.fit.spec
     names = list(spec.outputs)
     healthy, chosen = found.models[0], found._model
@@ -482,7 +481,7 @@ def plot_diagnosis(found) -> Figure:
     bars.barh(range(len(values)), values, color=["C0" if m.adequate else "0.6" for m in found.models])
     bars.set_yticks(range(len(values)), labels, fontsize=7)
     bars.set_xscale("log")
-    bars.axvline(ADEQUATE_CHI2, color="C3", lw=0.8, ls="--")
+    bars.axvline(chi2_limit, color="C3", lw=0.8, ls="--")
     bars.set_xlabel("χ²/N (blue: adequate)")
     bars.invert_yaxis()
     figure.suptitle(f"diagnosis: {found.verdict} — {found.explanation[:140]}", fontsize=9)

@@ -342,7 +342,7 @@ class Diagnosis:
         given, by its suffix)."""
         from ..plotting import plot_diagnosis, save_figure
 
-        figure = plot_diagnosis(self)
+        figure = plot_diagnosis(self, ADEQUATE_CHI2)
         if path is not None:
             save_figure(figure, path, self.header())
         return figure
