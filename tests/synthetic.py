@@ -36,11 +36,17 @@ def profile_table() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return (times, *profile(times))
 
 
-def driven(overrides: dict | None = None, preset: str = "pcomg2") -> ehsa.Scenario:
-    """The preset driven by the profile, as a tabulated command and load with true
-    steps (a record of it holds the sampled steps, and a model driven by the record
-    holds them at their jumps, the fit files' default)."""
-    times, command, load = profile_table()
+def sine_table() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Another test profile, at the record's times: a sine command of 0.4 mm at 25 Hz
+    about +0.2 mm, and no load."""
+    return TIMES, 0.2e-3 + 0.4e-3 * np.sin(2 * np.pi * 25.0 * TIMES), np.zeros(TIMES.size)
+
+
+def driven(overrides: dict | None = None, preset: str = "pcomg2", tables=profile_table) -> ehsa.Scenario:
+    """The preset driven by the profile (or another's ``tables``), as a tabulated
+    command and load with true steps (a record of it holds the sampled steps, and a
+    model driven by the record holds them at their jumps, the fit files' default)."""
+    times, command, load = tables()
     times = times.tolist()
     return ehsa.load_scenario(
         preset,
@@ -59,11 +65,12 @@ def driven(overrides: dict | None = None, preset: str = "pcomg2") -> ehsa.Scenar
 
 
 def record(
-    truth: dict | None = None, noise: float = 0.0, seed: int = 0, preset: str = "pcomg2"
+    truth: dict | None = None, noise: float = 0.0, seed: int = 0, preset: str = "pcomg2", tables=profile_table
 ) -> Measurement:
-    """A record of the servo with the parameters ``truth``: com, fr, and xj and p12
-    with ``noise`` times :data:`SIGMA` of white noise."""
-    result = ehsa.simulate(driven(truth, preset))
+    """A record of the servo with the parameters ``truth`` (driven by the profile, or
+    another's ``tables``): com, fr, and xj and p12 with ``noise`` times :data:`SIGMA` of
+    white noise."""
+    result = ehsa.simulate(driven(truth, preset, tables))
     rng = np.random.default_rng(seed)
     channels = {"com": result.com, "fr": result.fr}
     for name, sigma in SIGMA.items():

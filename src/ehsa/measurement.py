@@ -85,6 +85,52 @@ class Measurement:
             )
 
 
+@dataclass(frozen=True, eq=False)
+class Measurements(Measurement):
+    """Several records of one unit, compared together (a joint fit): ``parts``, each a
+    :class:`Measurement`; as one, their samples end to end (each record's times follow
+    the last sample before it by its own first interval) with the channels they all
+    have, so that what reads a record whole (its residuals, its figure) reads them all."""
+
+    parts: tuple[Measurement, ...] = ()
+
+    @classmethod
+    def of(cls, parts: Iterable[Measurement]) -> "Measurements":
+        parts = tuple(parts)
+        shared = [name for name in parts[0].channels if all(name in part for part in parts)]
+        times, end = [], 0.0
+        for part in parts:
+            shifted = part.t - part.t[0] + (end + float(part.t[1] - part.t[0]) if times else 0.0)
+            times.append(shifted)
+            end = float(shifted[-1])
+        return cls(
+            " + ".join(part.path for part in parts),
+            np.concatenate(times),
+            {name: np.concatenate([part[name] for part in parts]) for name in shared},
+            {name: parts[0].columns.get(name, name) for name in shared},
+            parts,
+        )
+
+    @cached_property
+    def digest(self) -> str:
+        """Equal for two lists of records exactly when their records, in order, are."""
+        return hashlib.sha256("".join(part.digest for part in self.parts).encode()).hexdigest()
+
+    def require(self, names: Iterable[str], role: str) -> None:
+        """Refuse the records if one of them lacks a channel of ``names``."""
+        for part in self.parts:
+            part.require(names, role)
+
+    def locate(self, index: int) -> tuple[Measurement, float]:
+        """The record that holds the sample ``index`` of the records end to end, and its
+        time [s from that record's start]."""
+        for part in self.parts:
+            if index < part.t.size:
+                return part, float(part.t[index] - part.t[0])
+            index -= part.t.size
+        raise IndexError(index)
+
+
 def read_measurement(
     path: str | Path, columns: Mapping[str, Any] | None = None, drop_nan: bool = False
 ) -> Measurement:

@@ -421,28 +421,33 @@ def plot_replay(replay) -> Figure:
 
 def plot_identification(fit) -> Figure:
     """Each output, measured, from the start and fitted (left), and the fitted
-    residuals in units of the stated σ with the ±2σ band (right)."""
+    residuals in units of the stated σ with the ±2σ band (right); a row per output of
+    each record where the fit has several."""
     names = list(fit.fit.spec.outputs)
-    record = fit.record
-    t = record.times
-    figure = Figure(figsize=(11, 2.4 * len(names) + 0.9), layout="constrained")
-    axes = figure.subplots(len(names), 2, squeeze=False, sharex=True)
-    for (left, right), name in zip(axes, names):
+    rows = [(k, record, name) for k, record in enumerate(fit.records, 1) for name in names]
+    several = len(fit.records) > 1
+    figure = Figure(figsize=(11, 2.4 * len(rows) + 0.9), layout="constrained")
+    axes = figure.subplots(len(rows), 2, squeeze=False, sharex=not several)
+    for (left, right), (k, record, name) in zip(axes, rows):
         factor, unit = CHANNEL_UNITS[name]
         sigma = fit.fit.spec.outputs[name]
-        measured = record.measurement[name]
-        fitted = fit.output(name)
+        t = record.record.times
+        measured = record.record.measurement[name]
+        fitted = record.output(name)
         left.plot(*_drawn(t, measured * factor), color="0.55", lw=2.2, label="measured")
-        if fit.start_result is not None:
-            start = fit.output(name, start=True)
+        if record.start_result is not None:
+            start = record.output(name, start=True)
             left.plot(*_drawn(t, start * factor), color="C3", lw=0.8, ls="--", label="start")
         left.plot(*_drawn(t, fitted * factor), color="C0", lw=1.0, label="fitted")
-        left.set_ylabel(f"{name} [{unit}]")
+        where = f" (record {k})" if several else ""
+        left.set_ylabel(f"{name} [{unit}]{where}")
         left.legend(fontsize=7, loc="best")
         right.plot(*_drawn(t, (fitted - measured) / sigma), color="C1", lw=0.7)
         for level in (-2.0, 2.0):
             right.axhline(level, color="0.6", lw=0.6, ls=":")
         right.set_ylabel(f"{name} residual [σ = {sigma:.3g}]")
+        if several and name == names[0]:
+            left.set_title(record.record.measurement.path, fontsize=8, loc="left")
     for ax in axes[-1]:
         ax.set_xlabel("t [s] from the record's start")
     values = ", ".join(

@@ -37,6 +37,7 @@ A model is *adequate* when its fit converged and its ``χ²/N`` stays within
 
 import json
 import math
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -51,12 +52,11 @@ from scipy.stats import chi2 as chi_squared
 from .._io import write_all_atomically
 from .._table import Table
 from ..errors import ScenarioError
-from ..measurement import Measurement
-from ..records import on_record
+from ..measurement import Measurement, Measurements
 from ..result import TRACES
 from .fitfile import Fit, FitFile, ParameterBounds, load_fit, offset_channel
 from .identification import Identification, identify, json_numbers, result_folder
-from .objective import Objective
+from .joint import objective_on, records_of
 
 #: χ²/N above this: the model leaves more than the noise in the record (inadequate).
 ADEQUATE_CHI2 = 1.5
@@ -208,18 +208,19 @@ def _healthy(fit: Fit, measurement: Measurement) -> Model:
     """The healthy model: the nuisances fitted, or the scenario's one run."""
     if fit.spec.parameters:
         return _fitted((), identify(_candidate_fit(fit, (), {}), measurement=measurement))
-    inputs = fit.spec.inputs
-    record = on_record(fit.base, measurement, inputs.command, inputs.load, inputs.hold, inputs.delay)
-    objective = Objective(record, [], dict(fit.spec.outputs))
+    objective = objective_on(fit, measurement, sys.maxsize)
     (run,) = objective.results(np.empty((1, 0)))
     if isinstance(run, ScenarioError):
         raise run
     cost = float(np.sum(objective.weighted(run) ** 2))
-    return _judged((), None, record.sampled(run, list(fit.spec.outputs)), cost, objective.points)
+    return _judged((), None, objective.sampled(run), cost, objective.points)
 
 
 def _fitted(faults: tuple[str, ...], found: Identification) -> Model:
-    outputs = {name: found.output(name) for name in found.fit.spec.outputs}
+    """A fitted model; its outputs those of each record, end to end."""
+    outputs = {
+        name: np.concatenate([r.output(name) for r in found.records]) for name in found.fit.spec.outputs
+    }
     return _judged(faults, found, outputs, found.cost, found.points)
 
 
@@ -236,14 +237,10 @@ def _candidate(fit: Fit, measurement: Measurement, faults: tuple[str, ...]) -> M
     starts) in one batch, then the nuisances and the faults fitted from the best."""
     spec = fit.spec
     scan = _candidate_fit(fit, faults, {})
-    inputs = spec.inputs
-    record = on_record(scan.base, measurement, inputs.command, inputs.load, inputs.hold, inputs.delay)
-    objective = Objective(record, scan.keys, dict(spec.outputs))
+    objective = objective_on(scan, measurement, sys.maxsize)
     axes = [_scanned(spec.faults[key], scan._value_of(key), spec.diagnosis.grid) for key in faults]
     grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(faults), -1).T
-    nuisances = np.array(
-        [scan._value_of(key) if b.start is None else b.start for key, b in spec.parameters.items()]
-    )
+    nuisances = scan.start[: len(scan.keys) - len(faults)]
     candidates = np.hstack([np.repeat(nuisances[None, :], len(grid), axis=0), grid])
     best = grid[int(np.argmin(objective.costs(candidates)))]
     starts = dict(zip(faults, map(float, best)))
@@ -430,8 +427,9 @@ def diagnose(
         loaded by :func:`load_diagnosis`.
     overrides : mapping, optional
         Dotted keys of the file or of the scenario, as for :func:`ehsa.load_fit`.
-    measurement : Measurement, str or pathlib.Path, optional
-        Another record in place of the file's (read with its columns).
+    measurement : Measurement, str, pathlib.Path or a list of them, optional
+        Another record in place of the file's (read with its columns), or several
+        records of the unit, diagnosed together (:mod:`ehsa.health.joint`).
 
     Returns
     -------
@@ -443,9 +441,7 @@ def diagnose(
     fit = source if isinstance(source, Fit) and not overrides else load_diagnosis(source, overrides)
     if not isinstance(fit.spec, DiagnosisFile):
         raise ScenarioError("faults: missing (a diagnosis file names its candidate faults in [faults])")
-    if not isinstance(measurement, Measurement):
-        measurement = fit.read(measurement)
-    measurement.require(list(fit.spec.outputs), "comparing the outputs")
+    fit, measurement = records_of(fit, measurement)
     keys = list(fit.spec.faults)
     groups = [(key,) for key in keys]
     if fit.spec.diagnosis.pairs:
@@ -590,11 +586,15 @@ def _separating(group: list[Model], fit: Fit) -> str:
 
 def _where_large(model: Model, fit: Fit, measurement: Measurement) -> str:
     """Where the model's residuals are largest: the output and the time."""
-    times = measurement.t - measurement.t[0]
-    worst, when, size = "", 0.0, 0.0
+    worst, at, size = "", 0, 0.0
     for name, sigma in fit.spec.outputs.items():
         r = np.abs(model.outputs[name] - measurement[name]) / sigma
         k = int(np.argmax(r))
         if r[k] > size:
-            worst, when, size = name, float(times[k]), float(r[k])
-    return f"its residuals are largest in {worst}, {size:.3g}σ at t = {when:.4g} s"
+            worst, at, size = name, k, float(r[k])
+    if isinstance(measurement, Measurements):
+        part, when = measurement.locate(at)
+        place = f" of {part.path!r}"
+    else:
+        when, place = float(measurement.t[at] - measurement.t[0]), ""
+    return f"its residuals are largest in {worst}, {size:.3g}σ at t = {when:.4g} s{place}"

@@ -15,7 +15,7 @@ from pydantic import Field, ValidationError, model_validator
 
 from .._table import Table, clause
 from ..errors import ScenarioError
-from ..measurement import CHANNELS, Measurement, read_measurement
+from ..measurement import CHANNELS, Measurement, Measurements, read_measurement
 from ..scenario import Scenario, check_key, load_scenario, presets
 
 #: Candidates per parameter in each generation of the differential evolution.
@@ -101,10 +101,22 @@ DELAY_KEY = "inputs.delay"
 OFFSET_TABLE = "offsets"
 
 
+#: In a fit of several records, each record's own parameter: ``KEY@k``, ``k`` the record's
+#: place in the ``measurement`` list (from 1).
+RECORD_MARK = "@"
+
+
 def offset_channel(key: str) -> str | None:
-    """The output channel whose sensor offset the parameter ``key`` is (None: not one)."""
+    """The output channel whose sensor offset the parameter ``key`` is (None: not one);
+    ``offsets.xj@2``, record 2's, is of ``xj``."""
     table, _, channel = key.partition(".")
-    return channel if table == OFFSET_TABLE else None
+    return channel.partition(RECORD_MARK)[0] if table == OFFSET_TABLE else None
+
+
+def record_key(key: str, record: int) -> str:
+    """The parameter ``key`` of the record ``record`` (from 0) of a fit of several: its
+    own for a sensor's offset (``offsets.xj@2``), the shared one otherwise."""
+    return f"{key}{RECORD_MARK}{record + 1}" if offset_channel(key) is not None else key
 
 
 class Optimizer(Table):
@@ -130,8 +142,11 @@ class FitFile(Table):
     """The fit file's contract (see the module)."""
 
     scenario: str = Field(description="the model: a preset or a scenario file")
-    measurement: str | None = Field(
-        default=None, description="the record (CSV, Parquet, MAT), relative to the fit file"
+    measurement: str | list[str] | None = Field(
+        default=None,
+        description="the record (CSV, Parquet, MAT), relative to the fit file; or a list of records of "
+        "one unit, fitted together: the parameters shared, each record's sensor offsets its own "
+        "(offsets.CHANNEL@k)",
     )
     columns: dict[str, Any] = Field(
         default_factory=dict,
@@ -165,6 +180,16 @@ class FitFile(Table):
         if isinstance(data, dict) and isinstance(data.get("overrides"), dict):
             data = {**data, "overrides": dotted_tables(data["overrides"])}
         return data
+
+    @model_validator(mode="after")
+    def _records(self):
+        if isinstance(self.measurement, list):
+            if not self.measurement:
+                raise ValueError("measurement = []: name a record, or a list of records of one unit")
+            for k, name in enumerate(self.measurement):
+                if name in self.measurement[:k]:
+                    raise ValueError(f"measurement: {name!r} is listed twice; list each record once")
+        return self
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -231,16 +256,38 @@ class Fit:
     folder: Path
 
     @property
+    def measurements(self) -> list[str]:
+        """The records the fit file names (none, one, or several fitted together)."""
+        given = self.spec.measurement
+        return [] if given is None else [given] if isinstance(given, str) else list(given)
+
+    @property
+    def record_count(self) -> int:
+        """The records fitted together (1 where the fit file names one or none)."""
+        return max(len(self.measurements), 1)
+
+    @property
+    def bounds(self) -> dict[str, ParameterBounds]:
+        """The fitted parameters and their bounds: those of ``[parameters]``, each
+        sensor's offset once per record where there are several (:func:`record_key`)."""
+        count = self.record_count
+        return {
+            (record_key(key, k) if count > 1 else key): b
+            for key, b in self.spec.parameters.items()
+            for k in (range(count) if count > 1 and offset_channel(key) is not None else [0])
+        }
+
+    @property
     def keys(self) -> list[str]:
-        return list(self.spec.parameters)
+        return list(self.bounds)
 
     @property
     def lower(self) -> np.ndarray:
-        return np.array([b.min for b in self.spec.parameters.values()])
+        return np.array([b.min for b in self.bounds.values()])
 
     @property
     def upper(self) -> np.ndarray:
-        return np.array([b.max for b in self.spec.parameters.values()])
+        return np.array([b.max for b in self.bounds.values()])
 
     @cached_property
     def base(self) -> Scenario:
@@ -262,19 +309,19 @@ class Fit:
     def start(self) -> np.ndarray:
         """Each parameter's ``start``, or its value in the scenario."""
         return np.array(
-            [
-                b.start if b.start is not None else self._value_of(key)
-                for key, b in self.spec.parameters.items()
-            ]
+            [b.start if b.start is not None else self._value_of(key) for key, b in self.bounds.items()]
         )
 
     def measurement_path(self) -> Path:
-        if self.spec.measurement is None:
+        if not self.measurements:
             raise ScenarioError("measurement: missing (the fit file names the measured record)")
-        return self.folder / self.spec.measurement
+        return self.folder / self.measurements[0]
 
     def read(self, path: str | Path | None = None) -> Measurement:
-        """The record ``path`` (default: the fit file's), read with its columns."""
+        """The record ``path`` (default: the fit file's; its records as one
+        :class:`~ehsa.measurement.Measurements` where it lists several), read with its columns."""
+        if path is None and self.record_count > 1:
+            return Measurements.of([self.read(self.folder / name) for name in self.measurements])
         return read_measurement(
             self.measurement_path() if path is None else path, self.spec.columns, self.spec.drop_nan
         )
@@ -311,7 +358,7 @@ class Fit:
                 f"final Jacobian's {2 * p} and the 2 reported runs)"
             )
         if self.spec.optimizer.method == "local":
-            for key, start, b in zip(self.keys, self.start, self.spec.parameters.values()):
+            for key, start, b in zip(self.keys, self.start, self.bounds.values()):
                 if not b.min <= start <= b.max:
                     raise ScenarioError(
                         f"parameters.{key}: the local method starts at the scenario's value {start!r}, "

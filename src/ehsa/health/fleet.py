@@ -180,6 +180,12 @@ def fleet(
         fit = load_diagnosis(source, overrides)
     else:
         fit = load_fit(source, overrides)
+    if fit.record_count > 1:
+        raise ScenarioError(
+            f"measurement: a list of {fit.record_count} records, fitted together; a fleet fits each of its "
+            "records alone: give the fit file one record, or none",
+            "measurements",
+        )
     if isinstance(measurements, (str, Path)):
         files = sorted(glob.glob(str(measurements)))
         if not files:

@@ -50,11 +50,12 @@ import numpy as np
 
 from .._io import LOCK, locked_folder, remove_temporaries, write_all_atomically
 from ..errors import ScenarioError
-from ..measurement import Measurement
+from ..measurement import Measurement, Measurements
 from ..records import Record, on_record
 from ..result import Result
 from ..scenario import Scenario
 from .fitfile import Fit, final_runs, load_fit
+from .joint import RecordFit, horizon_stages, objective_on, parts_of, pooled_rms, record_fits, records_of
 from .objective import FAILED_COST, Objective
 from .optimizers import JUMP_LIMIT, PROBE_STEPS, _Optimum, grown, jacobian, probe
 from .thresholds import diagnosis
@@ -72,7 +73,9 @@ class Identification:
     ``χ²`` and ``χ²/N``, the RMS error per output [SI], the run count and wall time, the
     verdict (``converged``, and ``message`` saying why not), why the optimizer stopped
     (``stopped``), the ``diagnosis``, the identified ``scenario`` and its run ``result``
-    (with ``start_result``, the run from where the optimizer started)."""
+    (with ``start_result``, the run from where the optimizer started); of a fit of
+    several records, ``record``, ``scenario`` and the runs are the first record's, and
+    ``records`` holds each record's fit (:class:`~ehsa.health.joint.RecordFit`)."""
 
     fit: Fit
     record: Record
@@ -92,14 +95,19 @@ class Identification:
     scenario: Scenario
     result: Result
     start_result: Result | None
+    records: tuple[RecordFit, ...] = ()
 
     def output(self, name: str, start: bool = False) -> np.ndarray:
-        """The output ``name`` as the record's sensor reads it at the measured times: the
-        fitted run plus the sensor's fitted offset (``start``: the start's run and offset)."""
-        offset = self.parameters.get(f"offsets.{name}")
-        run = self.start_result if start else self.result
-        shift = 0.0 if offset is None else offset.start if start else offset.value
-        return self.record.sampled(run, [name])[name] + shift
+        """The output ``name`` as the (first) record's sensor reads it at the measured
+        times: the fitted run plus the sensor's fitted offset (``start``: the start's run
+        and offset)."""
+        return self.records[0].output(name, start)
+
+    @property
+    def measurement(self) -> Measurement:
+        """What was fitted: the record, or the records as one :class:`Measurements`."""
+        parts = [fit.record.measurement for fit in self.records]
+        return parts[0] if len(parts) == 1 else Measurements.of(parts)
 
     def to_dict(self) -> dict[str, Any]:
         """What ``fit.json`` holds."""
@@ -119,7 +127,11 @@ class Identification:
             "message": self.message,
             "stopped": self.stopped,
             "diagnosis": self.diagnosis,
-            "measurement": {"path": self.record.measurement.path, "sha256": self.record.measurement.digest},
+            "measurement": {"path": self.measurement.path, "sha256": self.measurement.digest},
+            "records": [
+                {"path": r.record.measurement.path, "sha256": r.record.measurement.digest, "rms": r.rms}
+                for r in self.records
+            ],
             "ehsa_version": __version__,
             "fit": self.fit.resolved(),
         }
@@ -154,7 +166,7 @@ class Identification:
                 signals[f"{name}.csv"] = np.column_stack([times, values])
                 tables[name] = {"kind": "table", "file": f"{name}.csv"}
         header = (
-            f"# The scenario identified by ehsa {__version__} from {self.record.measurement.path}\n"
+            f"# The scenario identified by ehsa {__version__} from {self.measurement.path}\n"
             f"# (fit file of scenario {self.fit.spec.scenario!r}); ehsa run reproduces the fit.\n"
         )
         return header + tomli_w.dumps(tables), signals
@@ -170,7 +182,7 @@ class Identification:
         from ..plotting import figure_writer
 
         out = Path(out)
-        with identification_folder(out, self.fit, self.record.measurement):
+        with identification_folder(out, self.fit, self.measurement):
             toml, signals = self.identified_toml()
             writes = {
                 out / "fit.json": lambda tmp: tmp.write_text(self.to_json() + "\n", encoding="utf-8"),
@@ -232,7 +244,7 @@ def _report(fit: Identification) -> str:
     lines = [
         "# Identification",
         "",
-        f"ehsa {__version__}; scenario `{fit.fit.spec.scenario}`, record `{fit.record.measurement.path}` "
+        f"ehsa {__version__}; scenario `{fit.fit.spec.scenario}`, record `{fit.measurement.path}` "
         f"({fit.points} points), method `{fit.fit.spec.optimizer.method}`, {fit.evaluations} runs in "
         f"{fit.wall_time:.1f} s.",
         "",
@@ -251,6 +263,13 @@ def _report(fit: Identification) -> str:
         )
     lines += ["", "| output | σ | RMS error |", "|---|---|---|"]
     lines += [f"| `{name}` | {fit.fit.spec.outputs[name]:.3g} | {rms:.3g} |" for name, rms in fit.rms.items()]
+    if len(fit.records) > 1:
+        lines += ["", "| record | " + " | ".join(f"RMS `{name}`" for name in fit.rms) + " |"]
+        lines += ["|---" * (len(fit.rms) + 1) + "|"]
+        lines += [
+            f"| {k} `{r.record.measurement.path}` | " + " | ".join(f"{v:.3g}" for v in r.rms.values()) + " |"
+            for k, r in enumerate(fit.records, 1)
+        ]
     if fit.diagnosis:
         lines += [
             "",
@@ -283,8 +302,9 @@ def identify(
         The fit file (see :mod:`ehsa.health.fitfile`), its tables, or a loaded :class:`Fit`.
     overrides : mapping, optional
         Dotted keys of the fit file or of the scenario (:func:`load_fit`).
-    measurement : Measurement, str or pathlib.Path, optional
-        Another record in place of the fit file's (read with its columns).
+    measurement : Measurement, str, pathlib.Path or a list of them, optional
+        Another record in place of the fit file's (read with its columns), or several
+        records of the unit, fitted together (:mod:`ehsa.health.joint`).
 
     Returns
     -------
@@ -294,19 +314,13 @@ def identify(
     """
     began = time.perf_counter()
     fit = source if isinstance(source, Fit) and not overrides else load_fit(source, overrides)
-    if not isinstance(measurement, Measurement):
-        measurement = fit.read(measurement)
+    fit, measurement = records_of(fit, measurement)
     spec = fit.spec
-    measurement.require(list(spec.outputs), "comparing the outputs")
-    inputs = spec.inputs
-    record = on_record(fit.base, measurement, inputs.command, inputs.load, inputs.hold, inputs.delay)
-    objective = Objective(record, fit.keys, dict(spec.outputs), spec.optimizer.max_evaluations)
+    objective = objective_on(fit, measurement, spec.optimizer.max_evaluations)
     lower, upper, start = fit.lower, fit.upper, np.clip(fit.start, fit.lower, fit.upper)
     share = objective.budget - final_runs(len(start))
-    stages = [
-        Objective(part, fit.keys, dict(spec.outputs), objective.budget)
-        for part in leading_records(fit, measurement, record)
-    ]
+    leading = [leading_records(fit, part.record.measurement, part.record) for part in parts_of(objective)]
+    stages = horizon_stages(objective, leading)
     optimum = grown(stages, objective, fit, start, share)
     if not optimum.cost < FAILED_COST:
         raise ScenarioError(f"identify: no candidate has a finite χ²: {objective.why_unfit()}")
@@ -317,19 +331,17 @@ def identify(
     problems = _problems(objective, fit, optimum, cost, jumps)
     C = covariance(J, cost, objective.points, upper - lower)
     found = estimates(fit.keys, optimum.x, start, lower, upper, C, J, jumps, not problems)
-    offsets = objective.offsets(optimum.x)
-    model = record.sampled(fitted, list(spec.outputs))
-    residual = {name: model[name] + offsets[name] - measurement[name] for name in spec.outputs}
+    records = record_fits(objective, fitted, started, optimum.x, start)
     return Identification(
         fit,
-        record,
+        records[0].record,
         found,
         C,
         correlation(C),
         cost,
         cost / objective.points,
         objective.points,
-        {name: float(np.sqrt(np.mean(e**2))) for name, e in residual.items()},
+        pooled_rms(records),
         objective.evaluations,
         time.perf_counter() - began,
         not problems,
@@ -337,8 +349,9 @@ def identify(
         optimum.message,
         diagnosis(fit, found),
         objective.scenario(optimum.x),
-        fitted,
-        None if isinstance(started, ScenarioError) else started,
+        records[0].result,
+        records[0].start_result,
+        records=records,
     )
 
 

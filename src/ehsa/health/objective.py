@@ -87,25 +87,22 @@ class Objective:
     def results(self, X: np.ndarray) -> list:
         """A run per row of ``X`` (a ``ScenarioError`` where it cannot be made), or
         :class:`BudgetSpent` if they would go beyond the limit."""
-        import warnings
-
-        from ..errors import StabilityWarning
-        from ..simulation import simulate_many
-
         if self.evaluations + len(X) > self.limit:
             raise BudgetSpent
-        scenarios: list = []
-        for x in X:
-            try:
-                scenarios.append(self.scenario(x))
-            except ScenarioError as error:
-                scenarios.append(error)
-        valid = [s for s in scenarios if not isinstance(s, ScenarioError)]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", StabilityWarning)
-            runs = iter(simulate_many(valid, list(self.sigma), errors="keep"))
+        runs = simulated([self.scenario_or_error(x) for x in X], list(self.sigma))
         self.evaluations += len(X)
-        return [s if isinstance(s, ScenarioError) else next(runs) for s in scenarios]
+        return runs
+
+    def scenario_or_error(self, x: Sequence[float]) -> Scenario | ScenarioError:
+        """:meth:`scenario`, or why it cannot be made."""
+        try:
+            return self.scenario(x)
+        except ScenarioError as error:
+            return error
+
+    def sampled(self, result: Result) -> dict[str, np.ndarray]:
+        """The compared outputs of a run at the measured times."""
+        return self.record.sampled(result, list(self.sigma))
 
     def offsets(self, x: Sequence[float]) -> dict[str, float]:
         """The sensors' offsets [SI] among the parameter values ``x``, by output."""
@@ -115,7 +112,7 @@ class Objective:
     def weighted(self, result: Result, x: Sequence[float] | None = None) -> np.ndarray:
         """``(model + offset − measured)/σ`` of a run with the parameter values ``x``
         (their sensor offsets; none without ``x``), every output at every measured time."""
-        model = self.record.sampled(result, list(self.sigma))
+        model = self.sampled(result)
         offsets = self.offsets(x) if x is not None else dict.fromkeys(self.sigma, 0.0)
         return (
             np.concatenate([(model[name] + offsets[name]) / s for name, s in self.sigma.items()])
@@ -167,3 +164,18 @@ class Objective:
                 f"{name}: its σ = {self.sigma[name]:g} [SI] is far below the model's errors"
             )
         return "; ".join(reasons) or "no candidate was run"
+
+
+def simulated(scenarios: list, traces: list[str]) -> list:
+    """A run of each of ``scenarios`` with the ``traces``, all one batch-core call (a
+    ``ScenarioError`` in the list, or where its run cannot be made, in its place)."""
+    import warnings
+
+    from ..errors import StabilityWarning
+    from ..simulation import simulate_many
+
+    valid = [s for s in scenarios if not isinstance(s, ScenarioError)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StabilityWarning)
+        runs = iter(simulate_many(valid, traces, errors="keep"))
+    return [s if isinstance(s, ScenarioError) else next(runs) for s in scenarios]
