@@ -108,6 +108,8 @@ def _type(annotation: Any) -> str:
             continue
         if typing.get_origin(member) is dict:
             words.append(f"table of `NAME = {_type(typing.get_args(member)[1])}`")
+        elif typing.get_origin(member) is list:
+            words.append(f"list of {_type(typing.get_args(member)[0])}")
         elif _is_table(member):
             words.append("table (keys below)")
         elif typing.get_origin(member) is typing.Literal or member is str:

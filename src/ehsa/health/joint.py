@@ -4,17 +4,15 @@ record's sensor offsets its own.
 A fit file whose ``measurement`` is a list (``["step.csv", "sine.csv"]``) reads each
 record with the same ``[columns]``, drives the model with each record's ``[inputs]`` and
 compares its ``[outputs]``: the cost is the sum of the records' χ²,
-
-    χ² = Σ_records Σ_outputs Σ_samples ((model + offset_record − measured)/σ)²,
-
-over the parameters of ``[parameters]``, every one shared but a sensor's offset
-``offsets.CHANNEL``, which is fitted once per record as ``offsets.CHANNEL@k`` (``k`` the
-record's place in the list, from 1): a sensor zeroed again between two tests reads each
-with its own offset. The inputs' delay, a property of the bench's acquisition, is shared.
-The records' information adds: ``JᵀJ`` is the sum of theirs, so a parameter two records
-inform has a narrower interval than either gives, and one that a single record excites
-is identifiable from the pair. A candidate's runs of every record are one batch-core call
-and one evaluation of ``optimizer.max_evaluations``.
+``Σ_records Σ_outputs Σ_samples ((model + offset − measured)/σ)²``. Every parameter of
+``[parameters]`` is shared but a sensor's offset ``offsets.CHANNEL``, fitted once per
+record as ``offsets.CHANNEL@k`` (``k`` the record's place in the list, from 1): a sensor
+zeroed again between two tests reads each with its own offset. The inputs' delay, a
+property of the bench's acquisition, is shared. The records' information adds (``JᵀJ``
+is the sum of theirs): a parameter two records inform has a narrower interval than
+either gives, and one that a single record excites is identifiable from the pair. A
+candidate's runs of every record are one batch-core call and one evaluation of
+``optimizer.max_evaluations``.
 """
 
 import math
