@@ -121,7 +121,9 @@ def test_a_diagnosis_over_two_records_names_the_fault():
         assert estimate.ci95[0] <= offsets["xj"] <= estimate.ci95[1]
     # without the loss, the healthy model cannot follow the records
     assert found.models[0].chi2_per_point > 10
-    assert json.loads(found.to_json())["measurement"]["path"] == "step + sine"
+    written = json.loads(found.to_json())
+    assert written["measurement"]["path"] == "step + sine"
+    assert [r["path"] for r in written["records"]] == ["step", "sine"]
 
 
 def test_the_command_line_fits_the_records_a_fit_file_lists(tmp_path):
@@ -145,6 +147,7 @@ optimizer = { method = "local" }
         capture_output=True, text=True, cwd=tmp_path,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
+    assert f"record 2 ({tmp_path / 'sine.csv'}): RMS error xj " in done.stdout
     written = json.loads((tmp_path / "out" / "fit.json").read_text())
     listed = [(r["path"], r["sha256"]) for r in written["records"]]
     assert listed == [

@@ -777,6 +777,10 @@ def _print_identification(found) -> None:
     ]
     _print_table(["parameter", "value", "std", "95 % interval", "identifiable"], rows, numbers=False)
     typer.echo(f"χ²/N = {found.chi2_per_point:.4g}; {found.evaluations} runs in {found.wall_time:.1f} s")
+    if len(found.records) > 1:
+        for k, record in enumerate(found.records, 1):
+            errors = ", ".join(f"{name} {_g(rms, 3)}" for name, rms in record.rms.items())
+            typer.echo(f"record {k} ({record.record.measurement.path}): RMS error {errors} [SI]")
     for key, d in found.diagnosis.items():
         limit = f"{d['direction']} {d['threshold']:g}"
         if d["verdict"] == "inconclusive":

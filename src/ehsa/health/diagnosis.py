@@ -323,6 +323,10 @@ class Diagnosis:
                 for m in self.models
             ],
             "measurement": {"path": self.record.path, "sha256": self.record.digest},
+            "records": [
+                {"path": part.path, "sha256": part.digest}
+                for part in (self.record.parts if isinstance(self.record, Measurements) else [self.record])
+            ],
             "evaluations": self.evaluations,
             "wall_time": self.wall_time,
             "ehsa_version": __version__,

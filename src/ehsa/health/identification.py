@@ -95,7 +95,7 @@ class Identification:
     scenario: Scenario
     result: Result
     start_result: Result | None
-    records: tuple[RecordFit, ...] = ()
+    records: tuple[RecordFit, ...]
 
     def output(self, name: str, start: bool = False) -> np.ndarray:
         """The output ``name`` as the (first) record's sensor reads it at the measured
@@ -167,7 +167,8 @@ class Identification:
                 tables[name] = {"kind": "table", "file": f"{name}.csv"}
         header = (
             f"# The scenario identified by ehsa {__version__} from {self.measurement.path}\n"
-            f"# (fit file of scenario {self.fit.spec.scenario!r}); ehsa run reproduces the fit.\n"
+            f"# (fit file of scenario {self.fit.spec.scenario!r}); ehsa run reproduces the fit"
+            f"{' of the first record' if len(self.records) > 1 else ''}.\n"
         )
         return header + tomli_w.dumps(tables), signals
 
