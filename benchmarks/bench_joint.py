@@ -73,7 +73,7 @@ def main() -> None:
     records = [record(*p, offsets, seed) for p, offsets, seed in zip(profiles(), OFFSETS, (4, 5))]
     spec = {
         "scenario": "pcomg2",
-        "inputs": {"command": "com", "load": "fr"},
+        "inputs": {"command": "com", "load": "fr", "hold": "linear"},  # as the records were made
         "outputs": SIGMA,
         "parameters": PARAMETERS,
         "optimizer": {"method": "local"},

@@ -174,6 +174,16 @@ def test_a_list_of_records_is_not_empty_nor_repeated(measurement, message):
         ehsa.load_fit({**synthetic.fit_file(PARAMETERS, "local"), "measurement": measurement})
 
 
+def test_an_offset_is_given_once_for_every_record():
+    spec = synthetic.fit_file({"offsets.xj@2": {"min": -1e-5, "max": 1e-5}}, "local")
+    with pytest.raises(
+        ehsa.ScenarioError,
+        match=r"^parameters\.offsets\.xj@2: give offsets\.xj once; with several records each record's "
+        r"offset is fitted as offsets\.xj@k$",
+    ):
+        ehsa.load_fit({**spec, "measurement": ["step.csv", "sine.csv"]})
+
+
 def test_each_record_is_new_and_has_every_output():
     step, sine = records(TRUTH)
     spec = synthetic.fit_file(PARAMETERS, "local")

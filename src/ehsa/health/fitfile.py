@@ -211,6 +211,11 @@ class FitFile(Table):
                 raise ValueError(f"outputs.{name} = {sigma!r}: the noise σ must be a finite number > 0 [SI]")
         for key in self.parameters:
             channel = offset_channel(key)
+            if channel is not None and RECORD_MARK in key:
+                raise ValueError(
+                    f"parameters.{key}: give offsets.{channel} once; with several records each "
+                    f"record's offset is fitted as offsets.{channel}{RECORD_MARK}k"
+                )
             if channel is not None and channel not in self.outputs:
                 raise ValueError(
                     f"parameters.{key}: the offset of a compared output's sensor (the outputs: "
