@@ -2,6 +2,7 @@
 phase where the friction models part ways. matplotlib is imported only here."""
 
 import math
+import textwrap
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -455,7 +456,8 @@ def plot_identification(fit) -> Figure:
         for key, e in fit.parameters.items()
     )
     verdict = "converged" if fit.converged else "NOT converged"
-    figure.suptitle(f"{values}\nχ²/N = {fit.chi2_per_point:.3g}, {verdict}", fontsize=9)
+    lines = textwrap.wrap(values, 150)  # many parameters (a joint fit's offsets) on several lines
+    figure.suptitle("\n".join([*lines, f"χ²/N = {fit.chi2_per_point:.3g}, {verdict}"]), fontsize=9)
     return figure
 
 
