@@ -2,6 +2,7 @@
 phase where the friction models part ways. matplotlib is imported only here."""
 
 import math
+import textwrap
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -421,34 +422,38 @@ def plot_replay(replay) -> Figure:
 
 def plot_identification(fit) -> Figure:
     """Each output, measured, from the start and fitted (left), and the fitted
-    residuals in units of the stated σ with the ±2σ band (right); a held-out window
-    shaded."""
+    residuals in units of the stated σ with the ±2σ band (right); a row per output of
+    each record where the fit has several; a held-out window shaded."""
     names = list(fit.fit.spec.outputs)
-    record = fit.record
-    t = record.times
+    rows = [(k, record, name) for k, record in enumerate(fit.records, 1) for name in names]
+    several = len(fit.records) > 1
     validation = fit.fit.spec.validation
     window = None if validation is None or validation.window is None else validation.window
-    figure = Figure(figsize=(11, 2.4 * len(names) + 0.9), layout="constrained")
-    axes = figure.subplots(len(names), 2, squeeze=False, sharex=True)
-    for (left, right), name in zip(axes, names):
+    figure = Figure(figsize=(11, 2.4 * len(rows) + 0.9), layout="constrained")
+    axes = figure.subplots(len(rows), 2, squeeze=False, sharex=not several)
+    for (left, right), (k, record, name) in zip(axes, rows):
         factor, unit = CHANNEL_UNITS[name]
         sigma = fit.fit.spec.outputs[name]
-        measured = record.measurement[name]
-        fitted = fit.output(name)
+        t = record.record.times
+        measured = record.record.measurement[name]
+        fitted = record.output(name)
         left.plot(*_drawn(t, measured * factor), color="0.55", lw=2.2, label="measured")
-        if fit.start_result is not None:
-            start = fit.output(name, start=True)
+        if record.start_result is not None:
+            start = record.output(name, start=True)
             left.plot(*_drawn(t, start * factor), color="C3", lw=0.8, ls="--", label="start")
         left.plot(*_drawn(t, fitted * factor), color="C0", lw=1.0, label="fitted")
-        left.set_ylabel(f"{name} [{unit}]")
+        where = f" (record {k})" if several else ""
+        left.set_ylabel(f"{name} [{unit}]{where}")
         left.legend(fontsize=7, loc="best")
         right.plot(*_drawn(t, (fitted - measured) / sigma), color="C1", lw=0.7)
         for level in (-2.0, 2.0):
             right.axhline(level, color="0.6", lw=0.6, ls=":")
         right.set_ylabel(f"{name} residual [σ = {sigma:.3g}]")
+        if several and name == names[0]:
+            left.set_title(record.record.measurement.path, fontsize=8, loc="left")
         if window is not None:
             for ax in (left, right):
-                ax.axvspan(*(np.array(window) - record.measurement.t[0]), color="0.9", zorder=0)
+                ax.axvspan(*(np.array(window) - record.record.measurement.t[0]), color="0.9", zorder=0)
     for ax in axes[-1]:
         ax.set_xlabel("t [s] from the record's start")
     values = ", ".join(
@@ -457,14 +462,17 @@ def plot_identification(fit) -> Figure:
     )
     verdict = "converged" if fit.converged else "NOT converged"
     verdict += ", model adequate" if fit.quality.adequate else ", model INADEQUATE"
-    held = f" (shaded: {fit.quality.held_out})" if window is not None else ""
-    figure.suptitle(f"{values}\nχ²/N = {fit.chi2_per_point:.3g}, {verdict}{held}", fontsize=9)
+    if window is not None:
+        verdict += f" (shaded: {fit.quality.held_out})"
+    lines = textwrap.wrap(values, 150)  # many parameters (a joint fit's offsets) on several lines
+    figure.suptitle("\n".join([*lines, f"χ²/N = {fit.chi2_per_point:.3g}, {verdict}"]), fontsize=9)
     return figure
 
 
-def plot_diagnosis(found, limit: float) -> Figure:
+def plot_diagnosis(found, chi2_limit: float) -> Figure:
     """Each output's residuals in units of its σ for the healthy model and the model the
-    verdict rests on (left), and every model's χ²/N against the adequacy ``limit`` (right)."""
+    verdict rests on (left), and every model's χ²/N against the adequacy limit
+    ``chi2_limit`` (right)."""
     spec = found.fit.spec
     names = list(spec.outputs)
     healthy, chosen = found.models[0], found._model
@@ -488,7 +496,7 @@ def plot_diagnosis(found, limit: float) -> Figure:
     bars.barh(range(len(values)), values, color=["C0" if m.adequate else "0.6" for m in found.models])
     bars.set_yticks(range(len(values)), labels, fontsize=7)
     bars.set_xscale("log")
-    bars.axvline(limit, color="C3", lw=0.8, ls="--")
+    bars.axvline(chi2_limit, color="C3", lw=0.8, ls="--")
     bars.set_xlabel("χ²/N (blue: adequate)")
     bars.invert_yaxis()
     figure.suptitle(f"diagnosis: {found.verdict} — {found.explanation[:140]}", fontsize=9)

@@ -53,11 +53,12 @@ import numpy as np
 
 from .._io import LOCK, locked_folder, remove_temporaries, write_all_atomically
 from ..errors import ScenarioError
-from ..measurement import Measurement
+from ..measurement import Measurement, Measurements
 from ..records import Record, on_record
 from ..result import Result
 from ..scenario import Scenario
 from .fitfile import Fit, final_runs, load_fit
+from .joint import RecordFit, horizon_stages, objective_on, parts_of, pooled_rms, record_fits, records_of
 from .objective import FAILED_COST, Objective
 from .optimizers import JUMP_LIMIT, PROBE_STEPS, _Optimum, grown, jacobian, probe
 from .quality import Quality, assess, held_out, quality_lines
@@ -76,8 +77,10 @@ class Identification:
     ``χ²`` and ``χ²/N``, the RMS error per output [SI], the run count and wall time, the
     verdict (``converged``, and ``message`` saying why not), why the optimizer stopped
     (``stopped``), the ``diagnosis``, the identified ``scenario`` and its run ``result``
-    (with ``start_result``, the run from where the optimizer started), and its
-    ``quality`` (:mod:`ehsa.health.quality`: whether the model is adequate, and why not)."""
+    (with ``start_result``, the run from where the optimizer started); of a fit of
+    several records, ``record``, ``scenario`` and the runs are the first record's, and
+    ``records`` holds each record's fit (:class:`~ehsa.health.joint.RecordFit`); its
+    ``quality`` (:mod:`ehsa.health.quality`) says whether the model is adequate, and why not."""
 
     fit: Fit
     record: Record
@@ -97,15 +100,20 @@ class Identification:
     scenario: Scenario
     result: Result
     start_result: Result | None
+    records: tuple[RecordFit, ...]
     quality: Quality
 
     def output(self, name: str, start: bool = False) -> np.ndarray:
-        """The output ``name`` as the record's sensor reads it at the measured times: the
-        fitted run plus the sensor's fitted offset (``start``: the start's run and offset)."""
-        offset = self.parameters.get(f"offsets.{name}")
-        run = self.start_result if start else self.result
-        shift = 0.0 if offset is None else offset.start if start else offset.value
-        return self.record.sampled(run, [name])[name] + shift
+        """The output ``name`` as the (first) record's sensor reads it at the measured
+        times: the fitted run plus the sensor's fitted offset (``start``: the start's run
+        and offset)."""
+        return self.records[0].output(name, start)
+
+    @property
+    def measurement(self) -> Measurement:
+        """What was fitted: the record, or the records as one :class:`Measurements`."""
+        parts = [fit.record.measurement for fit in self.records]
+        return parts[0] if len(parts) == 1 else Measurements.of(parts)
 
     def to_dict(self) -> dict[str, Any]:
         """What ``fit.json`` holds."""
@@ -126,7 +134,11 @@ class Identification:
             "stopped": self.stopped,
             "diagnosis": self.diagnosis,
             "quality": self.quality.to_dict(),
-            "measurement": {"path": self.record.measurement.path, "sha256": self.record.measurement.digest},
+            "measurement": {"path": self.measurement.path, "sha256": self.measurement.digest},
+            "records": [
+                {"path": r.record.measurement.path, "sha256": r.record.measurement.digest, "rms": r.rms}
+                for r in self.records
+            ],
             "ehsa_version": __version__,
             "fit": self.fit.resolved(),
         }
@@ -161,8 +173,9 @@ class Identification:
                 signals[f"{name}.csv"] = np.column_stack([times, values])
                 tables[name] = {"kind": "table", "file": f"{name}.csv"}
         header = (
-            f"# The scenario identified by ehsa {__version__} from {self.record.measurement.path}\n"
-            f"# (fit file of scenario {self.fit.spec.scenario!r}); ehsa run reproduces the fit.\n"
+            f"# The scenario identified by ehsa {__version__} from {self.measurement.path}\n"
+            f"# (fit file of scenario {self.fit.spec.scenario!r}); ehsa run reproduces the fit"
+            f"{' of the first record' if len(self.records) > 1 else ''}.\n"
         )
         return header + tomli_w.dumps(tables), signals
 
@@ -177,7 +190,7 @@ class Identification:
         from ..plotting import figure_writer
 
         out = Path(out)
-        with identification_folder(out, self.fit, self.record.measurement):
+        with identification_folder(out, self.fit, self.measurement):
             toml, signals = self.identified_toml()
             writes = {
                 out / "fit.json": lambda tmp: tmp.write_text(self.to_json() + "\n", encoding="utf-8"),
@@ -239,7 +252,7 @@ def _report(fit: Identification) -> str:
     lines = [
         "# Identification",
         "",
-        f"ehsa {__version__}; scenario `{fit.fit.spec.scenario}`, record `{fit.record.measurement.path}` "
+        f"ehsa {__version__}; scenario `{fit.fit.spec.scenario}`, record `{fit.measurement.path}` "
         f"({fit.points} points), method `{fit.fit.spec.optimizer.method}`, {fit.evaluations} runs in "
         f"{fit.wall_time:.1f} s.",
         "",
@@ -257,6 +270,13 @@ def _report(fit: Identification) -> str:
             f"{e.start:.6g} | [{e.min:.6g}, {e.max:.6g}] | {verdict} |"
         )
     lines += ["", *quality_lines(fit.quality, fit.fit.spec.outputs)]
+    if len(fit.records) > 1:
+        lines += ["", "| record | " + " | ".join(f"RMS `{name}`" for name in fit.rms) + " |"]
+        lines += ["|---" * (len(fit.rms) + 1) + "|"]
+        lines += [
+            f"| {k} `{r.record.measurement.path}` | " + " | ".join(f"{v:.3g}" for v in r.rms.values()) + " |"
+            for k, r in enumerate(fit.records, 1)
+        ]
     if fit.diagnosis:
         lines += [
             "",
@@ -289,8 +309,9 @@ def identify(
         The fit file (see :mod:`ehsa.health.fitfile`), its tables, or a loaded :class:`Fit`.
     overrides : mapping, optional
         Dotted keys of the fit file or of the scenario (:func:`load_fit`).
-    measurement : Measurement, str or pathlib.Path, optional
-        Another record in place of the fit file's (read with its columns).
+    measurement : Measurement, str, pathlib.Path or a list of them, optional
+        Another record in place of the fit file's (read with its columns), or several
+        records of the unit, fitted together (:mod:`ehsa.health.joint`).
 
     Returns
     -------
@@ -300,21 +321,16 @@ def identify(
     """
     began = time.perf_counter()
     fit = source if isinstance(source, Fit) and not overrides else load_fit(source, overrides)
-    if not isinstance(measurement, Measurement):
-        measurement = fit.read(measurement)
+    fit, measurement = records_of(fit, measurement)
     spec = fit.spec
-    measurement.require(list(spec.outputs), "comparing the outputs")
-    inputs = spec.inputs
-    record = on_record(fit.base, measurement, inputs.command, inputs.load, inputs.hold, inputs.delay)
     held = held_out(fit, measurement)
-    objective = Objective(record, fit.keys, dict(spec.outputs), spec.optimizer.max_evaluations, held.kept)
+    objective = objective_on(fit, measurement, spec.optimizer.max_evaluations, held.kept)
     lower, upper, start = fit.lower, fit.upper, np.clip(fit.start, fit.lower, fit.upper)
     share = objective.budget - final_runs(len(start))
-    stages = []
-    for part in leading_records(fit, measurement, record):
-        kept = held.kept[: part.measurement.t.size]  # a part the held-out window fills is left out
-        if np.count_nonzero(kept) >= HORIZON_SAMPLES:
-            stages.append(Objective(part, fit.keys, dict(spec.outputs), objective.budget, kept))
+    leading = [
+        leading_records(fit, part.record.measurement, part.record, part.kept) for part in parts_of(objective)
+    ]
+    stages = horizon_stages(objective, leading)
     optimum = grown(stages, objective, fit, start, share)
     if not optimum.cost < FAILED_COST:
         raise ScenarioError(f"identify: no candidate has a finite χ²: {objective.why_unfit()}")
@@ -325,17 +341,18 @@ def identify(
     problems = _problems(objective, fit, optimum, cost, jumps)
     C = covariance(J, cost, objective.points, upper - lower)
     found = estimates(fit.keys, optimum.x, start, lower, upper, C, J, jumps, not problems)
-    quality = assess(objective, optimum.x, fitted, problems, held)
+    records = record_fits(objective, fitted, started, optimum.x, start)
+    quality = assess(objective, records, optimum.x, problems, held)
     return Identification(
         fit,
-        record,
+        records[0].record,
         found,
         C,
         correlation(C),
         cost,
         cost / objective.points,
         objective.points,
-        {name: q.rms for name, q in quality.outputs.items()},
+        pooled_rms(records),
         objective.evaluations,
         time.perf_counter() - began,
         not problems,
@@ -343,9 +360,10 @@ def identify(
         optimum.message,
         diagnosis(fit, found),
         objective.scenario(optimum.x),
-        fitted,
-        None if isinstance(started, ScenarioError) else started,
-        quality,
+        records[0].result,
+        records[0].start_result,
+        records=records,
+        quality=quality,
     )
 
 
@@ -353,16 +371,20 @@ def identify(
 HORIZON_SAMPLES = 50
 
 
-def leading_records(fit: Fit, measurement: Measurement, record: Record) -> list[Record]:
+def leading_records(
+    fit: Fit, measurement: Measurement, record: Record, kept: np.ndarray | None = None
+) -> list[Record]:
     """The record's leading parts a growing horizon fits first (shortest first): its
     first ``1/2^k`` for ``k = horizons − 1 … 1`` (``[optimizer] horizons``), each of at
-    least :data:`HORIZON_SAMPLES` samples, driven as the whole record is."""
+    least :data:`HORIZON_SAMPLES` samples fitted (among those ``kept``: a held-out
+    window's are not), driven as the whole record is."""
     inputs, t = fit.spec.inputs, measurement.t
     parts = []
     for k in range(fit.spec.optimizer.horizons - 1, 0, -1):
         end = t[0] + (t[-1] - t[0]) / 2**k
         count = int(np.searchsorted(t, end, side="right"))
-        if count < HORIZON_SAMPLES or count >= t.size:
+        fitted = count if kept is None else int(np.count_nonzero(kept[:count]))
+        if fitted < HORIZON_SAMPLES or count >= t.size:
             continue
         head = Measurement(
             measurement.path, t[:count], {name: v[:count] for name, v in measurement.channels.items()},

@@ -35,6 +35,7 @@ sampled at the servo's bandwidth underrates it). A window joins the fitted sampl
 its two sides in ``ρ̂_k`` (the pairs across it are left out).
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -42,10 +43,10 @@ import numpy as np
 from scipy.stats import chi2 as chi_squared
 
 from ..errors import ScenarioError
-from ..measurement import Measurement
+from ..measurement import Measurement, Measurements
 from ..records import Record, on_record
-from ..result import Result
 from .fitfile import Fit
+from .joint import JointObjective, RecordFit, parts_of
 from .objective import Objective
 
 #: χ²/N above this (per output, fitted or held out): the model leaves more than the
@@ -162,24 +163,31 @@ def quality_lines(quality: Quality, sigma: dict[str, float]) -> list[str]:
 @dataclass(frozen=True, eq=False)
 class HeldOut:
     """What a fit holds out of its record (``[validation]``): the samples it fits
-    (``kept``), a second record to judge it on (``record``), and ``label``, its name."""
+    (``kept``; None: all of every record), a second record to judge it on (``record``),
+    and ``label``, its name."""
 
-    kept: np.ndarray
+    kept: np.ndarray | None = None
     record: Record | None = None
     label: str = ""
 
 
 def held_out(fit: Fit, measurement: Measurement) -> HeldOut:
     """The fit file's ``[validation]`` on ``measurement``, checked: a window within the
-    record that holds and leaves :data:`HELD_OUT_SAMPLES` samples at least, or a second
-    record with the inputs and outputs the fit compares."""
+    record (one record: of several, hold one out as ``record``) that holds and leaves
+    :data:`HELD_OUT_SAMPLES` samples at least, or a second record with the inputs and
+    outputs the fit compares."""
     validation = fit.spec.validation
-    t = measurement.t
     if validation is None:
-        return HeldOut(np.ones(t.size, bool))
+        return HeldOut()
     if validation.window is not None:
         t0, t1 = validation.window
         given = f"validation.window = [{t0:g}, {t1:g}]"
+        if isinstance(measurement, Measurements):
+            raise ScenarioError(
+                f"{given}: a window holds out part of one record, and this fit has "
+                f"{len(measurement.parts)}; hold one of them out instead (validation.record)"
+            )
+        t = measurement.t
         if t0 < t[0] or t1 > t[-1]:
             raise ScenarioError(f"{given}: must lie within the record's span [{t[0]:g}, {t[-1]:g}] s")
         inside = (t >= t0) & (t <= t1)
@@ -190,40 +198,55 @@ def held_out(fit: Fit, measurement: Measurement) -> HeldOut:
                 f"{HELD_OUT_SAMPLES} at least"
             )
         return HeldOut(~inside, None, f"held-out window {t0:g}–{t1:g} s")
-    path = fit.folder / validation.record
     try:
-        other = fit.read(path)
+        other = fit.read(fit.folder / validation.record)
         inputs = fit.spec.inputs
         other.require(list(fit.spec.outputs), "comparing the outputs")
         record = on_record(fit.base, other, inputs.command, inputs.load, inputs.hold, inputs.delay)
     except ScenarioError as error:
         raise ScenarioError(f"validation.record = {validation.record!r}: {error}") from None
-    return HeldOut(np.ones(t.size, bool), record, f"held-out record {validation.record}")
+    return HeldOut(None, record, f"held-out record {validation.record}")
 
 
 # ------------------------------------------------------------------ the verdict
 def assess(
-    objective: Objective, x: np.ndarray, result: Result, problems: list[str], held: HeldOut
+    objective: Objective, records: Sequence[RecordFit], x: np.ndarray, problems: list[str], held: HeldOut
 ) -> Quality:
-    """The quality of the fit ``objective`` found at ``x`` (its run ``result``; why it is
-    not converged, ``problems``), judged on what ``held`` holds out too."""
-    sigma, offsets = objective.sigma, objective.offsets(x)
-    residuals = _residuals(objective.record, result, offsets, sigma)
+    """The quality of the fit ``objective`` found at ``x`` (each record's fit
+    ``records``; why it is not converged, ``problems``), judged on what ``held`` holds
+    out too. Several records' residuals are joined with a gap (no pair across two
+    records counts in the whiteness test); a held-out record is compared with the first
+    record's sensor offsets."""
+    sigma, parts = objective.sigma, parts_of(objective)
+    residuals = {
+        name: _joined([fit.output(name) - fit.record.measurement[name] for fit in records], 0.0)
+        for name in sigma
+    }
+    kept = _joined([part.kept for part in parts], False)
     if held.record is None:
         outside = {name: e[~held.kept] for name, e in residuals.items()} if held.label else None
-        return judged(sigma, residuals, held.kept, outside, held.label, problems)
-    (run,) = Objective(held.record, objective.keys, sigma).results(np.asarray(x, float)[None])
+        return judged(sigma, residuals, kept, outside, held.label, problems)
+    first = parts[0]
+    x = np.asarray(x, float)
+    (run,) = Objective(held.record, first.keys, sigma).results(
+        (x[objective.columns[0]] if isinstance(objective, JointObjective) else x)[None]
+    )
     if not isinstance(run, ScenarioError):
-        outside = _residuals(held.record, run, offsets, sigma)
-        return judged(sigma, residuals, held.kept, outside, held.label, problems)
-    quality = judged(sigma, residuals, held.kept, None, held.label, problems)
+        model = held.record.sampled(run, list(sigma))
+        offsets, measured = records[0].offsets, held.record.measurement
+        outside = {name: model[name] + offsets[name] - measured[name] for name in sigma}
+        return judged(sigma, residuals, kept, outside, held.label, problems)
+    quality = judged(sigma, residuals, kept, None, held.label, problems)
     why = f"{held.label}: the fitted model cannot be run on it ({run})"
     return replace(quality, adequate=False, reasons=[*quality.reasons, why])
 
 
-def _residuals(record: Record, result: Result, offsets: dict, sigma: dict) -> dict[str, np.ndarray]:
-    model = record.sampled(result, list(sigma))
-    return {name: model[name] + offsets[name] - record.measurement[name] for name in sigma}
+def _joined(pieces: Sequence[np.ndarray], gap) -> np.ndarray:
+    """The ``pieces`` end to end, one ``gap`` between each two."""
+    joined = [pieces[0]]
+    for piece in pieces[1:]:
+        joined += [np.array([gap]), piece]
+    return np.concatenate(joined)
 
 
 def judged(
