@@ -251,3 +251,30 @@ def test_the_cli_prints_the_verdict_and_writes_it(tmp_path):
     assert written["adequate"] is False and written["held_out"] == "held-out window 0.1–0.12 s"
     assert written["outputs"]["p12"]["held_out_chi2_per_point"] > 100
     assert "| held-out window 0.1–0.12 s: χ²/N | RMS |" in (out / "report.md").read_text()
+
+
+def test_a_joint_fit_is_judged_over_both_records_and_on_a_held_out_third(tmp_path):
+    """Two records of the unit fitted together, a third held out: each output's χ²/N is
+    over both records' samples and the whiteness test joins them with a gap (no pair
+    across them: the first record's end and the second's start are not neighbours)."""
+    first, second, third = (write_record(tmp_path / f"{k}.csv", TRUTH, seed=k) for k in (5, 6, 7))
+    spec = synthetic.fit_file(PARAMETERS, "local", validation={"record": str(third)})
+    found = ehsa.identify(spec, measurement=[first, second])
+    quality = found.quality
+    assert len(found.records) == 2 and quality.adequate, quality.reasons
+    for name, q in quality.outputs.items():
+        pooled = np.mean([((r.output(name) - r.record.measurement[name]) / synthetic.SIGMA[name]) ** 2
+                          for r in found.records])  # fmt: skip
+        assert q.chi2_per_point == pytest.approx(pooled) and 0.85 < q.held_out_chi2_per_point < 1.15
+
+
+def test_a_window_of_a_joint_fit_is_refused_in_one_line(tmp_path):
+    records = [write_record(tmp_path / f"{k}.csv", TRUTH, seed=k) for k in (5, 6)]
+    with pytest.raises(ehsa.ScenarioError) as error:
+        ehsa.identify(
+            synthetic.fit_file(PARAMETERS, "local", validation={"window": [0.1, 0.12]}), measurement=records
+        )
+    assert str(error.value) == (
+        "validation.window = [0.1, 0.12]: a window holds out part of one record, and this fit has 2; "
+        "hold one of them out instead (validation.record)"
+    )
