@@ -228,12 +228,13 @@ def test_the_generated_pages_are_markdown_without_raw_restructuredtext():
 def test_the_fit_file_reference_lists_every_key_of_the_fit_file_models():
     """Every field of the fit file and of its tables is a row, under its dotted path,
     with its type, default and allowed values; a new key appears by itself."""
-    from ehsa.health.fitfile import FitFile, Inputs, Optimizer, ParameterBounds, Threshold
+    from ehsa.health.fitfile import FitFile, Inputs, Optimizer, ParameterBounds, Threshold, Validation
 
     page = docs_extension().fit_file_page()
     rows = {line.split(" | ")[0].strip("| `"): line for line in page.splitlines() if line.startswith("| `")}
     tables = {"": FitFile, "inputs.": Inputs, "parameters.NAME.": ParameterBounds, "optimizer.": Optimizer}
     tables["thresholds.NAME."] = Threshold
+    tables["validation."] = Validation
     expected = {
         prefix + name: f for prefix, model in tables.items() for name, f in model.model_fields.items()
     }

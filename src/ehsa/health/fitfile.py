@@ -147,8 +147,8 @@ class Validation(Table):
         default=None,
         min_length=2,
         max_length=2,
-        description="held out: the record's samples with t0 ≤ t ≤ t1 [s, the record's times] are not "
-        "fitted; the fitted model is judged on them",
+        description="held out, [t0, t1]: the record's samples with t0 ≤ t ≤ t1 [s, the record's times] "
+        "are not fitted; the fitted model is judged on them",
     )
     record: str | None = Field(
         default=None,
