@@ -126,6 +126,25 @@ class Optimizer(Table):
     max_evaluations: int = Field(default=20000, ge=1, description="the most runs the fit makes")
 
 
+class IntervalOptions(Table):
+    """How the 95 % intervals are made: the profile likelihood (each parameter held at
+    trial values, the others re-fitted) or the linearised covariance (a fast estimate);
+    how the noise scale is corrected for correlated residuals; the most runs the profile
+    makes."""
+
+    method: Literal["profile", "linear"] = Field(
+        default="profile",
+        description="profile: the profile likelihood's interval (asymmetric where the cost is); "
+        "linear: value ± 1.96·std from the Jacobian (a fast estimate)",
+    )
+    correlation: Literal["bartlett", "block-bootstrap", "none"] = Field(
+        default="bartlett",
+        description="the residuals' long-run variance factor that widens the noise: the Bartlett kernel "
+        "with Andrews' bandwidth, a moving-block bootstrap, or none (white residuals)",
+    )
+    max_evaluations: int = Field(default=2000, ge=0, description="the most runs the profile makes")
+
+
 class FitFile(Table):
     """The fit file's contract (see the module)."""
 
@@ -151,6 +170,9 @@ class FitFile(Table):
         "sensor offset, a nuisance) with bounds",
     )
     optimizer: Optimizer = Field(default_factory=Optimizer, description="how the fit searches")
+    intervals: IntervalOptions = Field(
+        default_factory=IntervalOptions, description="how the 95 % intervals are made"
+    )
     thresholds: dict[str, float | Threshold] = Field(
         default_factory=dict,
         description="a fault where a parameter passes its limit (KEY = LIMIT, or {below = LIMIT})",
@@ -425,7 +447,8 @@ def _with_overrides(data: dict, overrides: Mapping[str, Any]) -> dict:
         if head in scenario_tables:
             data.setdefault("overrides", {})[key] = value
         elif rest and head in (
-            "inputs", "outputs", "parameters", "optimizer", "thresholds", "columns", "faults", "diagnosis"
+            "inputs", "outputs", "parameters", "optimizer", "intervals", "thresholds", "columns", "faults",
+            "diagnosis",
         ):  # fmt: skip
             table = data.setdefault(head, {})
             if not isinstance(table, dict):

@@ -55,6 +55,7 @@ from ..records import Record, on_record
 from ..result import Result
 from ..scenario import Scenario
 from .fitfile import Fit, final_runs, load_fit
+from .intervals import Intervals, fit_intervals, noise_scale
 from .objective import FAILED_COST, Objective
 from .optimizers import JUMP_LIMIT, PROBE_STEPS, _Optimum, grown, jacobian, probe
 from .thresholds import diagnosis
@@ -92,6 +93,7 @@ class Identification:
     scenario: Scenario
     result: Result
     start_result: Result | None
+    intervals: Intervals | None = None
 
     def output(self, name: str, start: bool = False) -> np.ndarray:
         """The output ``name`` as the record's sensor reads it at the measured times: the
@@ -119,6 +121,7 @@ class Identification:
             "message": self.message,
             "stopped": self.stopped,
             "diagnosis": self.diagnosis,
+            **({"intervals": self.intervals.to_dict()} if self.intervals else {}),
             "measurement": {"path": self.record.measurement.path, "sha256": self.record.measurement.digest},
             "ehsa_version": __version__,
             "fit": self.fit.resolved(),
@@ -240,15 +243,18 @@ def _report(fit: Identification) -> str:
     ]
     lines += [
         "",
-        "| parameter | value | std | 95 % interval | start | bounds | identifiable |",
-        "|---|---|---|---|---|---|---|",
+        "| parameter | value | std | 95 % interval | 95 % interval, linearised (fast estimate) | start "
+        "| bounds | identifiable |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for key, e in fit.parameters.items():
         verdict = "yes" if e.identifiable else f"no: {e.reason}"
         lines.append(
-            f"| `{key}` | {e.value:.6g} | {e.std:.3g} | [{e.ci95[0]:.6g}, {e.ci95[1]:.6g}] | "
-            f"{e.start:.6g} | [{e.min:.6g}, {e.max:.6g}] | {verdict} |"
+            f"| `{key}` | {e.value:.6g} | {e.std:.3g} | [{e.ci95[0]:.6g}, {e.ci95[1]:.6g}] ({e.interval}) | "
+            f"[{e.ci95_linear[0]:.6g}, {e.ci95_linear[1]:.6g}] | {e.start:.6g} | [{e.min:.6g}, {e.max:.6g}] "
+            f"| {verdict} |"
         )
+    lines += ["", fit.intervals.describe()] if fit.intervals else []
     lines += ["", "| output | σ | RMS error |", "|---|---|---|"]
     lines += [f"| `{name}` | {fit.fit.spec.outputs[name]:.3g} | {rms:.3g} |" for name, rms in fit.rms.items()]
     if fit.diagnosis:
@@ -315,8 +321,10 @@ def identify(
     cost = float(np.sum(r0**2))
     J, jumps = jacobian(objective, optimum.x, r0, lower, upper)
     problems = _problems(objective, fit, optimum, cost, jumps)
-    C = covariance(J, cost, objective.points, upper - lower)
+    noise = noise_scale(r0, dict(spec.outputs), len(fit.keys), spec.intervals.correlation)
+    C = covariance(J, cost, objective.points, upper - lower, noise.inflation)
     found = estimates(fit.keys, optimum.x, start, lower, upper, C, J, jumps, not problems)
+    found, made = fit_intervals(fit, record, found, optimum.x, r0, J, noise, not problems)
     offsets = objective.offsets(optimum.x)
     model = record.sampled(fitted, list(spec.outputs))
     residual = {name: model[name] + offsets[name] - measurement[name] for name in spec.outputs}
@@ -330,7 +338,7 @@ def identify(
         cost / objective.points,
         objective.points,
         {name: float(np.sqrt(np.mean(e**2))) for name, e in residual.items()},
-        objective.evaluations,
+        objective.evaluations + made.evaluations,
         time.perf_counter() - began,
         not problems,
         "; ".join(problems),
@@ -339,6 +347,7 @@ def identify(
         objective.scenario(optimum.x),
         fitted,
         None if isinstance(started, ScenarioError) else started,
+        made,
     )
 
 

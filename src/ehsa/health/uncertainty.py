@@ -18,13 +18,20 @@ RELATIVE_STD_LIMIT = 0.25
 CORRELATION_LIMIT = 0.99
 
 
+#: The label of the linearised interval ``value ± 1.96·std``.
+LINEAR_LABEL = "linearised, fast estimate"
+
+
 #: Two-sided 95 % quantile of the normal distribution.
 Z95 = 1.959963984540054
 
 
 # ---------------------------------------------------------------- uncertainty
-def covariance(J: np.ndarray, chi2: float, points: int, span: np.ndarray) -> np.ndarray:
-    """``(JᵀJ)⁻¹·max(χ²/(N − p), 1)``, inverted in the bounds' scale with the smallest
+def covariance(
+    J: np.ndarray, chi2: float, points: int, span: np.ndarray, inflation: float = 1.0
+) -> np.ndarray:
+    """``(JᵀJ)⁻¹·max(χ²/(N − p), 1)·f``, ``f`` the residuals' correlation ``inflation``
+    (:func:`ehsa.health.intervals.noise_scale`), inverted in the bounds' scale with the smallest
     eigenvalues held at 10⁻¹⁴ of the largest (a combination the data do not see gets a
     huge, finite variance and its parameters a correlation of ±1). A parameter the
     outputs do not depend on at all (a zero column of ``J``) has an infinite variance
@@ -36,7 +43,7 @@ def covariance(J: np.ndarray, chi2: float, points: int, span: np.ndarray) -> np.
         scaled = J[:, seen] * span[seen]
         values, vectors = np.linalg.eigh(scaled.T @ scaled)
         inverse = (vectors / np.maximum(values, values.max() * 1e-14)) @ vectors.T
-        variance = max(chi2 / max(points - p, 1), 1.0)
+        variance = max(chi2 / max(points - p, 1), 1.0) * inflation
         with np.errstate(over="ignore"):  # bounds of a huge span: an infinite variance
             C[np.ix_(seen, seen)] = inverse * np.outer(span[seen], span[seen]) * variance
     return C
@@ -54,8 +61,10 @@ def correlation(C: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Estimate:
-    """A fitted parameter: value, std, 95 % interval, where it started, its bounds,
-    and whether the record determines it (``reason`` says why not)."""
+    """A fitted parameter: value, std (linearised), 95 % interval (``ci95``: the
+    profile likelihood's, or the linearised one, as ``interval`` says), where it
+    started, its bounds, whether the record determines it (``reason`` says why not), and
+    the linearised interval ``value ± 1.96·std`` (``ci95_linear``, a fast estimate)."""
 
     value: float
     std: float
@@ -65,13 +74,18 @@ class Estimate:
     max: float
     identifiable: bool
     reason: str = ""
+    ci95_linear: tuple[float, float] = (math.nan, math.nan)
+    interval: str = LINEAR_LABEL
 
     def to_dict(self) -> dict[str, Any]:
-        """The estimate by name; no interval (None) where the std is infinite."""
+        """The estimate by name; no interval (None) where an end is not finite."""
         return {
             "value": self.value,
             "std": self.std,
             "ci95": list(self.ci95) if all(map(math.isfinite, self.ci95)) else None,
+            "interval": self.interval,
+            "ci95_linear": list(self.ci95_linear) if all(map(math.isfinite, self.ci95_linear)) else None,
+            "ci95_linear_label": LINEAR_LABEL,
             "start": self.start,
             "min": self.min,
             "max": self.max,
@@ -124,5 +138,6 @@ def estimates(
             float(upper[k]),
             not reasons,
             "; ".join(reasons),
+            (float(low), float(high)),
         )
     return found
