@@ -289,6 +289,11 @@ def _refitted(
         if not moving:
             break
         X = np.array([_step(p, lower, upper, p.damping) for p in moving])
+        for p, x in zip(moving, X):
+            p.stepping = bool(np.any(np.abs(x - p.x) > 1e-12 * span))  # else: re-fitted already
+        moving, X = [p for p in moving if p.stepping], X[[p.stepping for p in moving]]
+        if not moving:
+            break
         R = runs(X)
         if R is None:
             break
