@@ -416,11 +416,15 @@ def profiled(
     found: dict[str, Estimate], found_profiles: list[Profile], cost: float, scale: float
 ) -> dict[str, Estimate]:
     """The estimates with their profile intervals as ``ci95`` (the linearised kept as
-    ``ci95_linear``), each labelled; not identifiable where the profile is flat to both
+    ``ci95_linear``), each labelled (one the outputs do not depend on keeps no interval);
+    not identifiable where the profile is flat to both
     bounds; a note where a side was not found within the budget, or where the profile
     met a χ² lower than the fit's by more than the noise scale."""
     out = {}
     for (key, e), p in zip(found.items(), found_profiles):
+        if not math.isfinite(e.std):  # the outputs do not depend on it: no interval at all
+            out[key] = e
+            continue
         label = PROFILE_LABEL
         opened = [bound for bound, is_open in zip(("min", "max"), p.open) if is_open]
         if opened:
