@@ -363,8 +363,8 @@ def profiles(
             side = _Side(k, sign, float(reach), [], anchor)
             if not np.any(J[:, k]):
                 side.end, side.open = side.reach, True
-            elif reach <= 0:
-                side.end = 0.0
+            elif reach <= 0:  # on its bound: the bound is that side's end
+                side.end, side.open = 0.0, True
             sides.append(side)
     lowest = np.full(x.size, cost)
     first = [target * span[s.k] * math.sqrt(max(inverse[s.k, s.k], 0.0)) for s in sides]
