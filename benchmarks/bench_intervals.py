@@ -12,9 +12,10 @@ Printed, with the targets of the issue:
   with white noise and with AR(1) noise (φ = 0.9, the stated σ), monitored by ehsa's
   trapezoidal method at dt = 2 µs, the dynamic friction force and the torque-motor loss
   fitted: the truth inside ci95 of every identifiable parameter, with the correlation
-  correction and without it;
+  correction (prewhitened, the kernel alone) and without it;
 - the long-run variance factor of AR(1) series against (1 + φ)/(1 − φ), by the Bartlett
-  kernel with Andrews' bandwidth and by the moving-block bootstrap.
+  kernel with Andrews' bandwidth after AR(1) prewhitening (the default), the kernel
+  alone, and the moving-block bootstrap.
 
 Run: ``python benchmarks/bench_intervals.py [--seeds 60] [--independent 6]``
 """
@@ -29,7 +30,7 @@ from scipy.signal import lfilter
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/
 
 import ehsa
-from ehsa.health.intervals import bartlett_factor, block_bootstrap_factor
+from ehsa.health.intervals import bartlett_factor, block_bootstrap_factor, prewhitened_factor
 from ehsa.measurement import Measurement
 from tests import independent_servo as independent
 from tests import synthetic
@@ -88,7 +89,7 @@ def independent_records(count: int) -> None:
         "degradation.torque_motor_loss": {"min": 0.0, "max": 0.5, "start": 0.05},
     }
     for phi in (0.0, 0.9):
-        for correlation in ("bartlett", "none"):
+        for correlation in ("prewhitened", "bartlett", "none"):
             inside = total = 0
             scales = []
             for s in range(count):
@@ -114,21 +115,21 @@ def independent_records(count: int) -> None:
             met = "met" if inside == total else "MISSED"
             print(f"independent records, AR(1) φ = {phi}, correlation = {correlation!r}: the truth in ci95 "
                   f"in {inside} of {total} identifiable estimates, s² {np.mean(scales):.3g} "
-                  f"(target: all) {met if correlation == 'bartlett' else ''}")  # fmt: skip
+                  f"(target: all) {met if correlation == 'prewhitened' else ''}")  # fmt: skip
 
 
 def factors() -> None:
     print("long-run variance factor of AR(1) series (n = 5000, 20 series each): mean ± std")
-    for phi in (0.0, 0.5, 0.9):
-        bartlett, bootstrap = [], []
+    for phi in (0.0, 0.5, 0.9, 0.97):
+        found = {"prewhitened": [], "Bartlett–Andrews": [], "moving-block bootstrap": []}
         for s in range(20):
             e = ar1(5000, phi, 1.0, np.random.default_rng(s))
             factor, bandwidth = bartlett_factor(e)
-            bartlett.append(factor)
-            bootstrap.append(block_bootstrap_factor(e, round(bandwidth), seed=s))
-        print(f"  φ = {phi}: (1 + φ)/(1 − φ) = {(1 + phi) / (1 - phi):.3g}; Bartlett–Andrews "
-              f"{np.mean(bartlett):.3g} ± {np.std(bartlett):.2g}; moving-block bootstrap "
-              f"{np.mean(bootstrap):.3g} ± {np.std(bootstrap):.2g}")  # fmt: skip
+            found["prewhitened"].append(prewhitened_factor(e)[0])
+            found["Bartlett–Andrews"].append(factor)
+            found["moving-block bootstrap"].append(block_bootstrap_factor(e, round(bandwidth), seed=s))
+        said = "; ".join(f"{name} {np.mean(v):.3g} ± {np.std(v):.2g}" for name, v in found.items())
+        print(f"  φ = {phi}: (1 + φ)/(1 − φ) = {(1 + phi) / (1 - phi):.3g}; {said}")
 
 
 def main() -> None:

@@ -137,10 +137,11 @@ class IntervalOptions(Table):
         description="profile: the profile likelihood's interval (asymmetric where the cost is); "
         "linear: value ± 1.96·std from the Jacobian (a fast estimate)",
     )
-    correlation: Literal["bartlett", "block-bootstrap", "none"] = Field(
-        default="bartlett",
+    correlation: Literal["prewhitened", "bartlett", "block-bootstrap", "none"] = Field(
+        default="prewhitened",
         description="the residuals' long-run variance factor that widens the noise: the Bartlett kernel "
-        "with Andrews' bandwidth, a moving-block bootstrap, or none (white residuals)",
+        "with Andrews' bandwidth after AR(1) prewhitening, the kernel alone, a moving-block bootstrap, "
+        "or none (white residuals)",
     )
     max_evaluations: int = Field(default=2000, ge=0, description="the most runs the profile makes")
 

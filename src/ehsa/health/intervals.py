@@ -12,8 +12,9 @@ long-run variance factor of the residuals, ``f = 1 + 2 Σ_k w_k ρ_k`` (ρ_k the
 autocorrelation at lag k; ``N/f`` the effective sample size). ``f`` is estimated with
 the Bartlett kernel and Andrews' automatic bandwidth for an AR(1) approximation
 (Andrews, Econometrica 59 (1991) 817, doi:10.2307/2938229; Newey & West, Econometrica
-55 (1987) 703), or by a moving-block bootstrap of the residuals' sum (Künsch, Ann.
-Statist. 17 (1989) 1217), per output, weighted by each output's χ².
+55 (1987) 703), after AR(1) prewhitening (the default) or not, or by a moving-block
+bootstrap of the residuals' sum (Künsch, Ann. Statist. 17 (1989) 1217), per output,
+weighted by each output's χ².
 
 The profile of parameter k, ``P(θ) = min over the others of χ²(θ_k = θ)``, is found at
 many trial values at once: each trial point starts from the linear prediction of the
@@ -90,6 +91,25 @@ def bartlett_factor(r: np.ndarray) -> tuple[float, float]:
     return float(1 + 2 * np.sum((1 - k / bandwidth) * autocorrelation(r, lags))), bandwidth
 
 
+#: The prewhitening's AR(1) coefficient is held within ±this (Andrews & Monahan's bound).
+PREWHITENING_LIMIT = 0.97
+
+
+def prewhitened_factor(r: np.ndarray) -> tuple[float, float]:
+    """The long-run variance factor of ``r`` with AR(1) prewhitening (Andrews & Monahan,
+    Econometrica 60 (1992) 953, doi:10.2307/2951574): the Bartlett factor ``f_u`` of
+    ``u_t = e_t − ρ·e_{t−1}`` (ρ the centred ``r``'s lag-1 autocorrelation, held within
+    ±:data:`PREWHITENING_LIMIT`), recoloured, ``f = f_u·⟨u²⟩/((1 − ρ)²·⟨e²⟩)`` (exact
+    for an AR(1), where the kernel alone is biased low); and the bandwidth of ``u``."""
+    e = r - r.mean()
+    if e.size < 3 or not np.any(e):
+        return 1.0, 0.0
+    rho = float(np.clip(autocorrelation(e, 1)[0], -PREWHITENING_LIMIT, PREWHITENING_LIMIT))
+    u = e[1:] - rho * e[:-1]
+    factor, bandwidth = bartlett_factor(u)
+    return factor * float(np.mean(u**2)) / ((1 - rho) ** 2 * float(np.mean(e**2))), bandwidth
+
+
 def block_bootstrap_factor(r: np.ndarray, block: int, draws: int = BOOTSTRAP_DRAWS, seed: int = 0) -> float:
     """The long-run variance factor of ``r`` by a moving-block bootstrap: the variance
     of the sum of ``n // block`` blocks of ``block`` samples drawn with replacement from
@@ -143,18 +163,20 @@ class NoiseScale:
 
 
 def noise_scale(
-    r: np.ndarray, sigma: dict[str, float], parameters: int, method: str = "bartlett"
+    r: np.ndarray, sigma: dict[str, float], parameters: int, method: str = "prewhitened"
 ) -> NoiseScale:
     """The :class:`NoiseScale` of the σ-weighted residuals ``r`` (the outputs of
     ``sigma`` one after the other, as many samples each) of a fit of ``parameters``:
-    the long-run variance factor per output by ``method`` (``"bartlett"``,
-    ``"block-bootstrap"`` with blocks of the Bartlett bandwidth, or ``"none"``),
-    weighted by each output's χ²."""
+    the long-run variance factor per output by ``method`` (``"prewhitened"``,
+    ``"bartlett"``, ``"block-bootstrap"`` with blocks of the Bartlett bandwidth, or
+    ``"none"``), weighted by each output's χ²."""
     parts = np.split(np.asarray(r, float), len(sigma))
     chi2 = np.array([float(part @ part) for part in parts])
     factors, bandwidths = [], []
     for part in parts:
-        factor, bandwidth = bartlett_factor(part) if method != "none" else (1.0, 0.0)
+        factor, bandwidth = prewhitened_factor(part) if method == "prewhitened" else (1.0, 0.0)
+        if method in ("bartlett", "block-bootstrap"):
+            factor, bandwidth = bartlett_factor(part)
         if method == "block-bootstrap":
             factor = block_bootstrap_factor(part, round(bandwidth))
         factors.append(factor)
