@@ -12,7 +12,7 @@ Printed, with the targets of the issue:
   with white noise and with AR(1) noise (φ = 0.9, the stated σ), monitored by ehsa's
   trapezoidal method at dt = 2 µs, the dynamic friction force and the torque-motor loss
   fitted: the truth inside ci95 of every identifiable parameter, with the correlation
-  correction (prewhitened, the kernel alone) and without it;
+  correction (prewhitened, the kernel alone, the block bootstrap) and without it;
 - the long-run variance factor of AR(1) series against (1 + φ)/(1 − φ), by the Bartlett
   kernel with Andrews' bandwidth after AR(1) prewhitening (the default), the kernel
   alone, and the moving-block bootstrap.
@@ -89,7 +89,7 @@ def independent_records(count: int) -> None:
         "degradation.torque_motor_loss": {"min": 0.0, "max": 0.5, "start": 0.05},
     }
     for phi in (0.0, 0.9):
-        for correlation in ("prewhitened", "bartlett", "none"):
+        for correlation in ("prewhitened", "bartlett", "block-bootstrap", "none"):
             inside = total = 0
             scales = []
             for s in range(count):
@@ -127,7 +127,7 @@ def factors() -> None:
             factor, bandwidth = bartlett_factor(e)
             found["prewhitened"].append(prewhitened_factor(e)[0])
             found["Bartlett–Andrews"].append(factor)
-            found["moving-block bootstrap"].append(block_bootstrap_factor(e, round(bandwidth), seed=s))
+            found["moving-block bootstrap"].append(block_bootstrap_factor(e, round(bandwidth)))
         said = "; ".join(f"{name} {np.mean(v):.3g} ± {np.std(v):.2g}" for name, v in found.items())
         print(f"  φ = {phi}: (1 + φ)/(1 − φ) = {(1 + phi) / (1 - phi):.3g}; {said}")
 

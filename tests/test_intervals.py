@@ -20,6 +20,7 @@ from ehsa.health.intervals import (
     bartlett_factor,
     block_bootstrap_factor,
     noise_scale,
+    prewhitened_factor,
     profiles,
 )
 from ehsa.measurement import Measurement
@@ -121,16 +122,18 @@ def test_a_spent_budget_stops_the_profile():
 # ---------------------------------------------------------------- the noise scale
 @pytest.mark.parametrize("phi", [0.0, 0.5, 0.8])
 def test_the_long_run_factor_of_ar1_noise_is_analytic(phi):
-    """(1 + φ)/(1 − φ), averaged over 8 series of 20 000 samples, by the Bartlett kernel
-    and by the moving-block bootstrap (both biased low by ~(2φ/(1 − φ)²)/S, S the
-    bandwidth: 5 % at φ = 0.8)."""
+    """(1 + φ)/(1 − φ), averaged over 8 series of 20 000 samples: prewhitened, to 3 %; by
+    the Bartlett kernel alone and by the moving-block bootstrap, biased low by about
+    (2φ/(1 − φ)²)/S, S the bandwidth (5 % at φ = 0.8)."""
     exact = (1 + phi) / (1 - phi)
-    bartlett, bootstrap = [], []
+    prewhitened, bartlett, bootstrap = [], [], []
     for seed in range(8):
         e = ar1(20000, phi, 1.0, np.random.default_rng(seed))
         factor, bandwidth = bartlett_factor(e)
+        prewhitened.append(prewhitened_factor(e)[0])
         bartlett.append(factor)
-        bootstrap.append(block_bootstrap_factor(e, round(bandwidth), seed=seed))
+        bootstrap.append(block_bootstrap_factor(e, round(bandwidth)))
+    assert np.mean(prewhitened) == pytest.approx(exact, rel=0.03)
     assert np.mean(bartlett) == pytest.approx(exact, rel=0.08)
     assert np.mean(bootstrap) == pytest.approx(exact, rel=0.1)
 
@@ -143,7 +146,7 @@ def test_the_noise_scale_adds_the_discrepancy_and_the_correlation():
     white, correlated = 2 * rng.standard_normal(5000), ar1(5000, 0.5, 1.0, rng)
     noise = noise_scale(np.r_[white, correlated], {"xj": 1e-6, "p12": 1e4}, 2)
     chi2 = np.array([white @ white, correlated @ correlated])
-    factors = [bartlett_factor(white)[0], bartlett_factor(correlated)[0]]
+    factors = [prewhitened_factor(white)[0], prewhitened_factor(correlated)[0]]
     assert noise.discrepancy == pytest.approx(chi2.sum() / (10000 - 2))
     assert noise.inflation == pytest.approx(max(1.0, np.dot(chi2, factors) / chi2.sum()))
     assert noise.scale == pytest.approx(noise.discrepancy * noise.inflation)
@@ -241,8 +244,8 @@ def test_bad_interval_keys_are_one_line(override, message):
 def test_correlated_noise_on_an_independent_record_is_covered():
     """A record of the independent simulator (0.1 s, orifice valve, compressible oil,
     exact stick-slip) with AR(1) sensor noise of the stated σ (φ = 0.9: the stated σ hold,
-    but N/f samples count): the noise scale finds the factor (the Bartlett estimate is
-    biased low, as above), and the truth lies inside ci95 for each identifiable parameter."""
+    but only N/f samples count): the noise scale finds f ≈ 19, and the truth lies inside
+    ci95 for each identifiable parameter."""
     from tests import independent_servo as independent
 
     command = independent.PiecewiseLinear(
@@ -269,7 +272,7 @@ def test_correlated_noise_on_an_independent_record_is_covered():
     }  # fmt: skip
     found = ehsa.identify(fit, measurement=record)
     assert found.converged and found.chi2_per_point == pytest.approx(1.0, abs=0.15)
-    assert 12 < found.intervals.noise.inflation < 19 * 1.1
+    assert 19 / 1.4 < found.intervals.noise.inflation < 19 * 1.4
     identifiable = [key for key in truth if found.parameters[key].identifiable]
     assert identifiable
     for key in identifiable:

@@ -56,10 +56,6 @@ PROFILE_ROUNDS = 8
 PROFILE_TOLERANCE = 0.01
 
 
-#: Draws of the moving-block bootstrap.
-BOOTSTRAP_DRAWS = 2000
-
-
 # ------------------------------------------------------------- the noise scale
 def autocorrelation(r: np.ndarray, lags: int) -> np.ndarray:
     """The sample autocorrelation ``ρ_k = Σ e_t e_{t+k} / Σ e_t²`` of the centred
@@ -110,18 +106,19 @@ def prewhitened_factor(r: np.ndarray) -> tuple[float, float]:
     return factor * float(np.mean(u**2)) / ((1 - rho) ** 2 * float(np.mean(e**2))), bandwidth
 
 
-def block_bootstrap_factor(r: np.ndarray, block: int, draws: int = BOOTSTRAP_DRAWS, seed: int = 0) -> float:
-    """The long-run variance factor of ``r`` by a moving-block bootstrap: the variance
-    of the sum of ``n // block`` blocks of ``block`` samples drawn with replacement from
-    the centred ``r``, over the variance the same samples would have if independent."""
+def block_bootstrap_factor(r: np.ndarray, block: int) -> float:
+    """The long-run variance factor of ``r`` by a moving-block bootstrap (Künsch 1989):
+    the variance of the sum of ``n // block`` blocks of ``block`` samples drawn with
+    replacement from the centred ``r``'s moving blocks, over the variance the same samples
+    would have if independent, ``Var(block sums)/(block·⟨e²⟩)``, computed exactly (the
+    limit of infinitely many draws: the sum of independent draws has ``n // block`` times
+    one draw's variance)."""
     e = r - r.mean()
     block = max(1, min(block, e.size))
-    count = e.size // block
     sums = np.cumsum(np.r_[0.0, e])
     blocks = sums[block:] - sums[:-block]  # the sum of each moving block
-    totals = np.random.default_rng(seed).choice(blocks, (draws, count)).sum(axis=1)
-    white = count * block * float(e @ e) / e.size
-    return float(np.var(totals) / white) if white > 0 else 1.0
+    white = block * float(np.mean(e**2))
+    return float(np.var(blocks) / white) if white > 0 else 1.0
 
 
 @dataclass(frozen=True)
