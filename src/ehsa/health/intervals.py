@@ -224,7 +224,6 @@ class _Side:
     anchor: _Point
     end: float | None = None
     open: bool = False
-    note: str = ""
 
 
 @dataclass(frozen=True)
