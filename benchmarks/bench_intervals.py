@@ -139,8 +139,10 @@ def main() -> None:
     options = parser.parse_args()
     print(f"ehsa {ehsa.__version__}: honest intervals")
     factors()
-    ehsa_made(options.seeds)
-    independent_records(options.independent)
+    if options.seeds:
+        ehsa_made(options.seeds)
+    if options.independent:
+        independent_records(options.independent)
 
 
 if __name__ == "__main__":
