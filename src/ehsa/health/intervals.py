@@ -34,6 +34,8 @@ from typing import Any
 
 import numpy as np
 
+from ..records import Record
+from .fitfile import Fit
 from .uncertainty import LINEAR_LABEL, Estimate
 
 #: The χ²₁ distribution's 95 % quantile: the profile's rise at the interval's ends, in s².
@@ -510,11 +512,10 @@ class Intervals:
 
 
 def fit_intervals(
-    fit, record, found: dict[str, Estimate], x: np.ndarray, r0: np.ndarray, J: np.ndarray,
+    fit: Fit, record: Record, found: dict[str, Estimate], x: np.ndarray, r0: np.ndarray, J: np.ndarray,
     noise: NoiseScale, converged: bool,
 ) -> tuple[dict[str, Estimate], Intervals]:  # fmt: skip
-    """The estimates of a fit (:class:`~ehsa.health.fitfile.Fit`) of ``record`` at its
-    optimum ``x`` with their profile intervals (``[intervals] method = "profile"``, a
+    """The estimates of a fit of ``record`` at its optimum ``x`` with their profile intervals (``[intervals] method = "profile"``, a
     converged fit), or as they are (linearised), and how they were made."""
     from .objective import Objective
 
