@@ -515,8 +515,9 @@ def fit_intervals(
     fit: Fit, record: Record, found: dict[str, Estimate], x: np.ndarray, r0: np.ndarray, J: np.ndarray,
     noise: NoiseScale, converged: bool,
 ) -> tuple[dict[str, Estimate], Intervals]:  # fmt: skip
-    """The estimates of a fit of ``record`` at its optimum ``x`` with their profile intervals (``[intervals] method = "profile"``, a
-    converged fit), or as they are (linearised), and how they were made."""
+    """The estimates of a fit of ``record`` at its optimum ``x`` with their profile
+    intervals (``[intervals] method = "profile"``, a converged fit), or as they are
+    (linearised), and how they were made."""
     from .objective import Objective
 
     options = fit.spec.intervals
