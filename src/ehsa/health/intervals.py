@@ -51,7 +51,7 @@ REFIT_STEPS = 3
 
 
 #: Rounds of trial values per side (each: the trial points and their re-fits).
-PROFILE_ROUNDS = 8
+PROFILE_ROUNDS = 12
 
 
 #: A side's end is found when √(P − χ²_min) is within this fraction of √(3.84·s²).
@@ -330,7 +330,10 @@ def _refitted(
 
 
 def _next_distance(side: _Side, target: float) -> float | None:
-    """The side's next trial distance, or None once its end is found (then set)."""
+    """The side's next trial distance, or None once its end is found (then set): within
+    a bracket, regula falsi (bisection where the last two trials fell on the same side of
+    the threshold, as on a staircase's jump); a bracket narrowed to the tolerance ends at
+    its outer end."""
     below = [(t, z) for t, z in side.tried if z < target]
     above = [(t, z) for t, z in side.tried if z >= target]
     t_lo, z_lo = max(below, default=(0.0, 0.0))
@@ -346,9 +349,15 @@ def _next_distance(side: _Side, target: float) -> float | None:
     between = (
         t_lo + (target - z_lo) * (t_hi - t_lo) / (z_hi - z_lo) if math.isfinite(z_hi) else 0.5 * (t_lo + t_hi)
     )
-    if close or t_hi - t_lo <= PROFILE_TOLERANCE * t_hi:
+    if close:
         side.end = between
         return None
+    if t_hi - t_lo <= PROFILE_TOLERANCE * t_hi:
+        side.end = t_hi
+        return None
+    last = [z < target for _, z in side.tried[-2:]]
+    if len(last) == 2 and last[0] == last[1]:
+        return 0.5 * (t_lo + t_hi)
     margin = 0.05 * (t_hi - t_lo)
     return min(max(between, t_lo + margin), t_hi - margin)
 
@@ -422,13 +431,15 @@ def profiles(
 
 
 def _settled(side: _Side, target: float) -> float:
-    """A side's end distance: found, or the best estimate from its trials."""
+    """A side's end distance: found, or else the nearest trial beyond the threshold (the
+    wider choice), or else the next extrapolation."""
     if side.end is not None:
         return side.end
+    beyond = [t for t, z in side.tried if z >= target]
+    if beyond:
+        return min(beyond)
     guess = _next_distance(side, target)
-    if side.end is not None:
-        return side.end
-    return side.reach if guess is None else guess
+    return side.end if side.end is not None else side.reach if guess is None else guess
 
 
 # ------------------------------------------------------------ the estimates
@@ -438,8 +449,9 @@ def profiled(
     """The estimates with their profile intervals as ``ci95`` (the linearised kept as
     ``ci95_linear``), each labelled (one the outputs do not depend on keeps no interval);
     not identifiable where the profile is flat to both
-    bounds; a note where a side was not found within the budget, or where the profile
-    met a χ² lower than the fit's by more than the noise scale."""
+    bounds; a note where a side was not settled (its end then the nearest trial beyond
+    the threshold), or where the profile met a χ² lower than the fit's by more than the
+    noise scale."""
     out = {}
     for (key, e), p in zip(found.items(), found_profiles):
         if not math.isfinite(e.std):  # the outputs do not depend on it: no interval at all
@@ -450,7 +462,7 @@ def profiled(
         if opened:
             label += f", open to its {' and '.join(opened)} (the bound)"
         if not p.found:
-            label += ", not settled within intervals.max_evaluations (the best estimate)"
+            label += ", not settled within its rounds or intervals.max_evaluations (the nearest trial beyond)"
         reasons = []
         if all(p.open) and math.isfinite(e.std):
             reasons.append("its profile is flat to both bounds")
