@@ -169,6 +169,26 @@ class Validation(Table):
         return self
 
 
+class IntervalOptions(Table):
+    """How the 95 % intervals are made: the profile likelihood (each parameter held at
+    trial values, the others re-fitted) or the linearised covariance (a fast estimate);
+    how the noise scale is corrected for correlated residuals; the most runs the profile
+    makes."""
+
+    method: Literal["profile", "linear"] = Field(
+        default="profile",
+        description="profile: the profile likelihood's interval (asymmetric where the cost is); "
+        "linear: value ± 1.96·std from the Jacobian (a fast estimate)",
+    )
+    correlation: Literal["prewhitened", "bartlett", "block-bootstrap", "none"] = Field(
+        default="prewhitened",
+        description="the residuals' long-run variance factor that widens the noise: the Bartlett kernel "
+        "with Andrews' bandwidth after AR(1) prewhitening, the kernel alone, a moving-block bootstrap, "
+        "or none (white residuals)",
+    )
+    max_evaluations: int = Field(default=2000, ge=0, description="the most runs the profile makes")
+
+
 class FitFile(Table):
     """The fit file's contract (see the module)."""
 
@@ -197,6 +217,9 @@ class FitFile(Table):
         "sensor offset, a nuisance) with bounds",
     )
     optimizer: Optimizer = Field(default_factory=Optimizer, description="how the fit searches")
+    intervals: IntervalOptions = Field(
+        default_factory=IntervalOptions, description="how the 95 % intervals are made"
+    )
     thresholds: dict[str, float | Threshold] = Field(
         default_factory=dict,
         description="a fault where a parameter passes its limit (KEY = LIMIT, or {below = LIMIT})",
@@ -511,8 +534,8 @@ def _with_overrides(data: dict, overrides: Mapping[str, Any]) -> dict:
         if head in scenario_tables:
             data.setdefault("overrides", {})[key] = value
         elif rest and head in (
-            "inputs", "outputs", "parameters", "optimizer", "thresholds", "columns", "faults", "diagnosis",
-            "validation",
+            "inputs", "outputs", "parameters", "optimizer", "intervals", "thresholds", "columns", "faults",
+            "diagnosis", "validation",
         ):  # fmt: skip
             table = data.setdefault(head, {})
             if not isinstance(table, dict):

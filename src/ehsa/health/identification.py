@@ -58,6 +58,7 @@ from ..records import Record, on_record
 from ..result import Result
 from ..scenario import Scenario
 from .fitfile import Fit, final_runs, load_fit
+from .intervals import Intervals, fit_intervals, noise_scale
 from .joint import RecordFit, horizon_stages, objective_on, parts_of, pooled_rms, record_fits, records_of
 from .objective import FAILED_COST, Objective
 from .optimizers import JUMP_LIMIT, PROBE_STEPS, _Optimum, grown, jacobian, probe
@@ -102,6 +103,7 @@ class Identification:
     start_result: Result | None
     records: tuple[RecordFit, ...]
     quality: Quality
+    intervals: Intervals | None = None
 
     def output(self, name: str, start: bool = False) -> np.ndarray:
         """The output ``name`` as the (first) record's sensor reads it at the measured
@@ -134,6 +136,7 @@ class Identification:
             "stopped": self.stopped,
             "diagnosis": self.diagnosis,
             "quality": self.quality.to_dict(),
+            **({"intervals": self.intervals.to_dict()} if self.intervals else {}),
             "measurement": {"path": self.measurement.path, "sha256": self.measurement.digest},
             "records": [
                 {"path": r.record.measurement.path, "sha256": r.record.measurement.digest, "rms": r.rms}
@@ -260,15 +263,18 @@ def _report(fit: Identification) -> str:
     ]
     lines += [
         "",
-        "| parameter | value | std | 95 % interval | start | bounds | identifiable |",
-        "|---|---|---|---|---|---|---|",
+        "| parameter | value | std | 95 % interval | 95 % interval, linearised (fast estimate) | start "
+        "| bounds | identifiable |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for key, e in fit.parameters.items():
         verdict = "yes" if e.identifiable else f"no: {e.reason}"
         lines.append(
-            f"| `{key}` | {e.value:.6g} | {e.std:.3g} | [{e.ci95[0]:.6g}, {e.ci95[1]:.6g}] | "
-            f"{e.start:.6g} | [{e.min:.6g}, {e.max:.6g}] | {verdict} |"
+            f"| `{key}` | {e.value:.6g} | {e.std:.3g} | [{e.ci95[0]:.6g}, {e.ci95[1]:.6g}] ({e.interval}) | "
+            f"[{e.ci95_linear[0]:.6g}, {e.ci95_linear[1]:.6g}] | {e.start:.6g} | [{e.min:.6g}, {e.max:.6g}] "
+            f"| {verdict} |"
         )
+    lines += ["", fit.intervals.describe()] if fit.intervals else []
     lines += ["", *quality_lines(fit.quality, fit.fit.spec.outputs)]
     if len(fit.records) > 1:
         lines += ["", "| record | " + " | ".join(f"RMS `{name}`" for name in fit.rms) + " |"]
@@ -339,8 +345,12 @@ def identify(
     cost = float(np.sum(r0**2))
     J, jumps = jacobian(objective, optimum.x, r0, lower, upper)
     problems = _problems(objective, fit, optimum, cost, jumps)
-    C = covariance(J, cost, objective.points, upper - lower)
+    noise = noise_scale(
+        dict(objective.by_output(r0)), dict(spec.outputs), len(fit.keys), spec.intervals.correlation
+    )
+    C = covariance(J, cost, objective.points, upper - lower, noise.inflation)
     found = estimates(fit.keys, optimum.x, start, lower, upper, C, J, jumps, not problems)
+    found, made = fit_intervals(fit, objective, found, optimum.x, r0, J, noise, not problems)
     records = record_fits(objective, fitted, started, optimum.x, start)
     quality = assess(objective, records, optimum.x, problems, held)
     return Identification(
@@ -364,6 +374,7 @@ def identify(
         records[0].start_result,
         records=records,
         quality=quality,
+        intervals=made,
     )
 
 

@@ -173,11 +173,12 @@ class JointObjective(Objective):
             ]
         )
 
-    def _by_output(self, r: np.ndarray) -> Iterator[tuple[str, np.ndarray]]:
+    def by_output(self, r: np.ndarray) -> Iterator[tuple[str, np.ndarray]]:
+        """Each output's name and its parts of the residuals ``r``, every record's end to end."""
         pieces: dict[str, list] = {name: [] for name in self.sigma}
         begin = 0
         for part in self.parts:
-            for name, piece in part._by_output(r[begin : begin + part.points]):
+            for name, piece in part.by_output(r[begin : begin + part.points]):
                 pieces[name].append(piece)
             begin += part.points
         for name, piece in pieces.items():

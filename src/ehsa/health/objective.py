@@ -81,6 +81,16 @@ class Objective:
         finally:
             self.limit = saved
 
+    @contextmanager
+    def beyond_budget(self, runs: int) -> Iterator[None]:
+        """Up to ``runs`` more runs within the block, whatever the budget has left (the
+        intervals' own budget, after the fit's)."""
+        saved, self.limit = self.limit, self.evaluations + runs
+        try:
+            yield
+        finally:
+            self.limit = saved
+
     def scenario(self, x: Sequence[float]) -> Scenario:
         """The model with the parameter values ``x`` (the inputs' delay moves the
         measured inputs' tables; the sensors' offsets are not the model's)."""
@@ -136,7 +146,7 @@ class Objective:
                 continue
             r = self.weighted(result, X[k])
             with np.errstate(over="ignore", invalid="ignore"):
-                parts = {name: float(np.sum(part**2)) for name, part in self._by_output(r)}
+                parts = {name: float(np.sum(part**2)) for name, part in self.by_output(r)}
             cost = sum(parts.values())
             if not cost < FAILED_COST:
                 self.overflows[max(parts, key=lambda name: np.nan_to_num(parts[name], nan=math.inf))] += 1
@@ -146,7 +156,8 @@ class Objective:
                 self.best = (cost, np.array(X[k], float))
         return R
 
-    def _by_output(self, r: np.ndarray) -> Iterator[tuple[str, np.ndarray]]:
+    def by_output(self, r: np.ndarray) -> Iterator[tuple[str, np.ndarray]]:
+        """Each output's name and its part of the residuals ``r`` (of :meth:`weighted`)."""
         size = np.count_nonzero(self.kept)
         for k, name in enumerate(self.sigma):
             yield name, r[k * size : (k + 1) * size]
