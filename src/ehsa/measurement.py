@@ -281,11 +281,11 @@ def _csv_columns(path: Path, name: str) -> _Columns:
     require_memory(8 * size, f"{name} ({size} B)", "read a shorter record or resample it")
     try:
         table = csv.read_csv(path)
+        names = table.column_names  # decoded here: a header that is not UTF-8 fails here
     except (pa.ArrowException, OSError, UnicodeDecodeError) as error:
         raise ScenarioError(
             f"{name}: not a readable CSV file ({' '.join(str(error).split())[:160]})"
         ) from None
-    names = table.column_names
     if len(names) == 1 and any(sep in names[0] for sep in (";", "\t")):
         raise ScenarioError(f"{name}: its columns must be separated by commas (the header is {names[0]!r})")
     return _arrow_columns(table)

@@ -323,12 +323,19 @@ def replay(
         record,
         result,
         model,
-        {name: float(np.sqrt(np.mean(e**2))) for name, e in errors.items()},
+        {name: root_mean_square(e) for name, e in errors.items()},
         {name: float(np.max(np.abs(e))) for name, e in errors.items()},
         rest_segments(record.times, measurement[command], measurement["xj"], model["xj"])
         if "xj" in measurement
         else [],
     )
+
+
+def root_mean_square(e: np.ndarray) -> float:
+    """``√(mean(e²))``, as ``m·√(mean((e/m)²))`` with ``m = max|e|``: finite for every
+    finite ``e`` (the square of an error beyond 1e154 overflows)."""
+    largest = float(np.max(np.abs(e)))
+    return largest * float(np.sqrt(np.mean((e / largest) ** 2))) if largest > 0 else 0.0
 
 
 def rest_segments(t: np.ndarray, com: np.ndarray, measured: np.ndarray, model: np.ndarray) -> list[Segment]:
