@@ -24,10 +24,11 @@ from unittest import mock
 import numpy as np
 import pytest
 import tomli_w
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 
 import ehsa
+from ehsa.core.stepping import LOOP_MEMORY
 from tests import fuzz_strategies as fs
 
 settings.register_profile(
@@ -49,6 +50,7 @@ MAX_STEPS = 20_000
 
 def one_line(message: str) -> str:
     """``message``, checked to be one line of a refusal, not a traceback."""
+    event("refused")
     assert message.strip(), "an empty message"
     assert "\n" not in message.strip(), message
     assert "Traceback" not in message, message
@@ -66,6 +68,7 @@ def names_a_key(message: str, keys) -> bool:
 
 def finite_result(result) -> None:
     """A result reports only finite numbers: its traces and its metrics."""
+    event("result")
     for name, trace in result.channels.items():
         assert np.all(np.isfinite(trace)), name
     for name, value in result.metrics.items():
@@ -122,8 +125,12 @@ def write_record(path: Path, names: list[str], columns: list[list]) -> None:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        arrays = [pa.array([str(c) for c in column]) if any(isinstance(c, str) for c in column)
-                  else pa.array(column, pa.float64()) for column in columns]
+        arrays = [
+            pa.array([str(c) for c in column])
+            if any(isinstance(c, str) for c in column)
+            else pa.array(column, pa.float64())
+            for column in columns
+        ]
         pq.write_table(pa.Table.from_arrays(arrays, names=names), path)
     else:
         import scipy.io
@@ -138,6 +145,7 @@ def write_record(path: Path, names: list[str], columns: list[list]) -> None:
 def check_measurement(m) -> None:
     """A measurement holds finite, strictly increasing times and a finite value of
     each channel at each."""
+    event("result")
     assert m.t.size >= 2 and np.all(np.isfinite(m.t)) and np.all(np.diff(m.t) > 0)
     for name, values in m.channels.items():
         assert values.shape == m.t.shape and np.all(np.isfinite(values)), name
@@ -147,7 +155,8 @@ def check_measurement(m) -> None:
 @given(
     table=fs.record_tables(),
     suffix=st.sampled_from([".csv", ".csv", ".parquet", ".mat"]),
-    columns=st.none() | st.dictionaries(
+    columns=st.none()
+    | st.dictionaries(
         st.sampled_from(["t", "com", "xj", "p12", "bogus"]),
         st.sampled_from(["time_s", "pos_mm", "", " t ", "t"])
         | st.fixed_dictionaries({"name": st.sampled_from(["time_s", "pos_mm", "xj"]), "scale": fs.any_float}),
@@ -218,3 +227,225 @@ def test_a_replay_of_a_hostile_record_is_finite_or_one_line(tmp_path_factory, ed
         assert values.shape == m.t.shape and np.all(np.isfinite(values)), name
     for value in [*found.rms.values(), *found.max_error.values()]:
         assert math.isfinite(value), (found.rms, found.max_error)
+
+
+# ------------------------------------------------------------ (d) the stepper
+@pytest.fixture(scope="module")
+def stepper():
+    return ehsa.Stepper("pcomg2", {"controller.sample_time": 1e-5, "sensor.delay": 2e-6})
+
+
+inputs = st.none() | fs.near(1e-4) | fs.scalars()
+calls = st.one_of(
+    st.tuples(st.just("advance"), st.integers(-2, 50), inputs, inputs | fs.near(1e3), st.booleans()),
+    st.tuples(
+        st.just("until"), fs.any_float | fs.huge_int | fs.scalars(), st.none(), st.none(), st.booleans()
+    ),
+    st.tuples(
+        st.just("state"),
+        st.sampled_from([*LOOP_MEMORY, "sensed", "outputs", "step", "bogus"]),
+        fs.hostile_values() | fs.near(1e-3) | st.integers(-3, 3),
+        st.booleans(),
+        st.booleans(),
+    ),
+    st.tuples(st.just("reset"), st.none(), st.none(), st.none(), st.none()),
+)
+
+
+@settings(SHORT, max_examples=80)
+@given(sequence=st.lists(calls, min_size=1, max_size=6))
+@example(sequence=[("until", 1e-3 + 1e-18, None, None, False)])
+def test_a_sequence_of_stepper_calls_is_finite_or_one_line_and_a_refusal_changes_nothing(stepper, sequence):
+    """Each call advances (by whole steps, or to a drawn time), sets the state with one
+    entry changed (or removed), or resets; a refused call leaves the state as it was."""
+    stepper.reset()
+    for what, a, b, c, d in sequence:
+        before = stepper.state
+        try:
+            if what == "advance":
+                out = stepper.advance(stepper.t + a * stepper.dt, com=b, fr=c, traces=d)
+            elif what == "until":
+                out = stepper.advance(a, traces=d)
+            elif what == "state":
+                state = dict(before)
+                if c:
+                    state.pop(a, None)
+                else:
+                    state[a] = b
+                stepper.state = state
+                continue
+            else:
+                stepper.reset()
+                continue
+        except ehsa.ScenarioError as error:
+            message = one_line(str(error))
+            if not message.startswith("the run diverged"):
+                after = stepper.state
+                assert {k: v for k, v in after.items() if k not in ("sensed", "outputs")} == {
+                    k: v for k, v in before.items() if k not in ("sensed", "outputs")
+                }, message
+                assert np.array_equal(after["sensed"], before["sensed"]), message
+            continue
+        assert math.isfinite(out.t) and out.t == stepper.t
+        assert all(math.isfinite(v) for v in out.values.values()), out.values
+        if out.traces is not None:
+            assert all(np.all(np.isfinite(v)) for v in out.traces.values())
+
+
+# ------------------------------------------------------------ (b) files through the command line
+def ehsa_cli(*args: str) -> tuple[int, str, str]:
+    """``ehsa ARGS`` in this process (the compiled loops are this process's): its exit
+    status, stdout and stderr."""
+    from ehsa.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    formatwarning = warnings.formatwarning
+    with mock.patch.object(sys, "argv", ["ehsa", *args]), redirect_stdout(out), redirect_stderr(err):
+        try:
+            main()
+            code = 0
+        except SystemExit as exit_:
+            code = exit_.code
+        finally:
+            warnings.formatwarning = formatwarning
+    return code, out.getvalue(), err.getvalue()
+
+
+def refused(code: int, err: str) -> str:
+    """The one line of a refusal: a non-zero exit, its error the last line on stderr
+    (after any warnings), no traceback."""
+    event("refused")
+    assert code not in (0, None), err
+    assert "Traceback" not in err and "internal error" not in err, err
+    lines = err.splitlines()
+    assert lines and lines[-1].startswith("ehsa: error: "), err
+    assert all(line.startswith("warning: ") for line in lines[:-1]), err
+    return lines[-1]
+
+
+def toml_of(tables: dict) -> str:
+    """``tables`` as a TOML file; what tomli_w cannot write (a None, an integer beyond
+    64 bits) is left out."""
+    cleaned = {}
+    for key, value in tables.items():
+        if isinstance(value, dict):
+            value = {k: v for k, v in value.items() if _tomlable(v)}
+        if _tomlable(value):
+            cleaned[key] = value
+    return tomli_w.dumps(cleaned)
+
+
+def _tomlable(value) -> bool:
+    try:
+        tomli_w.dumps({"x": value})
+    except (TypeError, ValueError, OverflowError):
+        return False
+    return True
+
+
+def nested(overrides: dict) -> dict:
+    """Dotted keys as TOML tables (``friction.model`` → ``[friction] model``); a key
+    without a table stays at the top."""
+    tables: dict = {}
+    for key, value in overrides.items():
+        table, dot, name = str(key).partition(".")
+        if dot and name and isinstance(tables.setdefault(table, {}), dict):
+            tables[table][name] = value
+        elif not dot:
+            tables[key] = value
+    return tables
+
+
+#: The keys a scenario file's run may set: any but the step and the span, which bound its cost.
+FILE_KEYS = [key for key in fs.SERVO_KEYS if key not in ("solver.dt", "solver.duration")]
+
+
+@settings(SHORT, max_examples=40)
+@given(overrides=fs.overrides(fs.SERVO_KEYS, max_size=4), raw=st.sampled_from(["", "[solver\n", "x = \n"]))
+def test_show_of_a_scenario_file_prints_it_or_is_one_line(tmp_path_factory, overrides, raw):
+    path = tmp_path_factory.mktemp("show") / "case.toml"
+    path.write_text(toml_of(nested(overrides)) + raw)
+    code, out, err = ehsa_cli("show", str(path))
+    if code == 0:
+        assert not raw.strip() and out.strip(), err
+        ehsa.load_scenario(path)  # what show read, load reads
+    else:
+        refused(code, err)
+
+
+@settings(SHORT, max_examples=15)
+@given(overrides=fs.overrides([k for k in FILE_KEYS if k not in fs.COMPILING_KEYS], max_size=3))
+def test_run_of_a_scenario_file_writes_every_output_or_none(tmp_path_factory, overrides):
+    folder = tmp_path_factory.mktemp("run")
+    (folder / "case.toml").write_text(toml_of(nested(overrides)))
+    out = folder / "out"
+    code, stdout, err = ehsa_cli(
+        "run", str(folder / "case.toml"), "--set", "solver.duration=0.001", "--out", str(out)
+    )
+    written = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
+    if code == 0:
+        assert written == ["case.csv", "case.csv.json", "case.png"], (written, err)
+        assert "steps" in stdout
+        table = np.loadtxt(out / "case.csv", delimiter=",", skiprows=1)
+        assert np.all(np.isfinite(table)) and table.shape[0] > 1
+        json.loads((out / "case.csv.json").read_text())
+    else:
+        refused(code, err)
+        assert written == [], written  # no half of the outputs
+
+
+SWEEP_KEYS = ["friction.static_force", "load.amplitude", "servovalve.flow_gain", "bogus.key", "solver.dt"]
+distributions = st.fixed_dictionaries(
+    {"distribution": st.sampled_from(["normal", "uniform", "lognormal", "bogus"])},
+    optional={
+        "mean": fs.near(2000.0),
+        "std": fs.near(10.0),
+        "low": fs.near(1500.0),
+        "high": fs.near(2500.0),
+        "median": fs.near(2000.0),
+        "sigma": fs.near(0.1),
+        "bounds": st.lists(fs.near(2000.0), max_size=3),
+    },
+)
+axes = st.lists(fs.near(2000.0) | fs.scalars(), max_size=3) | distributions | fs.hostile_values()
+
+
+@settings(SHORT, max_examples=25)
+@given(
+    parameters=st.dictionaries(st.sampled_from(SWEEP_KEYS), axes, max_size=2),
+    extra=st.fixed_dictionaries(
+        {},
+        optional={
+            "seed": fs.huge_int | fs.scalars(),
+            "samples": st.integers(-1, 3) | fs.scalars(),
+            "metrics": st.lists(st.sampled_from(["final_error", "rest_time", "bogus"]), max_size=2)
+            | fs.scalars(),
+            "traces": st.fixed_dictionaries(
+                {"names": st.lists(st.sampled_from(["xj", "bogus"]), max_size=2)},
+                optional={"every": st.integers(-1, 3) | fs.scalars()},
+            )
+            | fs.scalars(),
+        },
+    ),
+)
+@example(parameters={"friction.static_force": [1800.0, 2200.0]}, extra={"seed": 1})
+def test_a_sweep_file_writes_its_whole_table_or_is_one_line(tmp_path_factory, parameters, extra):
+    folder = tmp_path_factory.mktemp("sweep")
+    spec = {"scenario": "pcomg2", **extra, "overrides": {"solver.duration": 1e-3}, "parameters": parameters}
+    (folder / "sweep.toml").write_text(toml_of(spec))
+    out = folder / "out"
+    code, stdout, err = ehsa_cli("sweep", str(folder / "sweep.toml"), "--out", str(out))
+    if code != 0:
+        refused(code, err)
+        assert not (out / "runs.parquet").exists()
+        return
+    import pyarrow.parquet as pq
+
+    event("result")
+    runs = pq.read_table(out / "runs.parquet").to_pydict()
+    assert len(runs["run"]) == int(stdout.split()[0]) > 0, stdout
+    assert set(runs["status"]) <= {"ok", "invalid"}, runs["status"]
+    json.loads((out / "sweep.json").read_text())
+    for key, values in runs.items():
+        if key not in ("run", "seed", "status", "message"):
+            assert all(v is None or not isinstance(v, float) or math.isfinite(v) for v in values), key
