@@ -449,3 +449,231 @@ def test_a_sweep_file_writes_its_whole_table_or_is_one_line(tmp_path_factory, pa
     for key, values in runs.items():
         if key not in ("run", "seed", "status", "message"):
             assert all(v is None or not isinstance(v, float) or math.isfinite(v) for v in values), key
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory):
+    """A folder with a 3 ms record of pcomg2's step (t, com, xj, p12) at 0.1 ms."""
+    folder = tmp_path_factory.mktemp("bench")
+    result = ehsa.simulate(ehsa.load_scenario("pcomg2", {"solver.duration": 3e-3, "solver.output_dt": 1e-4}))
+    names = ["t", "com", "xj", "p12"]
+    write_record(folder / "record.csv", names, [result.channels[n].tolist() for n in names])
+    return folder
+
+
+FIT_KEYS = ["friction.dynamic_force", "servovalve.torque_motor_gain", "inputs.delay", "offsets.xj", "bogus"]
+bounds = st.fixed_dictionaries(
+    {"min": fs.near(1e3), "max": fs.near(2e3)}, optional={"start": fs.near(1.5e3), "extra": fs.scalars()}
+)
+
+
+@settings(SHORT, max_examples=15)
+@given(
+    parameters=st.dictionaries(
+        st.sampled_from(FIT_KEYS), bounds | fs.hostile_values(), min_size=1, max_size=2
+    ),
+    outputs=st.dictionaries(st.sampled_from(["xj", "p12", "com", "t", "bogus"]), fs.near(1e-6), max_size=2),
+    inputs=st.fixed_dictionaries(
+        {}, optional={"command": st.sampled_from(["com", "xj", "t", "bogus"]), "hold": fs.scalars()}
+    ),
+    optimizer=st.fixed_dictionaries(
+        {"method": st.sampled_from(["local", "global", "bogus"])},
+        optional={"max_evaluations": st.integers(-1, 12) | fs.scalars(), "horizons": st.integers(0, 3)},
+    ),
+)
+@example(
+    parameters={"friction.dynamic_force": {"min": 1000.0, "max": 2000.0}},
+    outputs={"xj": 1e-6},
+    inputs={},
+    optimizer={"method": "local", "max_evaluations": 8},
+)
+def test_a_fit_file_writes_its_whole_folder_or_is_one_line(
+    bench, tmp_path_factory, parameters, outputs, inputs, optimizer
+):
+    from ehsa.health.identification import OUTPUT_FILES
+
+    folder = tmp_path_factory.mktemp("fit")
+    optimizer = {"max_evaluations": 8, **optimizer}  # a bounded fit, unless the budget is what is drawn
+    spec = {
+        "scenario": "pcomg2",
+        "measurement": str(bench / "record.csv"),
+        "inputs": inputs,
+        "outputs": outputs,
+        "parameters": parameters,
+        "optimizer": optimizer,
+    }
+    (folder / "fit.toml").write_text(toml_of(spec))
+    out = folder / "out"
+    code, stdout, err = ehsa_cli("identify", str(folder / "fit.toml"), "--out", str(out))
+    if code != 0:
+        refused(code, err)
+        assert not [name for name in OUTPUT_FILES if (out / name).exists()]
+        return
+    event("result")
+    fit = json.loads(
+        (out / "fit.json").read_text(), parse_constant=lambda word: pytest.fail(f"{word} in fit.json")
+    )
+    assert set(fit["parameters"]) == set(parameters)
+    for path in stdout.rpartition("wrote ")[2].strip().split(", "):
+        assert Path(path).is_file(), path
+
+
+# ------------------------------------------------------------ (e) the explorer's API
+@pytest.fixture(scope="module")
+def explorer(tmp_path_factory):
+    """``(host, port)`` of an explorer served in this process (its runs use this
+    process's compiled loops) over a folder of good and damaged results; it stops by
+    itself a minute after its last answer."""
+    import queue
+    from urllib.parse import urlsplit
+
+    from ehsa.serve import Explorer, serve
+
+    root = tmp_path_factory.mktemp("served")
+    (root / "cases").mkdir()
+    (root / "cases" / "profile.csv").write_text("t,com\n0,0\n0.0005,1e-4\n0.001,1e-4\n")
+    (root / "cases" / "profile.toml").write_text(
+        '[command]\nkind = "table"\nfile = "profile.csv"\n[solver]\nduration = 0.001\n'
+    )
+    sweep = (
+        'scenario = "pcomg2"\ntraces = {names = ["xj"], every = 10}\n[overrides]\n"solver.duration" = 0.001\n'
+    )
+    (root / "sweep.toml").write_text(sweep + '[parameters]\n"friction.static_force" = [1900.0, 2100.0]\n')
+    ehsa.run_sweep(ehsa.load_sweep(root / "sweep.toml"), root / "swept")
+    for folder, name, content in [
+        ("damaged", "runs.parquet", b"PAR1 not really"),
+        ("nan-fit", "fit.json", b'{"converged": true, "value": NaN}'),
+        ("odd", "diagnosis.json", b"[1, 2"),
+        ("figure", "fit.png", b"\x89PNG not really"),
+    ]:
+        (root / folder).mkdir()
+        (root / folder / name).write_bytes(content)
+    (root / "loop").symlink_to("loop")
+    ready: queue.Queue = queue.Queue()
+    threading.Thread(
+        target=serve,
+        args=(Explorer(root),),
+        kwargs={"port": 0, "stop_after": 60.0, "ready": ready.put},
+        daemon=True,
+    ).start()
+    url = urlsplit(ready.get(timeout=60))
+    return url.hostname, url.port
+
+
+def ask(explorer, method: str, target: str, body: bytes | None = None, kind: str = "application/json"):
+    """``(status, content type, bytes)`` of one request; a hang fails on the socket's timeout."""
+    connection = http.client.HTTPConnection(*explorer, timeout=60)
+    try:
+        headers = {"Content-Type": kind} if body is not None else {}
+        connection.request(method, target, body=body, headers=headers)
+        answer = connection.getresponse()
+        return answer.status, answer.getheader("Content-Type", ""), answer.read()
+    finally:
+        connection.close()
+
+
+def check_answer(status: int, kind: str, content: bytes) -> None:
+    """A 2xx or 4xx answer; an error is JSON of one line; JSON holds no NaN or ∞."""
+    assert 200 <= status < 300 or 400 <= status < 500, (status, content[:300])
+    if status >= 400:
+        assert kind.startswith("application/json"), (status, kind)
+        one_line(json.loads(content)["error"])
+    else:
+        event("result")
+        if kind.startswith("application/json"):
+            json.loads(content, parse_constant=lambda word: pytest.fail(f"{word} in an answer"))
+
+
+PATHS = ["swept", "damaged", "nan-fit", "odd", "figure", "figure/fit.png", "loop", "cases", "/etc/passwd"]
+PATHS += ["../..", "", ".", "swept/../../x", "%00", "swept\0", "é" * 3, "a" * 300]
+path_values = st.sampled_from(PATHS) | st.text(max_size=8)
+queries = st.dictionaries(
+    st.sampled_from(["path", "run", "x", ""]),
+    path_values | st.sampled_from(["0", "1", "-1", "9" * 30]),
+    max_size=2,
+)
+ROUTES = ["/", "/index.html", "/static/app.js", "/static/../serve.py", "/static/x.css", "/api/start"]
+ROUTES += ["/api/scenario", "/api/shape", "/api/run", "/api/download/toml", "/api/download/csv", "/api/sweep"]
+ROUTES += [
+    "/api/sweep/traces",
+    "/api/fit",
+    "/api/diagnosis",
+    "/api/image",
+    "/api",
+    "/api/run/",
+    "//api/start",
+]
+routes = st.sampled_from(ROUTES)
+override_texts = st.dictionaries(
+    st.sampled_from([*fs.NUMERIC_KEYS[:20], "command.kind", "command.file", "solver.duration", "bogus", ""]),
+    st.sampled_from(
+        ["0.001", "1e-4", "nan", "inf", "-1", "1e308", "'table'", "'step'", "[1, 2]", "{a = 1}", "", "["]
+    )
+    | path_values
+    | fs.scalars()
+    | fs.hostile_values(),
+    max_size=3,
+)
+sources = st.one_of(
+    st.fixed_dictionaries(
+        {"preset": st.sampled_from(["pcomg2", "bogus", "coulomb-oscillator"]) | fs.scalars()}
+    ),
+    st.fixed_dictionaries(
+        {"file": st.sampled_from(["cases/profile.toml", "sweep.toml", "loop", "cases"]) | path_values}
+    ),
+    st.fixed_dictionaries(
+        {
+            "toml": st.sampled_from(
+                ["", "[solver\n", "x = 1\n", '[command]\nkind = "table"\nfile = "/etc/passwd"\n']
+            )
+        }
+    ),
+    fs.hostile_values(),
+)
+bodies = st.fixed_dictionaries(
+    {},
+    optional={
+        "source": sources,
+        "overrides": override_texts | fs.hostile_values(),
+        "models": st.lists(st.sampled_from(["stick-slip", "bogus", ""]) | fs.scalars(), max_size=8)
+        | fs.scalars(),
+        "table": st.sampled_from(["command", "load", "force", "friction"]) | fs.scalars(),
+        "kind": st.sampled_from(["step", "sine", "table", "bogus"]) | fs.scalars(),
+    },
+)
+
+
+@settings(SHORT, max_examples=120)
+@given(
+    method=st.sampled_from(["GET", "POST"]),
+    route=routes,
+    query=queries,
+    body=bodies,
+)
+@example(
+    method="POST",
+    route="/api/run",
+    query={},
+    body={"source": {"preset": "pcomg2"}, "overrides": {"solver.duration": "0.001"}},
+)
+def test_the_explorer_answers_every_request_with_json_or_one_line(explorer, method, route, query, body):
+    from urllib.parse import urlencode
+
+    given = body.get("overrides")
+    if method == "POST" and isinstance(given, dict) and "solver.duration" not in given:
+        body = {**body, "overrides": {**given, "solver.duration": "0.001"}}  # a short run
+    target = route + ("?" + urlencode(query) if query else "")
+    payload = json.dumps(body).encode() if method == "POST" else None
+    check_answer(*ask(explorer, method, target, payload))
+
+
+@settings(SHORT, max_examples=30)
+@given(
+    payload=st.binary(max_size=64)
+    | st.sampled_from([b"[]", b"1", b'{"source": NaN}', b"[" * 5000, b"\xff\xfe"]),
+    kind=st.sampled_from(["application/json", "text/plain", "", "application/json; charset=latin-1"]),
+)
+def test_a_garbage_body_is_refused_in_one_line(explorer, payload, kind):
+    status, answer_kind, content = ask(explorer, "POST", "/api/run", payload, kind)
+    assert 400 <= status < 500, (status, content[:200])
+    check_answer(status, answer_kind, content)
