@@ -68,22 +68,35 @@ def near(default: float) -> st.SearchStrategy:
     return scaled | edge_floats
 
 
+def mostly(good: st.SearchStrategy, bad: st.SearchStrategy) -> st.SearchStrategy:
+    """``good`` three draws in four, ``bad`` the fourth: most inputs get past the first
+    check, to reach the code behind it."""
+    return st.one_of(good, good, good, bad)
+
+
+def plausible(default: float) -> st.SearchStrategy:
+    """A number a user may well set: from a tenth to ten times a key's default."""
+    if not default:
+        return st.sampled_from([0.0, 1e-6, 1e-3, 1.0])
+    return st.floats(0.1, 10.0).map(lambda f: float(default) * f)
+
+
 def key_value(keys: list[str]) -> st.SearchStrategy:
     """A (key, value) pair: a known key with a value near its default, one of its
     choices, or anything; or an unknown key."""
 
     def value_for(key: str) -> st.SearchStrategy:
         default = DEFAULTS.get(key)
-        options = [hostile_values()]
+        good = []
         if key in CHOICES:
-            options.append(st.sampled_from(CHOICES[key]))
+            good.append(st.sampled_from(CHOICES[key]))
         if isinstance(default, (int, float)) and not isinstance(default, bool):
-            options.append(near(default))
-        return st.one_of(*options)
+            good += [plausible(default), near(default)]
+        return mostly(st.one_of(*good), hostile_values()) if good else hostile_values()
 
     known = st.sampled_from(keys).flatmap(lambda key: st.tuples(st.just(key), value_for(key)))
     unknown = st.tuples(st.sampled_from(UNKNOWN_KEYS) | st.text(max_size=6), hostile_values())
-    return known | unknown
+    return mostly(known, unknown)
 
 
 def overrides(keys: list[str], max_size: int = 4) -> st.SearchStrategy:
@@ -92,9 +105,13 @@ def overrides(keys: list[str], max_size: int = 4) -> st.SearchStrategy:
 
 
 def numeric_overrides(max_size: int = 3) -> st.SearchStrategy:
-    """Overrides of the keys a run takes without compiling a new loop, each near its
-    default or at an edge of the floats."""
-    pair = st.sampled_from(NUMERIC_KEYS).flatmap(lambda key: st.tuples(st.just(key), near(DEFAULTS[key])))
+    """Overrides of the keys a run takes without compiling a new loop, each plausible,
+    near its default or at an edge of the floats."""
+
+    def value(key: str) -> st.SearchStrategy:
+        return st.one_of(plausible(DEFAULTS[key]), near(DEFAULTS[key]))
+
+    pair = st.sampled_from(NUMERIC_KEYS).flatmap(lambda key: st.tuples(st.just(key), value(key)))
     return st.lists(pair, max_size=max_size).map(dict)
 
 
@@ -117,7 +134,7 @@ def times(draw, size: int) -> list[float]:
     interval = draw(st.sampled_from([1e-4, 1e-5, 3.3e-5]))
     steps = draw(
         st.lists(
-            st.sampled_from([1.0, 1.0, 1.0, 1.0, 1e-6, 0.0, -1.0, 2.5, math.nan]),
+            st.sampled_from([1.0] * 12 + [1e-6, 0.0, -1.0, 2.5, 1e-300, math.nan]),
             min_size=size,
             max_size=size,
         )
@@ -134,14 +151,14 @@ def record_tables(draw) -> tuple[list[str], list[list]]:
     """A record as columns: names (a time column most often), each with its cells
     (numbers most often, with the odd hostile cell)."""
     rows = draw(st.integers(min_value=0, max_value=30))
-    names = draw(st.lists(st.sampled_from(COLUMN_NAMES), min_size=1, max_size=6))
-    if draw(st.booleans()):
+    names = draw(st.lists(st.sampled_from(COLUMN_NAMES), min_size=1, max_size=5))
+    if draw(st.integers(0, 3)):
         names = ["t", *names]
     columns = []
     for name in names:
         if name == "t" and draw(st.integers(0, 3)):
-            columns.append(draw(times(rows)))
-        elif draw(st.integers(0, 2)):
+            columns.append(draw(times(rows)) if draw(st.booleans()) else [k * 1e-4 for k in range(rows)])
+        elif draw(st.integers(0, 3)):
             columns.append(draw(st.lists(st.floats(-1e-3, 1e-3), min_size=rows, max_size=rows)))
         else:
             columns.append(draw(st.lists(cells, min_size=rows, max_size=rows)))

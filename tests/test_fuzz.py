@@ -78,12 +78,15 @@ def finite_result(result) -> None:
 # ------------------------------------------------------------ (a) overrides
 @settings(SHORT, max_examples=150)
 @given(
-    preset=st.sampled_from(["pcomg2", "pcarg2-ls", "coulomb-oscillator"]),
-    overrides=fs.overrides(fs.SERVO_KEYS + fs.MECHANISM_KEYS, max_size=4),
+    case=st.sampled_from([("pcomg2", fs.SERVO_KEYS), ("pcarg2-ls", fs.SERVO_KEYS)]).flatmap(
+        lambda c: st.tuples(st.just(c[0]), fs.overrides(c[1], max_size=3))
+    )
+    | st.tuples(st.just("coulomb-oscillator"), fs.overrides(fs.MECHANISM_KEYS, max_size=3))
 )
-@example(preset="pcomg2", overrides={"friction.static_force": math.nan})
-@example(preset="pcomg2", overrides={"friction": {"model": {"deeper": [1]}}})
-def test_an_override_loads_a_scenario_or_is_one_line_naming_its_key(preset, overrides):
+@example(case=("pcomg2", {"friction.static_force": math.nan}))
+@example(case=("pcomg2", {"friction": {"model": {"deeper": [1]}}}))
+def test_an_override_loads_a_scenario_or_is_one_line_naming_its_key(case):
+    preset, overrides = case
     try:
         scenario = ehsa.load_scenario(preset, overrides)
     except ehsa.ScenarioError as error:
@@ -93,6 +96,7 @@ def test_an_override_loads_a_scenario_or_is_one_line_naming_its_key(preset, over
     values = [v for table in scenario.to_dict().values() if isinstance(table, dict) for v in table.values()]
     numbers = [v for v in values if isinstance(v, float)]
     assert all(math.isfinite(v) for v in numbers), scenario.to_dict()
+    event("result")
     assert ehsa.load_scenario(preset, overrides).to_toml() == scenario.to_toml()
 
 
@@ -677,3 +681,44 @@ def test_a_garbage_body_is_refused_in_one_line(explorer, payload, kind):
     status, answer_kind, content = ask(explorer, "POST", "/api/run", payload, kind)
     assert 400 <= status < 500, (status, content[:200])
     check_answer(status, answer_kind, content)
+
+
+@settings(SHORT, max_examples=12)
+@given(
+    edits=st.lists(
+        st.tuples(st.sampled_from(["t", "com", "xj"]), st.integers(0, 30), fs.near(1e-4)), max_size=2
+    ),
+    options=st.lists(
+        st.sampled_from(["--hold=previous", "--hold=bogus", "--delay=1e-4", "--delay=nan", "--drop-nan"]),
+        max_size=2,
+    ),
+)
+@example(edits=[], options=[])  # the model's jack does not rest: its rest time was written as nan
+def test_replay_of_a_record_writes_every_output_or_none(tmp_path_factory, edits, options):
+    folder = tmp_path_factory.mktemp("replay-cli")
+    columns = {name: values.copy() for name, values in BENCH.items()}
+    for name, row, value in edits:
+        columns[name][row] = value
+    write_record(folder / "bench.csv", list(columns), [c.tolist() for c in columns.values()])
+    out = folder / "out"
+    code, stdout, err = ehsa_cli("replay", "pcomg2", str(folder / "bench.csv"), *options, "--out", str(out))
+    written = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
+    if code != 0:
+        refused(code, err)
+        assert not written, written
+        return
+    event("result")
+    assert written == sorted(
+        [
+            "errors.csv",
+            "errors.csv.json",
+            "model.csv",
+            "model.csv.json",
+            "replay.png",
+            "segments.csv",
+            "segments.csv.json",
+        ]
+    ), written
+    for name in ("errors.csv", "segments.csv", "model.csv"):
+        text = (out / name).read_text().lower()
+        assert "nan" not in text and "inf" not in text, (name, text[:400])

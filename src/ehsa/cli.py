@@ -1,5 +1,6 @@
 """The ``ehsa`` command line. Bad input exits non-zero with one line on stderr."""
 
+import math
 import sys
 import warnings
 from pathlib import Path
@@ -228,6 +229,11 @@ def _print_table(header: list[str], rows: list[list[str]], numbers: bool = True)
 
 def _g(value, digits=4) -> str:
     return "none" if value is None else f"{value:.{digits}g}"
+
+
+def _rest(time: float) -> str:
+    """A segment's rest time [s]; ``none`` where the jack does not rest (``nan``)."""
+    return _g(None if math.isnan(time) else time, 6)
 
 
 def _write_table(path: Path, scenario, header: list[str], rows: list[list[str]]) -> None:
@@ -626,8 +632,8 @@ def replay(
         [
             _g(s.start, 6),
             _g(s.end, 6),
-            _g(s.measured_rest, 6),
-            _g(s.model_rest, 6),
+            _rest(s.measured_rest),
+            _rest(s.model_rest),
             _g(s.measured_final_error * 1e6),
             _g(s.model_final_error * 1e6),
         ]
