@@ -71,7 +71,7 @@ def near(default: float) -> st.SearchStrategy:
 def mostly(good: st.SearchStrategy, bad: st.SearchStrategy) -> st.SearchStrategy:
     """``good`` three draws in four, ``bad`` the fourth: most inputs get past the first
     check, to reach the code behind it."""
-    return st.one_of(good, good, good, bad)
+    return st.integers(0, 3).flatmap(lambda draw: good if draw else bad)
 
 
 def plausible(default: float) -> st.SearchStrategy:
@@ -163,3 +163,17 @@ def record_tables(draw) -> tuple[list[str], list[list]]:
         else:
             columns.append(draw(st.lists(cells, min_size=rows, max_size=rows)))
     return names, columns
+
+
+@st.composite
+def two_columns(draw) -> tuple[list[str], list[list]]:
+    """A table signal's two columns, time and value, with the odd glitch or hostile cell."""
+    rows = draw(st.integers(min_value=0, max_value=20))
+    t = draw(times(rows)) if draw(st.booleans()) else [k * 1e-4 for k in range(rows)]
+    values = draw(
+        mostly(
+            st.lists(st.floats(-1e-3, 1e-3), min_size=rows, max_size=rows),
+            st.lists(cells, min_size=rows, max_size=rows),
+        )
+    )
+    return draw(st.sampled_from([["t", "com"], ["time", "value"], ["0", "0"]])), [t, values]

@@ -722,3 +722,42 @@ def test_replay_of_a_record_writes_every_output_or_none(tmp_path_factory, edits,
     for name in ("errors.csv", "segments.csv", "model.csv"):
         text = (out / name).read_text().lower()
         assert "nan" not in text and "inf" not in text, (name, text[:400])
+
+
+@settings(SHORT, max_examples=60)
+@given(
+    table=fs.mostly(fs.two_columns(), fs.record_tables()),
+    preamble=st.sampled_from(["", "# a bench profile\n", "\n\n", "time;value\n", "t,com,extra\n", "\ufeff"]),
+)
+@example(table=(["t", "com"], [[0.0, 1e-4], [0.0, 1e-4]]), preamble="")
+def test_a_table_signal_file_loads_and_runs_or_is_one_line(tmp_path_factory, table, preamble):
+    """A tabulated command read from a CSV file of hostile rows."""
+    names, columns = table
+    path = tmp_path_factory.mktemp("table") / "profile.csv"
+    write_record(path, names, columns)
+    path.write_text(preamble + path.read_text())
+    try:
+        scenario = ehsa.load_scenario("pcomg2", {**QUICK, "command.kind": "table", "command.file": str(path)})
+        result = ehsa.simulate(scenario)
+    except ehsa.ScenarioError as error:
+        assert "command" in one_line(str(error)), str(error)
+        return
+    finite_result(result)
+
+
+@settings(SHORT, max_examples=60)
+@given(
+    key=st.sampled_from([*fs.SERVO_KEYS[:30], *fs.UNKNOWN_KEYS]) | st.text(max_size=8),
+    text=st.sampled_from(["1e-4", "'table'", "[1, 2]", "{a = 1}", "nan", "true", "'", "[", "1e999"])
+    | st.text(max_size=12)
+    | st.floats(1e-6, 1e4).map(str),
+    equals=st.sampled_from(["=", "==", " = ", ""]),
+)
+@example(key="friction.static_force", text="1" * 5000, equals="=")
+def test_a_set_option_is_shown_or_is_one_line(key, text, equals):
+    code, out, err = ehsa_cli("show", "pcomg2", "--set", f"{key}{equals}{text}")
+    if code == 0:
+        event("result")
+        assert "[solver]" in out, out[:200]
+    else:
+        refused(code, err)
