@@ -48,12 +48,18 @@ QUICK = {"solver.duration": 1e-3}
 MAX_STEPS = 20_000
 
 
+#: What pydantic names in an error's location or message, which a user's key is not.
+SCHEMA_WORDS = ("function-after", "tagged-union", "instance of", "dict[str", ".str = ", ".float = ")
+
+
 def one_line(message: str) -> str:
-    """``message``, checked to be one line of a refusal, not a traceback."""
+    """``message``, checked to be one line of a refusal, not a traceback, in the
+    file's words (not the schema's)."""
     event("refused")
     assert message.strip(), "an empty message"
     assert "\n" not in message.strip(), message
     assert "Traceback" not in message, message
+    assert not any(word in message for word in SCHEMA_WORDS), message
     return message
 
 
@@ -324,7 +330,7 @@ def refused(code: int, err: str) -> str:
     lines = err.splitlines()
     assert lines and lines[-1].startswith("ehsa: error: "), err
     assert all(line.startswith("warning: ") for line in lines[:-1]), err
-    return lines[-1]
+    return one_line(lines[-1])
 
 
 def toml_of(tables: dict) -> str:
@@ -398,30 +404,34 @@ def test_run_of_a_scenario_file_writes_every_output_or_none(tmp_path_factory, ov
         assert written == [], written  # no half of the outputs
 
 
-SWEEP_KEYS = ["friction.static_force", "load.amplitude", "servovalve.flow_gain", "bogus.key", "solver.dt"]
+SWEEP_KEYS = ["friction.static_force", "load.amplitude", "servovalve.flow_gain"]
 distributions = st.fixed_dictionaries(
-    {"distribution": st.sampled_from(["normal", "uniform", "lognormal", "bogus"])},
+    {"distribution": fs.mostly(st.sampled_from(["normal", "uniform", "lognormal"]), fs.scalars())},
     optional={
-        "mean": fs.near(2000.0),
-        "std": fs.near(10.0),
-        "low": fs.near(1500.0),
-        "high": fs.near(2500.0),
-        "median": fs.near(2000.0),
-        "sigma": fs.near(0.1),
-        "bounds": st.lists(fs.near(2000.0), max_size=3),
+        "mean": fs.mostly(fs.plausible(2000.0), fs.near(2000.0)),
+        "std": fs.mostly(fs.plausible(10.0), fs.near(10.0)),
+        "low": fs.mostly(fs.plausible(1500.0), fs.near(1500.0)),
+        "high": fs.mostly(fs.plausible(2500.0), fs.near(2500.0)),
+        "median": fs.plausible(2000.0),
+        "sigma": fs.mostly(fs.plausible(0.1), fs.near(0.1)),
+        "bounds": st.lists(fs.mostly(fs.plausible(2000.0), fs.near(2000.0)), max_size=3),
     },
 )
-axes = st.lists(fs.near(2000.0) | fs.scalars(), max_size=3) | distributions | fs.hostile_values()
+axes = fs.mostly(
+    st.lists(fs.mostly(fs.plausible(2000.0), fs.near(2000.0)), min_size=1, max_size=3) | distributions,
+    fs.hostile_values(),
+)
+sweep_keys = fs.mostly(st.sampled_from(SWEEP_KEYS), st.sampled_from([*fs.UNKNOWN_KEYS, "solver.dt", "kind"]))
 
 
 @settings(SHORT, max_examples=25)
 @given(
-    parameters=st.dictionaries(st.sampled_from(SWEEP_KEYS), axes, max_size=2),
+    parameters=st.dictionaries(sweep_keys, axes, max_size=2),
     extra=st.fixed_dictionaries(
         {},
         optional={
-            "seed": fs.huge_int | fs.scalars(),
-            "samples": st.integers(-1, 3) | fs.scalars(),
+            "seed": fs.mostly(st.integers(0, 10), fs.huge_int | fs.scalars()),
+            "samples": fs.mostly(st.integers(1, 3), st.integers(-1, 0) | fs.scalars()),
             "metrics": st.lists(st.sampled_from(["final_error", "rest_time", "bogus"]), max_size=2)
             | fs.scalars(),
             "traces": st.fixed_dictionaries(
@@ -433,6 +443,7 @@ axes = st.lists(fs.near(2000.0) | fs.scalars(), max_size=3) | distributions | fs
     ),
 )
 @example(parameters={"friction.static_force": [1800.0, 2200.0]}, extra={"seed": 1})
+@example(parameters={}, extra={"traces": 0.0})  # was "a valid dictionary or instance of KeptTraces"
 def test_a_sweep_file_writes_its_whole_table_or_is_one_line(tmp_path_factory, parameters, extra):
     folder = tmp_path_factory.mktemp("sweep")
     spec = {"scenario": "pcomg2", **extra, "overrides": {"solver.duration": 1e-3}, "parameters": parameters}
@@ -465,23 +476,33 @@ def bench(tmp_path_factory):
     return folder
 
 
-FIT_KEYS = ["friction.dynamic_force", "servovalve.torque_motor_gain", "inputs.delay", "offsets.xj", "bogus"]
-bounds = st.fixed_dictionaries(
-    {"min": fs.near(1e3), "max": fs.near(2e3)}, optional={"start": fs.near(1.5e3), "extra": fs.scalars()}
+FIT_KEYS = ["friction.dynamic_force", "servovalve.torque_motor_gain", "inputs.delay", "offsets.xj"]
+fit_keys = fs.mostly(st.sampled_from(FIT_KEYS), st.sampled_from([*fs.UNKNOWN_KEYS, "offsets.bogus"]))
+bounds = fs.mostly(
+    st.fixed_dictionaries(
+        {
+            "min": fs.mostly(fs.plausible(1e3), fs.near(1e3)),
+            "max": fs.mostly(fs.plausible(2e3), fs.near(2e3)),
+        },
+        optional={"start": fs.near(1.5e3), "extra": fs.scalars()},
+    ),
+    fs.hostile_values(),
 )
 
 
 @settings(SHORT, max_examples=15)
 @given(
-    parameters=st.dictionaries(
-        st.sampled_from(FIT_KEYS), bounds | fs.hostile_values(), min_size=1, max_size=2
+    parameters=st.dictionaries(fit_keys, bounds, min_size=1, max_size=2),
+    outputs=st.dictionaries(
+        fs.mostly(st.sampled_from(["xj", "p12"]), st.sampled_from(["com", "t", "bogus"])),
+        fs.mostly(fs.plausible(1e-6), fs.near(1e-6)),
+        max_size=2,
     ),
-    outputs=st.dictionaries(st.sampled_from(["xj", "p12", "com", "t", "bogus"]), fs.near(1e-6), max_size=2),
     inputs=st.fixed_dictionaries(
         {}, optional={"command": st.sampled_from(["com", "xj", "t", "bogus"]), "hold": fs.scalars()}
     ),
     optimizer=st.fixed_dictionaries(
-        {"method": st.sampled_from(["local", "global", "bogus"])},
+        {"method": fs.mostly(st.just("local"), st.sampled_from(["global", "bogus"]))},
         optional={"max_evaluations": st.integers(-1, 12) | fs.scalars(), "horizons": st.integers(0, 3)},
     ),
 )
@@ -490,6 +511,12 @@ bounds = st.fixed_dictionaries(
     outputs={"xj": 1e-6},
     inputs={},
     optimizer={"method": "local", "max_evaluations": 8},
+)
+@example(  # the alternatives pydantic tried were named as keys: inputs.hold.str, …function-after[…]
+    parameters={"friction.dynamic_force": {"min": 1000.0, "max": 2000.0}},
+    outputs={"xj": 1e-6},
+    inputs={"hold": 1.5},
+    optimizer={"method": "local"},
 )
 def test_a_fit_file_writes_its_whole_folder_or_is_one_line(
     bench, tmp_path_factory, parameters, outputs, inputs, optimizer

@@ -35,4 +35,6 @@ def clause(key: str, error: Any) -> str:
         return f"{key}: unknown key"
     if error["type"] == "missing":
         return f"{key}: missing (a required key here)"
+    if error["type"] in ("model_type", "model_attributes_type", "dict_type"):  # not the schema's class
+        return f"{key} = {error['input']!r}: Input should be a valid dictionary (a TOML table of keys)"
     return f"{key} = {error['input']!r}: {error['msg']}"

@@ -442,10 +442,17 @@ def _with_overrides(data: dict, overrides: Mapping[str, Any]) -> dict:
     return data
 
 
+def _union_member(part) -> bool:
+    """Whether a part of an error's location is the alternative of a union pydantic
+    tried (``float``, ``Threshold``, ``str``, ``dict[str,str]``, a validated table's
+    ``function-after[_one(), Threshold]``), not a key."""
+    return part in ("float", "Threshold", "str") or str(part).startswith(("dict[", "function-after["))
+
+
 def _describe(errors: list) -> str:
     clauses = []
     for error in errors:
-        loc = ".".join(str(p) for p in error["loc"] if not str(p).startswith(("float", "Threshold")))
+        loc = ".".join(str(p) for p in error["loc"] if not _union_member(p))
         if error["type"] == "value_error":
             message = str(error["ctx"]["error"])
             text = f"{loc}: {message}" if loc and not message.startswith(loc.split(".")[0]) else message
