@@ -71,7 +71,7 @@ def near(default: float) -> st.SearchStrategy:
 def mostly(good: st.SearchStrategy, bad: st.SearchStrategy) -> st.SearchStrategy:
     """``good`` three draws in four, ``bad`` the fourth: most inputs get past the first
     check, to reach the code behind it."""
-    return st.integers(0, 3).flatmap(lambda draw: good if draw else bad)
+    return st.integers(0, 3).flatmap(lambda draw: bad if draw == 3 else good)
 
 
 def plausible(default: float) -> st.SearchStrategy:

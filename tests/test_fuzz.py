@@ -476,30 +476,50 @@ def bench(tmp_path_factory):
     return folder
 
 
-FIT_KEYS = ["friction.dynamic_force", "servovalve.torque_motor_gain", "inputs.delay", "offsets.xj"]
-fit_keys = fs.mostly(st.sampled_from(FIT_KEYS), st.sampled_from([*fs.UNKNOWN_KEYS, "offsets.bogus"]))
-bounds = fs.mostly(
-    st.fixed_dictionaries(
+#: The unknowns a fit may take, each with its scenario's value (the middle of its bounds).
+FIT_KEYS = {
+    "friction.dynamic_force": fs.DEFAULTS["friction.dynamic_force"],
+    "servovalve.torque_motor_gain": fs.DEFAULTS["servovalve.torque_motor_gain"],
+    "inputs.delay": 1e-4,
+    "offsets.xj": 1e-6,
+}
+
+
+@st.composite
+def fit_parameter(draw) -> tuple[str, dict]:
+    """An unknown and its bounds: about its value, or hostile; or an unknown key."""
+    key = draw(
+        fs.mostly(st.sampled_from(list(FIT_KEYS)), st.sampled_from([*fs.UNKNOWN_KEYS, "offsets.bogus"]))
+    )
+    value = FIT_KEYS.get(key, 1.0)
+    good = st.fixed_dictionaries(
         {
-            "min": fs.mostly(fs.plausible(1e3), fs.near(1e3)),
-            "max": fs.mostly(fs.plausible(2e3), fs.near(2e3)),
-        },
-        optional={"start": fs.near(1.5e3), "extra": fs.scalars()},
-    ),
-    fs.hostile_values(),
-)
+            "min": st.floats(0.0, 0.9).map(lambda f: f * value),
+            "max": st.floats(1.1, 3.0).map(lambda f: f * value),
+        }
+    )
+    bad = st.fixed_dictionaries(
+        {"min": fs.near(value), "max": fs.near(value)},
+        optional={"start": fs.near(value), "extra": fs.scalars()},
+    )
+    return key, draw(fs.mostly(good, bad | fs.hostile_values()))
 
 
 @settings(SHORT, max_examples=15)
 @given(
-    parameters=st.dictionaries(fit_keys, bounds, min_size=1, max_size=2),
+    parameters=st.lists(fit_parameter(), min_size=1, max_size=2).map(dict),
     outputs=st.dictionaries(
         fs.mostly(st.sampled_from(["xj", "p12"]), st.sampled_from(["com", "t", "bogus"])),
         fs.mostly(fs.plausible(1e-6), fs.near(1e-6)),
+        min_size=1,
         max_size=2,
     ),
     inputs=st.fixed_dictionaries(
-        {}, optional={"command": st.sampled_from(["com", "xj", "t", "bogus"]), "hold": fs.scalars()}
+        {},
+        optional={
+            "command": fs.mostly(st.just("com"), st.sampled_from(["xj", "t", "bogus"])),
+            "hold": fs.mostly(st.sampled_from(["steps", "previous", "linear"]), fs.scalars()),
+        },
     ),
     optimizer=st.fixed_dictionaries(
         {"method": fs.mostly(st.just("local"), st.sampled_from(["global", "bogus"]))},
@@ -547,6 +567,22 @@ def test_a_fit_file_writes_its_whole_folder_or_is_one_line(
     assert set(fit["parameters"]) == set(parameters)
     for path in stdout.rpartition("wrote ")[2].strip().split(", "):
         assert Path(path).is_file(), path
+
+
+@pytest.mark.parametrize("table, name", [("outputs", "t"), ("inputs", "t")])
+def test_the_time_refused_as_a_fits_channel_is_not_listed_as_allowed(tmp_path, table, name):
+    """Found by the fuzz suite: ``outputs.t: not a channel (allowed: t, com, …)``."""
+    from ehsa.health.fitfile import load_fit
+
+    outputs, inputs = ({name: 1e-6}, {}) if table == "outputs" else ({"xj": 1e-6}, {"command": name})
+    spec = {"scenario": "pcomg2", "inputs": inputs, "outputs": outputs}
+    (tmp_path / "fit.toml").write_text(
+        toml_of({**spec, "parameters": {"friction.dynamic_force": {"min": 1.0, "max": 2.0}}})
+    )
+    with pytest.raises(ehsa.ScenarioError, match="not a channel") as caught:
+        load_fit(tmp_path / "fit.toml")
+    allowed = str(caught.value).partition("(allowed: ")[2].partition(")")[0].split(", ")
+    assert "xj" in allowed and name not in allowed
 
 
 # ------------------------------------------------------------ (e) the explorer's API

@@ -18,6 +18,9 @@ from ..errors import ScenarioError
 from ..measurement import CHANNELS, Measurement, read_measurement
 from ..scenario import Scenario, check_key, load_scenario, presets
 
+#: The channels an input or an output can be: every channel but the time ``t``.
+SIGNALS = [name for name in CHANNELS if name != "t"]
+
 #: Candidates per parameter in each generation of the differential evolution.
 POPULATION_PER_PARAMETER = 8
 
@@ -171,7 +174,7 @@ class FitFile(Table):
         inputs = [self.inputs.command] + ([self.inputs.load] if self.inputs.load else [])
         for role, name in zip(("inputs.command", "inputs.load"), inputs):
             if name not in CHANNELS or name == "t":
-                raise ValueError(f"{role} = {name!r}: not a channel (allowed: {', '.join(CHANNELS)})")
+                raise ValueError(f"{role} = {name!r}: not a channel (allowed: {', '.join(SIGNALS)})")
         for name in self.inputs.hold if isinstance(self.inputs.hold, dict) else ():
             if name not in inputs:
                 raise ValueError(
@@ -179,7 +182,7 @@ class FitFile(Table):
                 )
         for name, sigma in self.outputs.items():
             if name not in CHANNELS or name == "t":
-                raise ValueError(f"outputs.{name}: not a channel (allowed: {', '.join(CHANNELS)})")
+                raise ValueError(f"outputs.{name}: not a channel (allowed: {', '.join(SIGNALS)})")
             if name in inputs:
                 raise ValueError(f"outputs.{name}: drives the model ([inputs]); it cannot be compared too")
             if not 0 < sigma < math.inf:
