@@ -6,14 +6,14 @@ Hypothesis draws the inputs (``tests/fuzz_strategies.py``): scenario overrides, 
 sweep and fit files through the command line, records in every format the reader takes,
 stepper calls, the explorer's HTTP API. Each property is bounded (a few dozen examples of
 runs of a millisecond, on loops the suite compiles anyway) and derandomized, so that the
-suite stays reproducible and short; ``--hypothesis-profile=fuzz-long`` draws many more
-(CONTRIBUTING.md).
+suite stays reproducible and short; CONTRIBUTING.md says how to draw many more.
 """
 
 import http.client
 import io
 import json
 import math
+import os
 import sys
 import threading
 import warnings
@@ -24,23 +24,22 @@ from unittest import mock
 import numpy as np
 import pytest
 import tomli_w
-from hypothesis import HealthCheck, event, example, given, settings
+from hypothesis import event, example, given, settings
 from hypothesis import strategies as st
 
 import ehsa
 from ehsa.core.stepping import LOOP_MEMORY
 from tests import fuzz_strategies as fs
 
-settings.register_profile(
-    "fuzz",
-    derandomize=True,
-    database=None,
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
-)
-settings.register_profile("fuzz-long", parent=settings.get_profile("fuzz"), max_examples=2000)
-#: The profile the suite runs with, unless ``--hypothesis-profile`` names another.
-SHORT = settings.get_profile("fuzz")
+#: How many times its examples each property draws (EHSA_FUZZ_SCALE=20 for a longer hunt).
+SCALE = float(os.environ.get("EHSA_FUZZ_SCALE", "1"))
+
+
+def budget(examples: int) -> settings:
+    """The settings of a property of ``examples`` examples (times :data:`SCALE`), on the
+    profile loaded (tests/conftest.py: ``ehsa-fuzz``, or ``--hypothesis-profile``)."""
+    return settings(max_examples=max(1, round(examples * SCALE)))
+
 
 QUICK = {"solver.duration": 1e-3}
 #: The most steps a fuzzed run may make: a drawn step may ask for billions, which is a
@@ -82,7 +81,7 @@ def finite_result(result) -> None:
 
 
 # ------------------------------------------------------------ (a) overrides
-@settings(SHORT, max_examples=150)
+@budget(300)
 @given(
     case=st.sampled_from([("pcomg2", fs.SERVO_KEYS), ("pcarg2-ls", fs.SERVO_KEYS)]).flatmap(
         lambda c: st.tuples(st.just(c[0]), fs.overrides(c[1], max_size=3))
@@ -106,7 +105,7 @@ def test_an_override_loads_a_scenario_or_is_one_line_naming_its_key(case):
     assert ehsa.load_scenario(preset, overrides).to_toml() == scenario.to_toml()
 
 
-@settings(SHORT, max_examples=60)
+@budget(150)
 @given(overrides=fs.numeric_overrides(max_size=3))
 def test_a_run_of_numbers_near_their_defaults_is_finite_or_one_line(overrides):
     try:
@@ -161,7 +160,7 @@ def check_measurement(m) -> None:
         assert values.shape == m.t.shape and np.all(np.isfinite(values)), name
 
 
-@settings(SHORT, max_examples=120)
+@budget(200)
 @given(
     table=fs.record_tables(),
     suffix=st.sampled_from([".csv", ".csv", ".parquet", ".mat"]),
@@ -189,7 +188,7 @@ def test_a_record_reads_as_a_measurement_or_is_one_line_naming_the_file(
     check_measurement(m)
 
 
-@settings(SHORT, max_examples=25)
+@budget(60)
 @given(content=st.binary(max_size=200), suffix=st.sampled_from([".csv", ".parquet", ".mat"]))
 @example(content=b"t,xj\n0,1\n1,2\n", suffix=".mat")
 @example(content=b"\x80\n", suffix=".csv")  # a header that is not UTF-8: was a UnicodeDecodeError
@@ -208,7 +207,7 @@ BENCH_T = np.arange(31) * 1e-4
 BENCH = {"t": BENCH_T, "com": np.where(BENCH_T >= 5e-4, 1e-4, 0.0), "xj": np.zeros(31)}
 
 
-@settings(SHORT, max_examples=40)
+@budget(80)
 @given(
     edits=st.lists(
         st.tuples(st.sampled_from(["t", "com", "xj"]), st.integers(0, 30), fs.near(1e-4)), max_size=3
@@ -217,6 +216,8 @@ BENCH = {"t": BENCH_T, "com": np.where(BENCH_T >= 5e-4, 1e-4, 0.0), "xj": np.zer
     delay=st.sampled_from([0.0, 1e-4, -1e-4, math.nan, 1.0]),
 )
 @example(edits=[("xj", 0, 1e308)], hold="steps", delay=0.0)  # its RMS error overflowed to inf
+# a hold's step one rounding step long, then delayed: its two times became one
+@example(edits=[("t", 0, 1e-7), ("com", 9, 1e-7)], hold="previous", delay=1e-4)
 def test_a_replay_of_a_hostile_record_is_finite_or_one_line(tmp_path_factory, edits, hold, delay):
     """A record's rows with glitches, repeats and extremes set in, replayed by the model."""
     columns = {name: values.copy() for name, values in BENCH.items()}
@@ -226,11 +227,15 @@ def test_a_replay_of_a_hostile_record_is_finite_or_one_line(tmp_path_factory, ed
     write_record(path, list(columns), [c.tolist() for c in columns.values()])
     try:
         m = ehsa.read_measurement(path, drop_nan=True)
-        if m.duration > 0.05:  # a valid record of a long run: not the fuzz suite's to run
-            return
-        found = ehsa.replay("pcomg2", m, hold=hold, delay=delay)
     except ehsa.ScenarioError as error:
         one_line(str(error))
+        return
+    if m.duration > 0.05:  # a valid record of a long run: not the fuzz suite's to run
+        return
+    try:
+        found = ehsa.replay("pcomg2", m, hold=hold, delay=delay)
+    except ehsa.ScenarioError as error:
+        assert "table signal" not in one_line(str(error))  # never the tables the replay made
         return
     finite_result(found.result)
     for name, values in found.model.items():
@@ -262,7 +267,7 @@ calls = st.one_of(
 )
 
 
-@settings(SHORT, max_examples=80)
+@budget(150)
 @given(sequence=st.lists(calls, min_size=1, max_size=6))
 @example(sequence=[("until", 1e-3 + 1e-18, None, None, False)])
 def test_a_sequence_of_stepper_calls_is_finite_or_one_line_and_a_refusal_changes_nothing(stepper, sequence):
@@ -275,6 +280,8 @@ def test_a_sequence_of_stepper_calls_is_finite_or_one_line_and_a_refusal_changes
             if what == "advance":
                 out = stepper.advance(stepper.t + a * stepper.dt, com=b, fr=c, traces=d)
             elif what == "until":
+                if isinstance(a, (int, float)) and not isinstance(a, bool) and 0.01 < a < 1e10:
+                    continue  # a valid call of up to 10¹⁶ steps: not the suite's to make
                 out = stepper.advance(a, traces=d)
             elif what == "state":
                 state = dict(before)
@@ -296,6 +303,7 @@ def test_a_sequence_of_stepper_calls_is_finite_or_one_line_and_a_refusal_changes
                 }, message
                 assert np.array_equal(after["sensed"], before["sensed"]), message
             continue
+        event("result")
         assert math.isfinite(out.t) and out.t == stepper.t
         assert all(math.isfinite(v) for v in out.values.values()), out.values
         if out.traces is not None:
@@ -370,7 +378,7 @@ def nested(overrides: dict) -> dict:
 FILE_KEYS = [key for key in fs.SERVO_KEYS if key not in ("solver.dt", "solver.duration")]
 
 
-@settings(SHORT, max_examples=40)
+@budget(40)
 @given(overrides=fs.overrides(fs.SERVO_KEYS, max_size=4), raw=st.sampled_from(["", "[solver\n", "x = \n"]))
 def test_show_of_a_scenario_file_prints_it_or_is_one_line(tmp_path_factory, overrides, raw):
     path = tmp_path_factory.mktemp("show") / "case.toml"
@@ -383,7 +391,7 @@ def test_show_of_a_scenario_file_prints_it_or_is_one_line(tmp_path_factory, over
         refused(code, err)
 
 
-@settings(SHORT, max_examples=15)
+@budget(15)
 @given(overrides=fs.overrides([k for k in FILE_KEYS if k not in fs.COMPILING_KEYS], max_size=3))
 def test_run_of_a_scenario_file_writes_every_output_or_none(tmp_path_factory, overrides):
     folder = tmp_path_factory.mktemp("run")
@@ -394,6 +402,7 @@ def test_run_of_a_scenario_file_writes_every_output_or_none(tmp_path_factory, ov
     )
     written = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
     if code == 0:
+        event("result")
         assert written == ["case.csv", "case.csv.json", "case.png"], (written, err)
         assert "steps" in stdout
         table = np.loadtxt(out / "case.csv", delimiter=",", skiprows=1)
@@ -424,7 +433,7 @@ axes = fs.mostly(
 sweep_keys = fs.mostly(st.sampled_from(SWEEP_KEYS), st.sampled_from([*fs.UNKNOWN_KEYS, "solver.dt", "kind"]))
 
 
-@settings(SHORT, max_examples=25)
+@budget(25)
 @given(
     parameters=st.dictionaries(sweep_keys, axes, max_size=2),
     extra=st.fixed_dictionaries(
@@ -505,7 +514,7 @@ def fit_parameter(draw) -> tuple[str, dict]:
     return key, draw(fs.mostly(good, bad | fs.hostile_values()))
 
 
-@settings(SHORT, max_examples=15)
+@budget(15)
 @given(
     parameters=st.lists(fit_parameter(), min_size=1, max_size=2).map(dict),
     outputs=st.dictionaries(
@@ -710,7 +719,7 @@ bodies = st.fixed_dictionaries(
 )
 
 
-@settings(SHORT, max_examples=120)
+@budget(250)
 @given(
     method=st.sampled_from(["GET", "POST"]),
     route=routes,
@@ -734,7 +743,7 @@ def test_the_explorer_answers_every_request_with_json_or_one_line(explorer, meth
     check_answer(*ask(explorer, method, target, payload))
 
 
-@settings(SHORT, max_examples=30)
+@budget(60)
 @given(
     payload=st.binary(max_size=64)
     | st.sampled_from([b"[]", b"1", b'{"source": NaN}', b"[" * 5000, b"\xff\xfe"]),
@@ -746,7 +755,7 @@ def test_a_garbage_body_is_refused_in_one_line(explorer, payload, kind):
     check_answer(status, answer_kind, content)
 
 
-@settings(SHORT, max_examples=12)
+@budget(12)
 @given(
     edits=st.lists(
         st.tuples(st.sampled_from(["t", "com", "xj"]), st.integers(0, 30), fs.near(1e-4)), max_size=2
@@ -787,7 +796,7 @@ def test_replay_of_a_record_writes_every_output_or_none(tmp_path_factory, edits,
         assert "nan" not in text and "inf" not in text, (name, text[:400])
 
 
-@settings(SHORT, max_examples=60)
+@budget(120)
 @given(
     table=fs.mostly(fs.two_columns(), fs.record_tables()),
     preamble=st.sampled_from(["", "# a bench profile\n", "\n\n", "time;value\n", "t,com,extra\n", "\ufeff"]),
@@ -808,7 +817,7 @@ def test_a_table_signal_file_loads_and_runs_or_is_one_line(tmp_path_factory, tab
     finite_result(result)
 
 
-@settings(SHORT, max_examples=60)
+@budget(100)
 @given(
     key=st.sampled_from([*fs.SERVO_KEYS[:30], *fs.UNKNOWN_KEYS]) | st.text(max_size=8),
     text=st.sampled_from(["1e-4", "'table'", "[1, 2]", "{a = 1}", "nan", "true", "'", "[", "1e999"])

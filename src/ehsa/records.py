@@ -81,8 +81,9 @@ class Record:
         overrides: dict[str, Any] = {}
         for table, name in (("command", self.command), ("load", self.load)):
             if name is not None:
-                times, values = held_table(self.times, self.measurement[name], self.hold[name])
-                overrides.update(_table_signal(table, (times + delay).tolist(), values))
+                # delayed before it is held: a hold's step of one rounding step survives
+                times, values = held_table(self.times + delay, self.measurement[name], self.hold[name])
+                overrides.update(_table_signal(table, times.tolist(), values))
         return overrides
 
     @property
