@@ -212,13 +212,18 @@ BENCH = {"t": BENCH_T, "com": np.where(BENCH_T >= 5e-4, 1e-4, 0.0), "xj": np.zer
     edits=st.lists(
         st.tuples(st.sampled_from(["t", "com", "xj"]), st.integers(0, 30), fs.near(1e-4)), max_size=3
     ),
-    hold=st.sampled_from(["steps", "linear", "previous", "bogus"]),
-    delay=st.sampled_from([0.0, 1e-4, -1e-4, math.nan, 1.0]),
+    hold=fs.mostly(
+        st.sampled_from(["steps", "linear", "previous"]),
+        fs.hostile_values() | st.fixed_dictionaries({"com": st.sampled_from(["linear", "bogus"])}),
+    ),
+    delay=fs.mostly(st.sampled_from([0.0, 1e-4, -1e-4, 1.0]), fs.scalars()),
+    command=fs.mostly(st.just("com"), st.sampled_from(["xj", "fr", "t", "bogus"]) | fs.scalars()),
 )
-@example(edits=[("xj", 0, 1e308)], hold="steps", delay=0.0)  # its RMS error overflowed to inf
+@example(edits=[("xj", 0, 1e308)], hold="steps", delay=0.0, command="com")  # its RMS error overflowed to inf
 # a hold's step one rounding step long, then delayed: its two times became one
-@example(edits=[("t", 0, 1e-7), ("com", 9, 1e-7)], hold="previous", delay=1e-4)
-def test_a_replay_of_a_hostile_record_is_finite_or_one_line(tmp_path_factory, edits, hold, delay):
+@example(edits=[("t", 0, 1e-7), ("com", 9, 1e-7)], hold="previous", delay=1e-4, command="com")
+@example(edits=[], hold="steps", delay=0.0, command=0.0)  # was a TypeError from joining the names
+def test_a_replay_of_a_hostile_record_is_finite_or_one_line(tmp_path_factory, edits, hold, delay, command):
     """A record's rows with glitches, repeats and extremes set in, replayed by the model."""
     columns = {name: values.copy() for name, values in BENCH.items()}
     for name, row, value in edits:
@@ -233,7 +238,7 @@ def test_a_replay_of_a_hostile_record_is_finite_or_one_line(tmp_path_factory, ed
     if m.duration > 0.05:  # a valid record of a long run: not the fuzz suite's to run
         return
     try:
-        found = ehsa.replay("pcomg2", m, hold=hold, delay=delay)
+        found = ehsa.replay("pcomg2", m, command=command, hold=hold, delay=delay)
     except ehsa.ScenarioError as error:
         assert "table signal" not in one_line(str(error))  # never the tables the replay made
         return

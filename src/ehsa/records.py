@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScenarioError
+from .errors import ScenarioError, argument_error
 from .measurement import Measurement, read_measurement
 from .result import TRACES, Result
 from .scenario import Scenario, load_scenario
@@ -116,6 +116,9 @@ def on_record(
     its typical sampling interval; each input held between its samples as ``hold`` says
     (one of ``HOLDS``, or one per channel) and reaching the model ``delay`` [s]
     after it was measured."""
+    for argument, name in (("command", command), ("load", load)):
+        if not (isinstance(name, str) or (argument == "load" and name is None)):
+            raise argument_error(argument, name, "must be the name of one of the record's channels")
     measurement.require([command] + ([load] if load else []), "driving the model")
     holds = input_holds(hold, [command] + ([load] if load else []))
     if not (isinstance(delay, (int, float)) and not isinstance(delay, bool) and math.isfinite(delay)):
