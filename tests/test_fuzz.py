@@ -455,10 +455,14 @@ sweep_keys = fs.mostly(st.sampled_from(SWEEP_KEYS), st.sampled_from([*fs.UNKNOWN
             | fs.scalars(),
         },
     ),
+    metric=st.sampled_from(["final_error", "rest_time", "steps", "bogus", ""]),
 )
-@example(parameters={"friction.static_force": [1800.0, 2200.0]}, extra={"seed": 1})
-@example(parameters={}, extra={"traces": 0.0})  # was "a valid dictionary or instance of KeptTraces"
-def test_a_sweep_file_writes_its_whole_table_or_is_one_line(tmp_path_factory, parameters, extra):
+@example(parameters={"friction.static_force": [1800.0, 2200.0]}, extra={"seed": 1}, metric="rest_time")
+@example(
+    parameters={}, extra={"traces": 0.0}, metric="final_error"
+)  # was "a valid dictionary or instance of KeptTraces"
+def test_a_sweep_file_writes_its_whole_table_or_is_one_line(tmp_path_factory, parameters, extra, metric):
+    """And its report is written, or refused in one line, for any metric named."""
     folder = tmp_path_factory.mktemp("sweep")
     spec = {"scenario": "pcomg2", **extra, "overrides": {"solver.duration": 1e-3}, "parameters": parameters}
     (folder / "sweep.toml").write_text(toml_of(spec))
@@ -478,6 +482,12 @@ def test_a_sweep_file_writes_its_whole_table_or_is_one_line(tmp_path_factory, pa
     for key, values in runs.items():
         if key not in ("run", "seed", "status", "message"):
             assert all(v is None or not isinstance(v, float) or math.isfinite(v) for v in values), key
+    code, stdout, err = ehsa_cli("sweep-report", str(out), "--metric", metric)
+    if code != 0:
+        refused(code, err)
+        return
+    for path in stdout.rpartition("wrote ")[2].strip().split(", "):
+        assert Path(path).is_file() and Path(path).stat().st_size > 0, path
 
 
 @pytest.fixture(scope="module")
