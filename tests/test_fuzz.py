@@ -42,9 +42,6 @@ def budget(examples: int) -> settings:
 
 
 QUICK = {"solver.duration": 1e-3}
-#: The most steps a fuzzed run may make: a drawn step may ask for billions, which is a
-#: valid scenario, not a test's to run.
-MAX_STEPS = 20_000
 
 
 #: What pydantic names in an error's location or message, which a user's key is not.
@@ -90,7 +87,9 @@ def finite_result(result) -> None:
 )
 @example(case=("pcomg2", {"friction.static_force": math.nan}))
 @example(case=("pcomg2", {"friction": {"model": {"deeper": [1]}}}))
-def test_an_override_loads_a_scenario_or_is_one_line_naming_its_key(case):
+@example(case=("pcomg2", {"command.kind": "table", "command.times": [0, 1e-3], "command.values": [0, 1e-4]}))
+def test_an_override_loads_a_scenario_or_is_one_line_naming_its_key(tmp_path_factory, case):
+    """And the scenario loaded, written as TOML, reads back as itself."""
     preset, overrides = case
     try:
         scenario = ehsa.load_scenario(preset, overrides)
@@ -102,7 +101,9 @@ def test_an_override_loads_a_scenario_or_is_one_line_naming_its_key(case):
     numbers = [v for v in values if isinstance(v, float)]
     assert all(math.isfinite(v) for v in numbers), scenario.to_dict()
     event("result")
-    assert ehsa.load_scenario(preset, overrides).to_toml() == scenario.to_toml()
+    path = tmp_path_factory.mktemp("resolved") / "case.toml"
+    path.write_text(scenario.to_toml())
+    assert ehsa.load_scenario(path).to_dict() == scenario.to_dict()
 
 
 @budget(150)
@@ -252,6 +253,7 @@ def test_a_replay_of_a_hostile_record_is_finite_or_one_line(tmp_path_factory, ed
 # ------------------------------------------------------------ (d) the stepper
 @pytest.fixture(scope="module")
 def stepper():
+    """A stepper with a digital loop and a sensor delay: every part of its memory in use."""
     return ehsa.Stepper("pcomg2", {"controller.sample_time": 1e-5, "sensor.delay": 2e-6})
 
 
@@ -265,8 +267,8 @@ calls = st.one_of(
         st.just("state"),
         st.sampled_from([*LOOP_MEMORY, "sensed", "outputs", "step", "bogus"]),
         fs.hostile_values() | fs.near(1e-3) | st.integers(-3, 3),
-        st.booleans(),
-        st.booleans(),
+        st.booleans(),  # the entry removed instead
+        st.none(),
     ),
     st.tuples(st.just("reset"), st.none(), st.none(), st.none(), st.none()),
 )
@@ -302,11 +304,11 @@ def test_a_sequence_of_stepper_calls_is_finite_or_one_line_and_a_refusal_changes
         except ehsa.ScenarioError as error:
             message = one_line(str(error))
             if not message.startswith("the run diverged"):
-                after = stepper.state
-                assert {k: v for k, v in after.items() if k not in ("sensed", "outputs")} == {
-                    k: v for k, v in before.items() if k not in ("sensed", "outputs")
+                after, rings = stepper.state, ("sensed", "outputs")
+                assert {k: v for k, v in after.items() if k not in rings} == {
+                    k: v for k, v in before.items() if k not in rings
                 }, message
-                assert np.array_equal(after["sensed"], before["sensed"]), message
+                assert all(np.array_equal(after[ring], before[ring]) for ring in rings), message
             continue
         event("result")
         assert math.isfinite(out.t) and out.t == stepper.t
@@ -379,8 +381,9 @@ def nested(overrides: dict) -> dict:
     return tables
 
 
-#: The keys a scenario file's run may set: any but the step and the span, which bound its cost.
-FILE_KEYS = [key for key in fs.SERVO_KEYS if key not in ("solver.dt", "solver.duration")]
+#: The keys a scenario file's run may set: any that compiles no new loop (nor sets the
+#: step and the span, which bound its cost).
+RUN_KEYS = [key for key in fs.SERVO_KEYS if key not in fs.COMPILING_KEYS]
 
 
 @budget(40)
@@ -390,14 +393,16 @@ def test_show_of_a_scenario_file_prints_it_or_is_one_line(tmp_path_factory, over
     path.write_text(toml_of(nested(overrides)) + raw)
     code, out, err = ehsa_cli("show", str(path))
     if code == 0:
-        assert not raw.strip() and out.strip(), err
-        ehsa.load_scenario(path)  # what show read, load reads
+        from ehsa.scenario.describe import commented_toml
+
+        event("result")
+        assert not raw.strip() and out == commented_toml(ehsa.load_scenario(path)), err
     else:
         refused(code, err)
 
 
 @budget(15)
-@given(overrides=fs.overrides([k for k in FILE_KEYS if k not in fs.COMPILING_KEYS], max_size=3))
+@given(overrides=fs.overrides(RUN_KEYS, max_size=3))
 def test_run_of_a_scenario_file_writes_every_output_or_none(tmp_path_factory, overrides):
     folder = tmp_path_factory.mktemp("run")
     (folder / "case.toml").write_text(toml_of(nested(overrides)))
