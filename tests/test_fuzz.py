@@ -386,7 +386,7 @@ def nested(overrides: dict) -> dict:
 RUN_KEYS = [key for key in fs.SERVO_KEYS if key not in fs.COMPILING_KEYS]
 
 
-@budget(40)
+@budget(80)
 @given(overrides=fs.overrides(fs.SERVO_KEYS, max_size=4), raw=st.sampled_from(["", "[solver\n", "x = \n"]))
 def test_show_of_a_scenario_file_prints_it_or_is_one_line(tmp_path_factory, overrides, raw):
     path = tmp_path_factory.mktemp("show") / "case.toml"
@@ -401,7 +401,7 @@ def test_show_of_a_scenario_file_prints_it_or_is_one_line(tmp_path_factory, over
         refused(code, err)
 
 
-@budget(15)
+@budget(20)
 @given(overrides=fs.overrides(RUN_KEYS, max_size=3))
 def test_run_of_a_scenario_file_writes_every_output_or_none(tmp_path_factory, overrides):
     folder = tmp_path_factory.mktemp("run")
@@ -443,7 +443,7 @@ axes = fs.mostly(
 sweep_keys = fs.mostly(st.sampled_from(SWEEP_KEYS), st.sampled_from([*fs.UNKNOWN_KEYS, "solver.dt", "kind"]))
 
 
-@budget(25)
+@budget(40)
 @given(
     parameters=st.dictionaries(sweep_keys, axes, max_size=2),
     extra=st.fixed_dictionaries(
@@ -534,7 +534,7 @@ def fit_parameter(draw) -> tuple[str, dict]:
     return key, draw(fs.mostly(good, bad | fs.hostile_values()))
 
 
-@budget(15)
+@budget(20)
 @given(
     parameters=st.lists(fit_parameter(), min_size=1, max_size=2).map(dict),
     outputs=st.dictionaries(
@@ -596,6 +596,11 @@ def test_a_fit_file_writes_its_whole_folder_or_is_one_line(
     assert set(fit["parameters"]) == set(parameters)
     for path in stdout.rpartition("wrote ")[2].strip().split(", "):
         assert Path(path).is_file(), path
+    identified = ehsa.load_scenario(out / "identified.toml")  # the model with its estimates
+    for key, estimate in fit["parameters"].items():
+        table, _, name = key.partition(".")
+        if hasattr(identified, table) and hasattr(getattr(identified, table), name):
+            assert getattr(getattr(identified, table), name) == pytest.approx(estimate["value"]), key
 
 
 @pytest.mark.parametrize("table, name", [("outputs", "t"), ("inputs", "t")])
