@@ -224,6 +224,7 @@ BENCH = {"t": BENCH_T, "com": np.where(BENCH_T >= 5e-4, 1e-4, 0.0), "xj": np.zer
 # a hold's step one rounding step long, then delayed: its two times became one
 @example(edits=[("t", 0, 1e-7), ("com", 9, 1e-7)], hold="previous", delay=1e-4, command="com")
 @example(edits=[], hold="steps", delay=0.0, command=0.0)  # was a TypeError from joining the names
+@example(edits=[], hold="steps", delay=549755813888.0, command="com")  # a delay that merged the times
 def test_a_replay_of_a_hostile_record_is_finite_or_one_line(tmp_path_factory, edits, hold, delay, command):
     """A record's rows with glitches, repeats and extremes set in, replayed by the model."""
     columns = {name: values.copy() for name, values in BENCH.items()}

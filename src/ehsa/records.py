@@ -123,6 +123,11 @@ def on_record(
     holds = input_holds(hold, [command] + ([load] if load else []))
     if not (isinstance(delay, (int, float)) and not isinstance(delay, bool) and math.isfinite(delay)):
         raise ScenarioError(f"inputs.delay = {delay!r}: must be a finite number of seconds")
+    if not np.all(np.diff((measurement.t - measurement.t[0]) + delay) > 0):
+        raise ScenarioError(
+            f"inputs.delay = {delay!r}: added to the record's times, it rounds two of them to one "
+            "(a delay is at most a small multiple of the record's span)"
+        )
     if not isinstance(scenario, Scenario):
         raise ScenarioError(f"scenario: a {scenario.kind!r} scenario; a record drives the servomechanism")
     method = scenario.solver.method
