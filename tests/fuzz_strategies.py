@@ -51,6 +51,11 @@ def scalars() -> st.SearchStrategy:
     )
 
 
+def sampled_text() -> st.SearchStrategy:
+    """A string where a number goes: a hostile word, or any short text."""
+    return st.sampled_from(HOSTILE_TEXT) | st.text(max_size=8) | st.booleans()
+
+
 def hostile_values() -> st.SearchStrategy:
     """A scalar, a list, or a nested table: what a key may be handed."""
     return st.one_of(

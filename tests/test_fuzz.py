@@ -451,7 +451,11 @@ sweep_keys = fs.mostly(st.sampled_from(SWEEP_KEYS), st.sampled_from([*fs.UNKNOWN
         {},
         optional={
             "seed": fs.mostly(st.integers(0, 10), fs.huge_int | fs.scalars()),
-            "samples": fs.mostly(st.integers(1, 3), st.integers(-1, 0) | fs.scalars()),
+            # a valid sweep of a million samples is not the suite's to run: no large count
+            "samples": fs.mostly(
+                st.integers(1, 3),
+                st.integers(-(2**70), 0) | fs.any_float | fs.sampled_text(),
+            ),
             "metrics": st.lists(st.sampled_from(["final_error", "rest_time", "bogus"]), max_size=2)
             | fs.scalars(),
             "traces": st.fixed_dictionaries(
@@ -553,7 +557,10 @@ def fit_parameter(draw) -> tuple[str, dict]:
     ),
     optimizer=st.fixed_dictionaries(
         {"method": fs.mostly(st.just("local"), st.sampled_from(["global", "bogus"]))},
-        optional={"max_evaluations": st.integers(-1, 12) | fs.scalars(), "horizons": st.integers(0, 3)},
+        optional={  # a budget of millions of runs is valid, and not the suite's to spend
+            "max_evaluations": st.integers(-(2**70), 12) | fs.any_float | fs.sampled_text(),
+            "horizons": st.integers(0, 3),
+        },
     ),
 )
 @example(
