@@ -52,7 +52,7 @@ def scalars() -> st.SearchStrategy:
 
 
 def sampled_text() -> st.SearchStrategy:
-    """A string where a number goes: a hostile word, or any short text."""
+    """Text (or a bool) where a number goes: a hostile word, or any short string."""
     return st.sampled_from(HOSTILE_TEXT) | st.text(max_size=8) | st.booleans()
 
 
