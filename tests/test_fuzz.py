@@ -78,7 +78,7 @@ def finite_result(result) -> None:
 
 
 # ------------------------------------------------------------ (a) overrides
-@budget(300)
+@budget(500)
 @given(
     case=st.sampled_from([("pcomg2", fs.SERVO_KEYS), ("pcarg2-ls", fs.SERVO_KEYS)]).flatmap(
         lambda c: st.tuples(st.just(c[0]), fs.overrides(c[1], max_size=3))
@@ -106,7 +106,7 @@ def test_an_override_loads_a_scenario_or_is_one_line_naming_its_key(tmp_path_fac
     assert ehsa.load_scenario(path).to_dict() == scenario.to_dict()
 
 
-@budget(150)
+@budget(300)
 @given(overrides=fs.numeric_overrides(max_size=3))
 def test_a_run_of_numbers_near_their_defaults_is_finite_or_one_line(overrides):
     try:
@@ -161,7 +161,7 @@ def check_measurement(m) -> None:
         assert values.shape == m.t.shape and np.all(np.isfinite(values)), name
 
 
-@budget(200)
+@budget(400)
 @given(
     table=fs.record_tables(),
     suffix=st.sampled_from([".csv", ".csv", ".parquet", ".mat"]),
@@ -189,7 +189,7 @@ def test_a_record_reads_as_a_measurement_or_is_one_line_naming_the_file(
     check_measurement(m)
 
 
-@budget(60)
+@budget(150)
 @given(content=st.binary(max_size=200), suffix=st.sampled_from([".csv", ".parquet", ".mat"]))
 @example(content=b"t,xj\n0,1\n1,2\n", suffix=".mat")
 @example(content=b"\x80\n", suffix=".csv")  # a header that is not UTF-8: was a UnicodeDecodeError
@@ -208,7 +208,7 @@ BENCH_T = np.arange(31) * 1e-4
 BENCH = {"t": BENCH_T, "com": np.where(BENCH_T >= 5e-4, 1e-4, 0.0), "xj": np.zeros(31)}
 
 
-@budget(80)
+@budget(200)
 @given(
     edits=st.lists(
         st.tuples(st.sampled_from(["t", "com", "xj"]), st.integers(0, 30), fs.near(1e-4)), max_size=3
@@ -275,7 +275,7 @@ calls = st.one_of(
 )
 
 
-@budget(150)
+@budget(300)
 @given(sequence=st.lists(calls, min_size=1, max_size=6))
 @example(sequence=[("until", 1e-3 + 1e-18, None, None, False)])
 def test_a_sequence_of_stepper_calls_is_finite_or_one_line_and_a_refusal_changes_nothing(stepper, sequence):
@@ -387,7 +387,7 @@ def nested(overrides: dict) -> dict:
 RUN_KEYS = [key for key in fs.SERVO_KEYS if key not in fs.COMPILING_KEYS]
 
 
-@budget(80)
+@budget(150)
 @given(overrides=fs.overrides(fs.SERVO_KEYS, max_size=4), raw=st.sampled_from(["", "[solver\n", "x = \n"]))
 def test_show_of_a_scenario_file_prints_it_or_is_one_line(tmp_path_factory, overrides, raw):
     path = tmp_path_factory.mktemp("show") / "case.toml"
@@ -402,7 +402,7 @@ def test_show_of_a_scenario_file_prints_it_or_is_one_line(tmp_path_factory, over
         refused(code, err)
 
 
-@budget(20)
+@budget(30)
 @given(overrides=fs.overrides(RUN_KEYS, max_size=3))
 def test_run_of_a_scenario_file_writes_every_output_or_none(tmp_path_factory, overrides):
     folder = tmp_path_factory.mktemp("run")
@@ -444,7 +444,7 @@ axes = fs.mostly(
 sweep_keys = fs.mostly(st.sampled_from(SWEEP_KEYS), st.sampled_from([*fs.UNKNOWN_KEYS, "solver.dt", "kind"]))
 
 
-@budget(40)
+@budget(60)
 @given(
     parameters=st.dictionaries(sweep_keys, axes, max_size=2),
     extra=st.fixed_dictionaries(
@@ -539,7 +539,7 @@ def fit_parameter(draw) -> tuple[str, dict]:
     return key, draw(fs.mostly(good, bad | fs.hostile_values()))
 
 
-@budget(20)
+@budget(30)
 @given(
     parameters=st.lists(fit_parameter(), min_size=1, max_size=2).map(dict),
     outputs=st.dictionaries(
@@ -752,7 +752,7 @@ bodies = st.fixed_dictionaries(
 )
 
 
-@budget(250)
+@budget(500)
 @given(
     method=st.sampled_from(["GET", "POST"]),
     route=routes,
@@ -776,7 +776,7 @@ def test_the_explorer_answers_every_request_with_json_or_one_line(explorer, meth
     check_answer(*ask(explorer, method, target, payload))
 
 
-@budget(60)
+@budget(100)
 @given(
     payload=st.binary(max_size=64)
     | st.sampled_from([b"[]", b"1", b'{"source": NaN}', b"[" * 5000, b"\xff\xfe"]),
@@ -788,7 +788,7 @@ def test_a_garbage_body_is_refused_in_one_line(explorer, payload, kind):
     check_answer(status, answer_kind, content)
 
 
-@budget(12)
+@budget(20)
 @given(
     edits=st.lists(
         st.tuples(st.sampled_from(["t", "com", "xj"]), st.integers(0, 30), fs.near(1e-4)), max_size=2
@@ -829,7 +829,7 @@ def test_replay_of_a_record_writes_every_output_or_none(tmp_path_factory, edits,
         assert "nan" not in text and "inf" not in text, (name, text[:400])
 
 
-@budget(120)
+@budget(250)
 @given(
     table=fs.mostly(fs.two_columns(), fs.record_tables()),
     preamble=st.sampled_from(["", "# a bench profile\n", "\n\n", "time;value\n", "t,com,extra\n", "\ufeff"]),
@@ -850,7 +850,7 @@ def test_a_table_signal_file_loads_and_runs_or_is_one_line(tmp_path_factory, tab
     finite_result(result)
 
 
-@budget(100)
+@budget(200)
 @given(
     key=st.sampled_from([*fs.SERVO_KEYS[:30], *fs.UNKNOWN_KEYS]) | st.text(max_size=8),
     text=st.sampled_from(["1e-4", "'table'", "[1, 2]", "{a = 1}", "nan", "true", "'", "[", "1e999"])
