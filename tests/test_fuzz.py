@@ -30,6 +30,7 @@ from hypothesis import strategies as st
 import ehsa
 from ehsa.core.stepping import LOOP_MEMORY
 from tests import fuzz_strategies as fs
+from tests.test_measurement import write_mat73
 
 #: How many times its examples each property draws (EHSA_FUZZ_SCALE=20 for a longer hunt).
 SCALE = float(os.environ.get("EHSA_FUZZ_SCALE", "1"))
@@ -125,9 +126,10 @@ def test_a_run_of_numbers_near_their_defaults_is_finite_or_one_line(overrides):
 
 
 # ------------------------------------------------------------ (c) records
-def write_record(path: Path, names: list[str], columns: list[list]) -> None:
+def write_record(path: Path, names: list[str], columns: list[list], mat73: bool = False) -> None:
     """The columns as a file of ``path``'s format: CSV text as a hand or a logger writes
-    it, Parquet through pyarrow (text columns as text), MAT through scipy (numbers only)."""
+    it, Parquet through pyarrow (text columns as text), MAT through scipy or, with
+    ``mat73``, as MATLAB's v7.3 HDF5 (numbers only)."""
     if path.suffix == ".csv":
         lines = [",".join(names)] + [",".join(str(c) for c in row) for row in zip(*columns)]
         path.write_text("\n".join(lines) + "\n")
@@ -149,7 +151,10 @@ def write_record(path: Path, names: list[str], columns: list[list]) -> None:
         for name, column in zip(names, columns):
             if name.isidentifier():  # a MAT variable is an identifier, and named once
                 content[name] = np.array([c if isinstance(c, float) else np.nan for c in column])
-        scipy.io.savemat(path, content)
+        if mat73:
+            write_mat73(path, content)
+        else:
+            scipy.io.savemat(path, content)
 
 
 def check_measurement(m) -> None:
@@ -164,7 +169,7 @@ def check_measurement(m) -> None:
 @budget(400)
 @given(
     table=fs.record_tables(),
-    suffix=st.sampled_from([".csv", ".csv", ".parquet", ".mat"]),
+    suffix=st.sampled_from([".csv", ".csv", ".parquet", ".mat", "v7.3"]),
     columns=st.none()
     | st.dictionaries(
         st.sampled_from(["t", "com", "xj", "p12", "bogus"]),
@@ -178,8 +183,8 @@ def test_a_record_reads_as_a_measurement_or_is_one_line_naming_the_file(
     tmp_path_factory, table, suffix, columns, drop_nan
 ):
     names, values = table
-    path = tmp_path_factory.mktemp("record") / f"record{suffix}"
-    write_record(path, names, values)
+    path = tmp_path_factory.mktemp("record") / ("record.mat" if suffix == "v7.3" else f"record{suffix}")
+    write_record(path, names, values, mat73=suffix == "v7.3")
     try:
         m = ehsa.read_measurement(path, columns, drop_nan=drop_nan)
     except ehsa.ScenarioError as error:
