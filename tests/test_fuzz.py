@@ -840,6 +840,8 @@ def test_replay_of_a_record_writes_every_output_or_none(tmp_path_factory, edits,
     preamble=st.sampled_from(["", "# a bench profile\n", "\n\n", "time;value\n", "t,com,extra\n", "\ufeff"]),
 )
 @example(table=(["t", "com"], [[0.0, 1e-4], [0.0, 1e-4]]), preamble="")
+# a way to the final command so short (subnormal) that its reciprocal overflowed: overshoot = inf
+@example(table=(["t", "com"], [[0.0, 1e-4], [-0.00096, -2.225073858507203e-309]]), preamble="")
 def test_a_table_signal_file_loads_and_runs_or_is_one_line(tmp_path_factory, table, preamble):
     """A tabulated command read from a CSV file of hostile rows."""
     names, columns = table

@@ -174,7 +174,7 @@ def step_response(
     makes ``one_move``."""
     peak = float(np.max(np.abs(dxj)))
     way = float(final_command - xj[0])
-    if way == 0.0 or not one_move:
+    if not abs(way) * np.finfo(float).max > 1.0 or not one_move:  # no way, or one its reciprocal overflows
         return {"rise_time": None, "overshoot": None, "settling_time": None, "peak_velocity": peak}
     covered = (xj - xj[0]) / way
     low, high = np.flatnonzero(covered >= 0.1), np.flatnonzero(covered >= 0.9)

@@ -261,6 +261,14 @@ def _clamp(x, lower, upper):
 
 
 @njit(cache=True)
+def step_scale(target, x0):
+    """``1/(Com[N] − XJ[0])`` [1/m], the step response's scale; 0 (no way to go) where
+    the way is 0, or so short (subnormal) that its reciprocal overflows."""
+    way = target - x0
+    return 1.0 / way if abs(way) * 1.7976931348623157e308 > 1.0 else 0.0
+
+
+@njit(cache=True)
 def _sign(x):
     """``sgn(x)`` with ``sgn(0) = 0``."""
     if x > 0.0:
@@ -1342,7 +1350,7 @@ def loop_summary(memory, dt):
     summary[5] = memory[27]
     summary[6] = memory[28]
     summary[7] = memory[29]
-    summary[8] = memory[30] if target != x0 else 0.0
+    summary[8] = memory[30] if step_scale(target, x0) != 0.0 else 0.0
     summary[9] = memory[31]
     summary[10] = memory[32]
     return summary
@@ -1410,7 +1418,7 @@ def advance_steps(
     rise_start, rise_end, overshoot = int(memory[28]), int(memory[29]), memory[30]
     settled, peak_speed, x0, target = int(memory[31]), memory[32], memory[33], memory[34]
     direction = memory[35]  # the sign of the last non-zero velocity: a reversal changes it
-    way = 1.0 / (target - x0) if target != x0 else 0.0  # the step response's scale [1/m]
+    way = step_scale(target, x0)  # the step response's scale [1/m]
     band = settling_band * abs(target - x0)
 
     if traces.shape[0] < call_rows(next_row, first, last, every) or traces.shape[1] != len(TRACE_CHANNELS):
