@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScenarioError
+from .errors import ScenarioError, argument_error
 from .measurement import Measurement, read_measurement
 from .result import TRACES, Result
 from .scenario import Scenario, load_scenario
@@ -81,8 +81,9 @@ class Record:
         overrides: dict[str, Any] = {}
         for table, name in (("command", self.command), ("load", self.load)):
             if name is not None:
-                times, values = held_table(self.times, self.measurement[name], self.hold[name])
-                overrides.update(_table_signal(table, (times + delay).tolist(), values))
+                # delayed before it is held: a hold's step of one rounding step survives
+                times, values = held_table(self.times + delay, self.measurement[name], self.hold[name])
+                overrides.update(_table_signal(table, times.tolist(), values))
         return overrides
 
     @property
@@ -115,10 +116,18 @@ def on_record(
     its typical sampling interval; each input held between its samples as ``hold`` says
     (one of ``HOLDS``, or one per channel) and reaching the model ``delay`` [s]
     after it was measured."""
+    for argument, name in (("command", command), ("load", load)):
+        if not (isinstance(name, str) or (argument == "load" and name is None)):
+            raise argument_error(argument, name, "must be the name of one of the record's channels")
     measurement.require([command] + ([load] if load else []), "driving the model")
     holds = input_holds(hold, [command] + ([load] if load else []))
     if not (isinstance(delay, (int, float)) and not isinstance(delay, bool) and math.isfinite(delay)):
         raise ScenarioError(f"inputs.delay = {delay!r}: must be a finite number of seconds")
+    if not np.all(np.diff((measurement.t - measurement.t[0]) + delay) > 0):
+        raise ScenarioError(
+            f"inputs.delay = {delay!r}: added to the record's times, it rounds two of them to one "
+            "(a delay is at most a small multiple of the record's span)"
+        )
     if not isinstance(scenario, Scenario):
         raise ScenarioError(f"scenario: a {scenario.kind!r} scenario; a record drives the servomechanism")
     method = scenario.solver.method
@@ -323,12 +332,19 @@ def replay(
         record,
         result,
         model,
-        {name: float(np.sqrt(np.mean(e**2))) for name, e in errors.items()},
+        {name: root_mean_square(e) for name, e in errors.items()},
         {name: float(np.max(np.abs(e))) for name, e in errors.items()},
         rest_segments(record.times, measurement[command], measurement["xj"], model["xj"])
         if "xj" in measurement
         else [],
     )
+
+
+def root_mean_square(e: np.ndarray) -> float:
+    """``√(mean(e²))``, as ``m·√(mean((e/m)²))`` with ``m = max|e|``: finite for every
+    finite ``e`` (the square of an error beyond 1e154 overflows)."""
+    largest = float(np.max(np.abs(e)))
+    return largest * float(np.sqrt(np.mean((e / largest) ** 2))) if largest > 0 else 0.0
 
 
 def rest_segments(t: np.ndarray, com: np.ndarray, measured: np.ndarray, model: np.ndarray) -> list[Segment]:

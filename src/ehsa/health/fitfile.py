@@ -18,6 +18,9 @@ from ..errors import ScenarioError
 from ..measurement import CHANNELS, Measurement, Measurements, read_measurement
 from ..scenario import Scenario, check_key, load_scenario, presets
 
+#: The channels an input or an output can be: every channel but the time ``t``.
+SIGNALS = [name for name in CHANNELS if name != "t"]
+
 #: Candidates per parameter in each generation of the differential evolution.
 POPULATION_PER_PARAMETER = 8
 
@@ -253,7 +256,7 @@ class FitFile(Table):
         inputs = [self.inputs.command] + ([self.inputs.load] if self.inputs.load else [])
         for role, name in zip(("inputs.command", "inputs.load"), inputs):
             if name not in CHANNELS or name == "t":
-                raise ValueError(f"{role} = {name!r}: not a channel (allowed: {', '.join(CHANNELS)})")
+                raise ValueError(f"{role} = {name!r}: not a channel (allowed: {', '.join(SIGNALS)})")
         for name in self.inputs.hold if isinstance(self.inputs.hold, dict) else ():
             if name not in inputs:
                 raise ValueError(
@@ -261,7 +264,7 @@ class FitFile(Table):
                 )
         for name, sigma in self.outputs.items():
             if name not in CHANNELS or name == "t":
-                raise ValueError(f"outputs.{name}: not a channel (allowed: {', '.join(CHANNELS)})")
+                raise ValueError(f"outputs.{name}: not a channel (allowed: {', '.join(SIGNALS)})")
             if name in inputs:
                 raise ValueError(f"outputs.{name}: drives the model ([inputs]); it cannot be compared too")
             if not 0 < sigma < math.inf:
@@ -552,10 +555,17 @@ def _with_overrides(data: dict, overrides: Mapping[str, Any]) -> dict:
     return data
 
 
+def _union_member(part) -> bool:
+    """Whether a part of an error's location is the alternative of a union pydantic
+    tried (``float``, ``Threshold``, ``str``, ``dict[str,str]``, a validated table's
+    ``function-after[_one(), Threshold]``), not a key."""
+    return part in ("float", "Threshold", "str") or str(part).startswith(("dict[", "function-after["))
+
+
 def _describe(errors: list) -> str:
     clauses = []
     for error in errors:
-        loc = ".".join(str(p) for p in error["loc"] if not str(p).startswith(("float", "Threshold")))
+        loc = ".".join(str(p) for p in error["loc"] if not _union_member(p))
         if error["type"] == "value_error":
             message = str(error["ctx"]["error"])
             text = f"{loc}: {message}" if loc and not message.startswith(loc.split(".")[0]) else message
