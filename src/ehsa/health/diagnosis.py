@@ -1,7 +1,7 @@
 """Diagnosis: which of a list of candidate faults a record shows, how sure that is, and
 when the record cannot say.
 
-A diagnosis file is a fit file (:mod:`ehsa.health.fitfile`) whose ``[faults]`` table
+A diagnosis file is a fit file whose ``[faults]`` table
 names the candidate faults, each a numeric scenario key with its bounds and its limit,
 ``"degradation.torque_motor_loss" = { min = 0.0, max = 0.5, above = 0.1 }`` (``below``
 for a limit from under); its ``[parameters]``, optional here, are the healthy unknowns
@@ -245,7 +245,7 @@ def _candidate(fit: Fit, measurement: Measurement, faults: tuple[str, ...]) -> M
 # ------------------------------------------------------------------ the verdict
 @dataclass(frozen=True, eq=False)
 class Diagnosis:
-    """A record's diagnosis: the ``verdict`` (one of :data:`VERDICTS`), the ``faults``
+    """A record's diagnosis: the ``verdict`` (one of ``VERDICTS``), the ``faults``
     found (each key, value, ci95 and the probability that it lies beyond its limit),
     the ``ambiguous`` sets of faults, whether the verdict's model is ``adequate`` and
     why not (``reasons``), the ``explanation`` of the verdict, the channel that would

@@ -334,7 +334,7 @@ class Fit:
     @property
     def bounds(self) -> dict[str, ParameterBounds]:
         """The fitted parameters and their bounds: those of ``[parameters]``, each
-        sensor's offset once per record where there are several (:func:`record_key`)."""
+        sensor's offset once per record where there are several (``record_key``)."""
         count = self.record_count
         return {
             (record_key(key, k) if count > 1 else key): b
@@ -384,7 +384,7 @@ class Fit:
 
     def read(self, path: str | Path | None = None) -> Measurement:
         """The record ``path`` (default: the fit file's; its records as one
-        :class:`~ehsa.measurement.Measurements` where it lists several), read with its columns."""
+        ``Measurements`` where it lists several), read with its columns."""
         if path is None and self.record_count > 1:
             return Measurements.of([self.read(self.folder / name) for name in self.measurements])
         return read_measurement(
@@ -486,7 +486,7 @@ def load_fit(
         Dotted keys: of the fit file (``optimizer.method``, ``outputs.xj``…), or of the
         scenario (``friction.model``…), which join its ``[overrides]``.
     model : type, optional
-        The file's contract: :class:`FitFile`, or one that extends it (a diagnosis).
+        The file's contract: ``FitFile``, or one that extends it (a diagnosis).
 
     Returns
     -------

@@ -173,7 +173,7 @@ def fleet(
 ) -> Fleet:
     """The fleet of the records ``measurements`` (a glob pattern such as
     ``"records/*.csv"``, or a list of paths) under the fit file ``source`` (or, with
-    ``diagnose``, the diagnosis file: a :class:`DiagnosisFleet`)."""
+    ``diagnose``, the diagnosis file: a ``DiagnosisFleet``)."""
     import glob
     import hashlib
 

@@ -113,7 +113,7 @@ class Identification:
 
     @property
     def measurement(self) -> Measurement:
-        """What was fitted: the record, or the records as one :class:`Measurements`."""
+        """What was fitted: the record, or the records as one ``Measurements``."""
         parts = [fit.record.measurement for fit in self.records]
         return parts[0] if len(parts) == 1 else Measurements.of(parts)
 
@@ -312,7 +312,7 @@ def identify(
     Parameters
     ----------
     source : str, pathlib.Path, mapping or Fit
-        The fit file (see :mod:`ehsa.health.fitfile`), its tables, or a loaded :class:`Fit`.
+        The fit file (its keys: the fit-file reference), its tables, or a loaded :class:`Fit`.
     overrides : mapping, optional
         Dotted keys of the fit file or of the scenario (:func:`load_fit`).
     measurement : Measurement, str, pathlib.Path or a list of them, optional

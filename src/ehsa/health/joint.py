@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..measurement import Measurement, Measurements
-from ..records import Record, on_record
+from ..records import Record, on_record, root_mean_square
 from ..result import Result
 from ..scenario import Scenario
 from .fitfile import RECORD_MARK, Fit, load_fit
@@ -35,7 +35,7 @@ from .objective import BudgetSpent, Objective, simulated
 def records_of(fit: Fit, measurement) -> tuple[Fit, Measurement]:
     """What ``fit`` compares: ``measurement`` (a :class:`Measurement`, a file, or a list
     of them, in place of the fit file's records) or else the fit file's records (several:
-    one :class:`Measurements`); and the fit, made again for as many records where they
+    one ``Measurements``); and the fit, made again for as many records where they
     are not as many as its file lists. Refuses a record given twice and a record without
     an output."""
     if measurement is None:
@@ -231,7 +231,7 @@ def record_fits(
         model = part.sampled(run)
         measured = part.record.measurement
         rms = {
-            name: float(np.sqrt(np.mean(((model[name] + offsets[name] - measured[name]) ** 2)[part.kept])))
+            name: root_mean_square((model[name] + offsets[name] - measured[name])[part.kept])
             for name in part.sigma
         }
         found.append(RecordFit(part.record, run, begun, offsets, part.offsets(start[c]), rms))

@@ -26,7 +26,7 @@ measured)/σ``, and the optimizer's own verdict:
   second record run with the fitted parameters, at most :data:`ADEQUATE_CHI2`: a
   model that follows the fitted part only by bending its parameters fails there.
 - **Converged**: the optimizer ended on its own criterion, not on its budget
-  (:func:`ehsa.health.identification._problems` says why not).
+  (the identification says why not).
 
 Limits: the whiteness test assumes the sensors' noise is white at the record's rate (a
 filtered sensor's is not: its residuals look correlated at the truth), and ``γ₁``
