@@ -246,6 +246,28 @@ def test_the_fit_file_reference_lists_every_key_of_the_fit_file_models():
         assert (field.description or "") in rows[key]
 
 
+def test_the_fit_file_reference_lists_the_keys_a_diagnosis_file_adds():
+    """The diagnosis file's own tables ([faults] entries and [diagnosis]) are rows under
+    their dotted paths, after the fit file's, with their declared descriptions."""
+    from ehsa.health.diagnosis import DiagnosisFile, DiagnosisOptions, Fault
+
+    page = docs_extension().fit_file_page()
+    diagnosis = page[page.index("## A diagnosis file") :]
+    rows = {
+        line.split(" | ")[0].strip("| `"): line for line in diagnosis.splitlines() if line.startswith("| `")
+    }
+    expected = {
+        "faults": DiagnosisFile.model_fields["faults"],
+        "diagnosis": DiagnosisFile.model_fields["diagnosis"],
+    }
+    expected |= {f"faults.NAME.{name}": f for name, f in Fault.model_fields.items()}
+    expected |= {f"diagnosis.{name}": f for name, f in DiagnosisOptions.model_fields.items()}
+    assert set(rows) == set(expected)
+    for key, field in expected.items():
+        assert (field.description or "") in rows[key]
+    assert "| `12` | [3, 200] |" in rows["diagnosis.grid"]
+
+
 def test_a_fit_file_key_is_described_as_its_field_declares_it():
     from pydantic import Field
 

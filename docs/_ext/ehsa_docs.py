@@ -2,7 +2,8 @@
 
 Every key is declared once (``ehsa._table.key``); ``reference/keys.md`` is written from
 those declarations by ``ehsa.scenario.describe``, ``reference/fit-file.md`` from the fit
-file's models (``ehsa.health.fitfile.FitFile`` and its tables), and ``reference/cli.md``
+file's models (``ehsa.health.fitfile.FitFile``, the diagnosis file's
+``ehsa.health.diagnosis.DiagnosisFile`` and their tables), and ``reference/cli.md``
 from the command line's own help, before the sources are read, so none of them can
 disagree with the code. It imports only ehsa and what ehsa itself depends on.
 """
@@ -18,6 +19,7 @@ from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 
 from ehsa.cli import app as cli_app
+from ehsa.health.diagnosis import DiagnosisFile
 from ehsa.health.fitfile import FitFile
 from ehsa.scenario.describe import allowed, markdown_table, metrics_table, scenario_tables, shapes_table
 
@@ -84,7 +86,16 @@ This page is written from the fit file's declaration in the code each time the
 documentation is built, so every key ehsa accepts is listed. Relative paths start at the
 fit file's folder; names of scenario keys are dotted keys as in `--set` and are written in
 quotes (`"friction.dynamic_force" = …`). [Identification](../guide/identification.md)
-shows a whole fit file at work.
+shows a whole fit file at work; the keys a diagnosis file adds close the page.
+"""
+
+DIAGNOSIS_INTRO = """\
+## A diagnosis file
+
+A diagnosis file, the TOML file that `ehsa diagnose FILE` and {func}`ehsa.diagnose` read,
+is a fit file with the keys below as well. Its `[parameters]` are optional there (the
+healthy unknowns and nuisances every candidate model fits too), and it gives its limits in
+`[faults]`, not in `[thresholds]`.
 """
 
 
@@ -143,31 +154,50 @@ def _allowed(field: FieldInfo) -> str:
     return allowed(field)
 
 
-def fit_table(model: type[BaseModel], prefix: str) -> str:
-    """The markdown table of a fit-file model's keys, each named ``prefix`` + its name."""
+def fit_table(model: type[BaseModel], prefix: str, names: list[str] | None = None) -> str:
+    """The markdown table of a fit-file model's keys (those ``names``, default all),
+    each named ``prefix`` + its name."""
     lines = ["| key | type | default | allowed | meaning |", "|---|---|---|---|---|"]
     for name, field in model.model_fields.items():
+        if names is not None and name not in names:
+            continue
         cells = [f"`{prefix}{name}`", _type(field.annotation), _default(field), _allowed(field)]
         cells.append(markdown(field.description or ""))
         lines.append("| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |")
     return "\n".join(lines)
 
 
-def fit_file_page() -> str:
-    """The markdown of the fit-file reference: the top-level keys, then each table of
-    the fit file (a ``[table]`` or the entries of a ``[table]`` of names)."""
-    parts = [FIT_INTRO, f"## Top level\n\n{fit_table(FitFile, '')}\n"]
-    for name, field in FitFile.model_fields.items():
-        for member in _arguments(field.annotation):
+def _tables(model: type[BaseModel], names: list[str], level: str = "##") -> list[str]:
+    """A section per table among the fields ``names`` of ``model``: a ``[table]`` or
+    the entries of a ``[table]`` of names, each with its summary and keys."""
+    parts = []
+    for name in names:
+        for member in _arguments(model.model_fields[name].annotation):
             if _is_table(member):
-                parts.append(f"## `[{name}]`\n\n{summary(member)}\n\n{fit_table(member, f'{name}.')}\n")
+                parts.append(f"{level} `[{name}]`\n\n{summary(member)}\n\n{fit_table(member, f'{name}.')}\n")
             elif typing.get_origin(member) is dict:
                 for entry in _arguments(typing.get_args(member)[1]):
                     if _is_table(entry):
-                        heading = f'## `[{name}]` entries: `"NAME" = {{ … }}`'
+                        heading = f'{level} `[{name}]` entries: `"NAME" = {{ … }}`'
                         rows = fit_table(entry, f"{name}.NAME.")
                         parts.append(f"{heading}\n\n{summary(entry)}\n\n{rows}\n")
-    return "\n".join(parts)
+    return parts
+
+
+def fit_file_page() -> str:
+    """The markdown of the fit-file reference: the top-level keys, then each table of
+    the fit file, then the keys a diagnosis file adds and their tables."""
+    fit_keys = list(FitFile.model_fields)
+    added = [name for name in DiagnosisFile.model_fields if name not in FitFile.model_fields]
+    return "\n".join(
+        [
+            FIT_INTRO,
+            f"## Top level\n\n{fit_table(FitFile, '')}\n",
+            *_tables(FitFile, fit_keys),
+            DIAGNOSIS_INTRO + "\n" + fit_table(DiagnosisFile, "", added) + "\n",
+            *_tables(DiagnosisFile, added, "###"),
+        ]
+    )
 
 
 CLI_INTRO = """\
