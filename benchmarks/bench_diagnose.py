@@ -109,6 +109,8 @@ def diagnosis_file(candidates: dict, nuisances: dict, noise: float) -> dict:
         "outputs": {name: noise * sigma for name, sigma in SIGMA.items()},
         "parameters": nuisances,
         "faults": candidates,
+        # the records are another simulator's: the model's step error is part of each interval
+        "intervals": {"step_check": True},
     }
 
 

@@ -17,6 +17,7 @@ from ehsa.errors import ScenarioError
 from ehsa.health.intervals import (
     CHI2_95,
     PROFILE_TOLERANCE,
+    STEP_ERROR_FACTOR,
     bartlett_factor,
     block_bootstrap_factor,
     noise_scale,
@@ -177,7 +178,7 @@ def seeded_fits():
 
 
 def test_profile_intervals_cover_the_truth_without_widening(seeded_fits):
-    """Over 20 seeds × 2 parameters the intervals hold the truth 85–100 % of the time (the
+    """On records made at the model's own step, over 20 seeds × 2 parameters the intervals hold the truth 85–100 % of the time (the
     93–97 % target needs more draws than a test affords: benchmarks/bench_intervals.py
     fits 60 seeds), and are as wide as the estimates' spread across seeds, 2·1.96·std,
     within 0.6–1.5 (no coverage bought by widening)."""
@@ -217,11 +218,14 @@ def test_linear_intervals_on_request_make_no_profile_run():
         {"actuator.viscous_coefficient": {"min": 200.0, "max": 5000.0, "start": 1020.0}},
         "local",
         optimizer={"method": "local", "horizons": 1},
-        intervals={"method": "linear"},
+        intervals={"method": "linear", "step_check": True},
     )
     found = ehsa.identify(fit, measurement=synthetic.record(TRUTH, noise=1.0, seed=1))
     e = found.parameters["actuator.viscous_coefficient"]
-    assert e.ci95 == e.ci95_linear and e.interval == "linearised, fast estimate"
+    # the linearised interval, widened on both sides by the step check's error
+    low, high = e.ci95_linear
+    assert e.ci95 == pytest.approx((low - e.step_error, high + e.step_error)) and e.step_error > 0
+    assert e.interval == "linearised, fast estimate"
     assert found.intervals.method == "linear" and found.intervals.evaluations == 0
 
 
@@ -279,3 +283,38 @@ def test_correlated_noise_on_an_independent_record_is_covered():
         e = found.parameters[key]
         assert e.ci95[0] <= truth[key] <= e.ci95[1], key
     assert found.parameters["degradation.torque_motor_loss"].ci95[0] == 0.0  # open to its bound
+
+
+# ---------------------------------------------------------- the step check
+def test_the_step_check_predicts_what_a_refit_at_half_the_step_finds():
+    """A record made at a step 16× finer than the model's: the optimum's shift that one
+    run at half the step predicts (doubled: Richardson for a first-order error) is twice
+    what a whole refit at half the step moves the estimates, halves with the step (first
+    order), and the interval widened by it holds the truth."""
+    record = synthetic.record({**TRUTH, "solver.dt": 1.25e-7}, noise=1.0, seed=5)
+    bounds = {
+        "friction.dynamic_force": {"min": 300.0, "max": 1990.0, "start": 1428.0},
+        "actuator.viscous_coefficient": {"min": 200.0, "max": 5000.0, "start": 1020.0},
+    }
+    fits = {
+        dt: ehsa.identify(
+            synthetic.fit_file(
+                bounds,
+                "local",
+                optimizer={"method": "local", "horizons": 1},
+                intervals={"step_check": True},
+                overrides={"solver.dt": dt},
+            ),
+            measurement=record,
+        )
+        for dt in (2e-6, 1e-6)
+    }
+    coarse, fine = fits[2e-6].parameters, fits[1e-6].parameters
+    for key, truth in TRUTH.items():
+        refitted = STEP_ERROR_FACTOR * abs(coarse[key].value - fine[key].value)
+        assert coarse[key].step_error == pytest.approx(refitted, rel=0.15), key
+        assert fine[key].step_error == pytest.approx(coarse[key].step_error / 2, rel=0.25), key
+        for found in (coarse, fine):
+            low, high = found[key].ci95
+            assert low <= truth <= high, key
+    assert fits[2e-6].to_dict()["parameters"]["actuator.viscous_coefficient"]["step_error"] > 0

@@ -190,6 +190,12 @@ class IntervalOptions(Table):
         "or none (white residuals)",
     )
     max_evaluations: int = Field(default=2000, ge=0, description="the most runs the profile makes")
+    step_check: bool = Field(
+        default=False,
+        description="widen each interval by the error the model's step makes in the estimate: "
+        "the optimum's shift in a run at half the step, doubled (Richardson, first order); one run "
+        "more. For records the model did not make at its own step (an actuator's, another tool's)",
+    )
 
 
 class FitFile(Table):

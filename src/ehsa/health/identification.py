@@ -58,7 +58,7 @@ from ..records import Record, on_record
 from ..result import Result
 from ..scenario import Scenario
 from .fitfile import Fit, final_runs, load_fit
-from .intervals import Intervals, fit_intervals, noise_scale
+from .intervals import Intervals, fit_intervals, noise_scale, step_errors, widened
 from .joint import RecordFit, horizon_stages, objective_on, parts_of, pooled_rms, record_fits, records_of
 from .objective import FAILED_COST, Objective
 from .optimizers import JUMP_LIMIT, PROBE_STEPS, _Optimum, grown, jacobian, probe
@@ -275,6 +275,10 @@ def _report(fit: Identification) -> str:
             f"| {verdict} |"
         )
     lines += ["", fit.intervals.describe()] if fit.intervals else []
+    stepped = [f"`{key}` ± {e.step_error:.3g}" for key, e in fit.parameters.items() if e.step_error > 0]
+    if stepped:
+        said = "Each 95 % interval includes the error of the model's step (from a run at half the step): "
+        lines += ["", said + ", ".join(stepped) + "."]
     lines += ["", *quality_lines(fit.quality, fit.fit.spec.outputs)]
     if len(fit.records) > 1:
         lines += ["", "| record | " + " | ".join(f"RMS `{name}`" for name in fit.rms) + " |"]
@@ -351,6 +355,8 @@ def identify(
     C = covariance(J, cost, objective.points, upper - lower, noise.inflation)
     found = estimates(fit.keys, optimum.x, start, lower, upper, C, J, jumps, not problems)
     found, made = fit_intervals(fit, objective, found, optimum.x, r0, J, noise, not problems)
+    if spec.intervals.step_check:
+        found = widened(found, step_errors(objective, optimum.x, r0, J, upper - lower))
     records = record_fits(objective, fitted, started, optimum.x, start)
     quality = assess(objective, records, optimum.x, problems, held)
     return Identification(

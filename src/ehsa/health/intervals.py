@@ -540,3 +540,38 @@ def fit_intervals(
             objective.residuals, x, r0, J, fit.lower, fit.upper, noise.scale, options.max_evaluations
         )
     return profiled(found, found_profiles, cost, noise.scale), Intervals("profile", noise, runs)
+
+
+# ------------------------------------------------------------ the step check
+#: Richardson's factor of the step check: the error of an estimate at the step ``h`` is
+#: ``2^q/(2^q − 1)·|x(h) − x(h/2)|`` for an error of order ``q`` in ``h``; ``q = 1``
+#: (the friction's events leave even the second-order method first order where they fall
+#: within a step), so twice the shift.
+STEP_ERROR_FACTOR = 2.0
+
+
+def step_errors(
+    objective: Objective, x: np.ndarray, r0: np.ndarray, J: np.ndarray, span: np.ndarray
+) -> np.ndarray:
+    """Each parameter's error due to the model's step [its unit]: the shift of the
+    optimum ``x`` (residuals ``r0``, Jacobian ``J``) that the residuals of a run at half
+    the step make, the Gauss–Newton step ``−J⁺(r_{h/2} − r_h)`` (in the bounds' scale
+    ``span``), times :data:`STEP_ERROR_FACTOR`; zero where that run cannot be made."""
+    finer = objective.at_half_step()
+    (r_finer,) = finer.residuals(np.asarray(x, float)[None, :])
+    if not np.all(np.isfinite(r_finer)):
+        return np.zeros(len(x))
+    scaled = np.linalg.lstsq(J * span, -(r_finer - r0), rcond=None)[0]
+    return STEP_ERROR_FACTOR * np.abs(scaled * span)
+
+
+def widened(found: dict[str, Estimate], errors: np.ndarray) -> dict[str, Estimate]:
+    """The estimates with each ``ci95`` widened on both sides by its step error (within
+    its bounds)."""
+    out = {}
+    for (key, e), error in zip(found.items(), errors):
+        low, high = e.ci95
+        if math.isfinite(low) and math.isfinite(high) and error > 0:
+            low, high = float(max(low - error, e.min)), float(min(high + error, e.max))
+        out[key] = replace(e, ci95=(low, high), step_error=float(error))
+    return out

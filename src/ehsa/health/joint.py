@@ -16,6 +16,7 @@ candidate's runs of every record are one batch-core call and one evaluation of
 """
 
 import math
+import sys
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -141,6 +142,11 @@ class JointObjective(Objective):
             np.array([self.keys.index(key) for key in part_keys(self.keys, k)], int)
             for k in range(len(self.parts))
         ]
+
+    def at_half_step(self) -> "JointObjective":
+        """Every record's objective at half the model's step (the intervals' step check)."""
+        parts = [part.at_half_step() for part in self.parts]
+        return JointObjective(parts[0].record, self.keys, self.sigma, sys.maxsize, parts=parts)
 
     def scenario(self, x: Sequence[float]) -> Scenario:
         """The model of the first record with the parameter values ``x``."""

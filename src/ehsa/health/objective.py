@@ -6,7 +6,7 @@ import sys
 from collections import Counter
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -90,6 +90,13 @@ class Objective:
             yield
         finally:
             self.limit = saved
+
+    def at_half_step(self) -> "Objective":
+        """The objective with the model stepped at half its step (the step check of the
+        intervals), compared at the same samples, without a budget."""
+        scenario = self.record.scenario
+        record = replace(self.record, scenario=scenario.updated({"solver.dt": scenario.solver.dt / 2}))
+        return Objective(record, self.keys, self.sigma, sys.maxsize, self.kept)
 
     def scenario(self, x: Sequence[float]) -> Scenario:
         """The model with the parameter values ``x`` (the inputs' delay moves the

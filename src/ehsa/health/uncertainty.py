@@ -63,8 +63,10 @@ def correlation(C: np.ndarray) -> np.ndarray:
 class Estimate:
     """A fitted parameter: value, std (linearised), 95 % interval (``ci95``: the
     profile likelihood's, or the linearised one, as ``interval`` says), where it
-    started, its bounds, whether the record determines it (``reason`` says why not), and
-    the linearised interval ``value ± 1.96·std`` (``ci95_linear``, a fast estimate)."""
+    started, its bounds, whether the record determines it (``reason`` says why not), the
+    linearised interval ``value ± 1.96·std`` (``ci95_linear``, a fast estimate) and the
+    error the model's step makes in the value (``step_error``, by which ``ci95`` is
+    widened on both sides)."""
 
     value: float
     std: float
@@ -76,6 +78,7 @@ class Estimate:
     reason: str = ""
     ci95_linear: tuple[float, float] = (math.nan, math.nan)
     interval: str = LINEAR_LABEL
+    step_error: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """The estimate by name; no interval (None) where an end is not finite."""
@@ -86,6 +89,7 @@ class Estimate:
             "interval": self.interval,
             "ci95_linear": list(self.ci95_linear) if all(map(math.isfinite, self.ci95_linear)) else None,
             "ci95_linear_label": LINEAR_LABEL,
+            "step_error": self.step_error,
             "start": self.start,
             "min": self.min,
             "max": self.max,
