@@ -149,7 +149,12 @@ def main() -> None:
             hit = found.verdict == "fault" and len(found.faults) == 1 and named
             inside = hit and named[0]["ci95"][0] <= truth <= named[0]["ci95"][1]
             right, covered, total = right + bool(hit), covered + bool(inside), total + 1
-            print(f"  {key.split('.')[1]:24s} {mismatch:18s}: {found.verdict:12s} {found.explanation[:90]}")
+            said = (
+                f"{named[0]['value']:.7g} in [{named[0]['ci95'][0]:.7g}, {named[0]['ci95'][1]:.7g}]"
+                if named
+                else ""
+            )
+            print(f"  {key.split('.')[1]:24s} {mismatch:18s}: {found.verdict:12s} {said} truth {truth:.7g}")
     verdict = "met" if right >= 0.95 * total and covered == right else "MISSED"
     print(f"faults at twice their limit: {right} of {total} named right, {covered} with their truth in ci95 "
           f"(target ≥ 95 %, every truth inside) {verdict}")  # fmt: skip
