@@ -77,6 +77,10 @@ class _Scenario(Table):
     provenance, the stability bound and the views."""
 
     _source: str = PrivateAttr(default="")
+    #: What a scenario derives once and keeps, being frozen: its degradations folded in
+    #: (:meth:`effective`) and the second-order method's bounds (each an eigenvalue
+    #: scan); :meth:`updated`'s copy starts without them.
+    _derived: dict[str, Any] = PrivateAttr(default_factory=dict)
 
     #: The moving mass's symbol and key.
     moving_mass_key: ClassVar[tuple[str, str]]
@@ -216,6 +220,7 @@ class _Scenario(Table):
         for key, value in overrides.items():
             set_dotted(data, key, value, model)
         copy = self.model_copy(update=validate_tables(model, data))
+        copy._derived = {}
         try:
             copy._cross_checks()
         except ValueError as error:
@@ -272,7 +277,13 @@ class Scenario(_Scenario):
         d = self.degradation
         if not any(d.model_dump().values()):
             return self
-        v, a = self.servovalve, self.actuator
+        if "effective" not in self._derived:
+            self._derived["effective"] = self._folded()
+        return self._derived["effective"]
+
+    def _folded(self) -> "Scenario":
+        """:meth:`effective`, made."""
+        d, v, a = self.degradation, self.servovalve, self.actuator
         static, dynamic = self._grown_friction()
         return self.updated(
             {
@@ -382,6 +393,12 @@ class Scenario(_Scenario):
         (:func:`ehsa.stability.heun_step_limit`). A held jack leaves the spool, the
         controller's states and the chamber pressures to the explicit part alone: the
         same bound on their own loop."""
+        if "trapezoidal_limits" not in self._derived:
+            self._derived["trapezoidal_limits"] = self._trapezoidal_limits()
+        return dict(self._derived["trapezoidal_limits"])
+
+    def _trapezoidal_limits(self) -> dict[str, float]:
+        """:attr:`trapezoidal_limits`, computed."""
         explicit, implicit, moving = self._imex_parts()
         held = [i for i, state in enumerate(moving) if state not in ("xj", "v")]
         limits = {
