@@ -201,12 +201,23 @@ def grown(
             evolving = False  # the shortest part cannot be run: the whole record decides
     if evolving and not messages:  # no part took the evolution: the whole record does
         return _global(objective, fit, budget - (objective.evaluations - began))
+    if not evolving and stages and not np.array_equal(x, start):
+        x = _better_start(objective, x, start)
     found = _local(objective, x, lower, upper, budget - (objective.evaluations - began))
     messages.append(found.message)
     if stages:
         span = f"{len(stages) + 1} horizons, {stages[0].record.times[-1] * 1e3:.3g} ms to the whole record"
         messages[0] = f"grown over {span}: {messages[0]}"
     return _Optimum(found.x, found.cost, ended and found.ended_well, "; then ".join(messages))
+
+
+def _better_start(objective: Objective, grown_x: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """Of the leading parts' optimum and the fit's own start, the one with the lower
+    cost over the whole record (two runs): a short part may pull a parameter it
+    barely shows towards a bound from which the whole record's least squares
+    crawls, while the start (a diagnosis's best scanned value) is already close."""
+    costs = objective.costs(np.array([grown_x, start]))
+    return grown_x if costs[0] <= costs[1] else start
 
 
 def jacobian(
