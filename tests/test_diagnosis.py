@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
 import pytest
@@ -161,3 +162,45 @@ def test_a_fleet_of_records_gets_a_diagnosis_row_each(tmp_path):
     assert worn["verdict"] == "fault" and worn["faults"] == "degradation.dynamic_friction_growth"
     assert worn["degradation.dynamic_friction_growth.value"] == pytest.approx(0.3, abs=0.01)
     assert worn["degradation.dynamic_friction_growth.probability"] > 0.95
+
+
+def test_a_candidates_fit_never_ends_above_its_scanned_start():
+    """Least squares only descends, so a candidate's fit ends at or below the χ² of the
+    scan's best value it starts from, even where the record's short leading parts pull a
+    nuisance away (on another simulator's record of a torque-motor loss with offset
+    sensors, a leakage candidate's fit had ended at 3.6 times its start's χ², after
+    thousands of runs)."""
+    from ehsa.health import diagnosis
+    from ehsa.health.joint import objective_on
+    from ehsa.health.quality import held_out
+    from tests import independent_servo as independent
+
+    command = independent.PiecewiseLinear(
+        (0.0, 0.01, 0.01, 0.04, 0.04, 0.07, 0.07, 0.10, 0.16),
+        (0, 0, 6e-4, 6e-4, -4e-4, -4e-4, 2e-4, 2e-4, 8e-4),
+    )
+    load = independent.PiecewiseLinear((0.0, 0.2, 0.2), (0.0, 0.0, 5e3))
+    parameters = independent.ServoParameters(torque_motor_loss=0.2)
+    sigma = {"xj": 2e-7, "p12": 5e4}
+    record = independent.record(
+        independent.simulate(parameters, command, load, duration=0.25),
+        noise=sigma, seed=200, bias={"xj": 3e-6, "p12": 2e5},
+    )  # fmt: skip
+    fit = diagnosis.load_diagnosis(
+        {
+            "scenario": "pcomg2",
+            "overrides": {**independent.EHSA_OPTIONS, "solver.method": "trapezoidal", "solver.dt": 2e-6},
+            "inputs": {"command": "com", "load": "fr"},
+            "outputs": sigma,
+            "parameters": {
+                "offsets.xj": {"min": -1e-5, "max": 1e-5},
+                "offsets.p12": {"min": -1e6, "max": 1e6},
+            },
+            "faults": {"degradation.piston_leakage": {"min": 0.0, "max": 2e-11, "above": 2e-12}},
+        }
+    )
+    model = diagnosis._candidate(fit, record, ("degradation.piston_leakage",))
+    started = model.fit.fit
+    objective = objective_on(started, record, 10**9, held_out(started, record).kept)
+    (start_cost,) = objective.costs(np.clip(started.start, started.lower, started.upper)[None, :])
+    assert model.cost <= start_cost * (1 + 1e-12), (model.cost, start_cost)
