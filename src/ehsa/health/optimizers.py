@@ -171,10 +171,11 @@ def grown(
     squares over the others. A stick-slip servo's record makes a rough cost of its
     friction forces (a rest ends where the stops before it left the jack, a breakaway
     happens or not): its first moves alone make a smooth one, from which each longer
-    part is a short step; the whole record's least squares starts from the parts' optimum
-    or from ``start``, whichever fits it better. At most ``budget`` runs in all, counted in ``objective``'s:
-    the whole record keeps at least a third of them (and a least-squares step), the
-    evolution takes what the other parts leave, a part too small for a step is skipped."""
+    part is a short step; the whole record's least squares starts from the parts'
+    optimum or from ``start``, whichever fits it better. At most ``budget`` runs in all,
+    counted in ``objective``'s: the whole record keeps at least a third of them (and a
+    least-squares step), the evolution takes what the other parts leave, a part too small
+    for a step is skipped."""
     lower, upper = fit.lower, fit.upper
     step = 1 + 2 * len(lower)  # a run and a Jacobian
     evolving = fit.spec.optimizer.method == "global"
