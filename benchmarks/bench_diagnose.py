@@ -7,14 +7,18 @@ profile of steps of both signs, a ramp and a load step, sampled at 10 kHz with n
 σ = 0.2 µm on the position and 0.5 bar on the load pressure. The monitor is ehsa's
 second-order method at dt = 2 µs on the same servo, diagnosing against six candidate
 faults. Each record carries a mismatch between the monitor's model and the servo that
-made it (:data:`MISMATCHES`): none, LuGre friction, a 30 % heavier jack, a 30 % lower
-supply, offsets on both sensors (fitted as nuisances), 5× the noise (stated as such).
+made it (:data:`MISMATCHES`): none, LuGre friction, a 30 % heavier jack (the monitor
+unaware of it, or fitting the mass as a nuisance, as an engineer unsure of it would), a
+30 % lower supply, offsets on both sensors (fitted as nuisances), 5× the noise (stated
+as such). A mismatch the monitor neither knows nor fits leaves its model inadequate (the
+heavier jack's healthy model: χ²/N in the thousands), where the honest verdict is
+unknown: the fault rows count it as a miss all the same.
 
 Printed, with the targets of the issue:
 
 - false alarms (a listed fault named) on healthy records: ≤ 1 in 20;
-- single faults at twice their limit, under the mismatches: the right fault ≥ 95 %,
-  its truth inside its 95 % interval;
+- single faults at twice their limit, under the mismatches of :data:`FAULT_MISMATCHES`:
+  the right fault ≥ 95 %, its truth inside its 95 % interval;
 - faults outside the list (leakage across the piston, a torque-motor dead band, a slower
   spool, a 0.5 ms sensor delay), diagnosed against the other candidates: unknown or
   ambiguous, never a listed fault, in ≥ 3 of 4 kinds;
@@ -73,6 +77,7 @@ MISMATCHES = {
     "none": ({}, {}, {}, 1.0),
     "LuGre friction": ({"friction_model": "lugre"}, {}, {}, 1.0),
     "jack 30 % heavier": ({"mass": 13.0}, {}, {}, 1.0),
+    "jack 30 % heavier, fitted": ({"mass": 13.0}, {}, {"actuator.mass": {"min": 5.0, "max": 20.0}}, 1.0),
     "supply 30 % lower": ({"supply_pressure_drop": 0.3}, {}, {}, 1.0),
     "sensor offsets": (
         {},
@@ -82,6 +87,9 @@ MISMATCHES = {
     ),
     "5× the noise": ({}, {}, {}, 5.0),
 }
+
+#: The mismatches each fault's records carry (``--quick``: the first).
+FAULT_MISMATCHES = ("none", "LuGre friction", "jack 30 % heavier", "jack 30 % heavier, fitted")
 
 
 def profile() -> tuple[Line, Line]:
@@ -132,13 +140,13 @@ def main() -> None:
         found = ehsa.diagnose(diagnosis_file(candidates, nuisances, noise), measurement=record)
         times.append(time.perf_counter() - began)
         alarms += found.verdict == "fault"
-        print(f"  healthy, {mismatch:18s}: {found.verdict:12s} {found.explanation[:100]}")
+        print(f"  healthy, {mismatch:26s}: {found.verdict:12s} {found.explanation[:100]}")
     verdict = "met" if alarms <= options.healthy / 20 else "MISSED"
     print(f"false alarms: {alarms} in {options.healthy} healthy records (target ≤ 1 in 20) {verdict}")
 
-    right = covered = total = 0
+    right = covered = total = wrong = 0
     for key, (_, fault) in CANDIDATES.items():
-        for j, mismatch in enumerate(names[:1] if options.quick else names[:3]):
+        for j, mismatch in enumerate(FAULT_MISMATCHES[:1] if options.quick else FAULT_MISMATCHES):
             change, record_options, nuisances, noise = MISMATCHES[mismatch]
             record = make_record({**change, **fault}, record_options, noise, seed=200 + j)
             began = time.perf_counter()
@@ -149,15 +157,16 @@ def main() -> None:
             hit = found.verdict == "fault" and len(found.faults) == 1 and named
             inside = hit and named[0]["ci95"][0] <= truth <= named[0]["ci95"][1]
             right, covered, total = right + bool(hit), covered + bool(inside), total + 1
+            wrong += found.verdict == "fault" and not hit  # another fault named: worse than unknown
             said = (
                 f"{named[0]['value']:.7g} in [{named[0]['ci95'][0]:.7g}, {named[0]['ci95'][1]:.7g}]"
                 if named
                 else ""
             )
-            print(f"  {key.split('.')[1]:24s} {mismatch:18s}: {found.verdict:12s} {said} truth {truth:.7g}")
+            print(f"  {key.split('.')[1]:24s} {mismatch:26s}: {found.verdict:12s} {said} truth {truth:.7g}")
     verdict = "met" if right >= 0.95 * total and covered == right else "MISSED"
-    print(f"faults at twice their limit: {right} of {total} named right, {covered} with their truth in ci95 "
-          f"(target ≥ 95 %, every truth inside) {verdict}")  # fmt: skip
+    print(f"faults at twice their limit: {right} of {total} named right, {covered} with their truth in ci95, "
+          f"{wrong} named another fault (target ≥ 95 %, every truth inside) {verdict}")  # fmt: skip
 
     unknown = 0
     for kind, (change, record_options, dropped) in OUTSIDE.items():
