@@ -41,6 +41,25 @@ def test_degradations_act_on_their_parameters():
     assert s.degradation.friction_growth == 0.5  # the original keeps its degradation
 
 
+def test_a_variant_derives_its_own_effective_scenario_and_bounds():
+    """A scenario keeps what it derives (frozen, it cannot change); a variant made from
+    it by ``updated`` derives its own: the weaker torque motor and the bounds that
+    follow from it, never the original's."""
+    s = ehsa.load_scenario(
+        "pcomg2", {"solver.method": "trapezoidal", "solver.dt": 2e-6, "degradation.torque_motor_loss": 0.1}
+    )
+    assert s.effective() is s.effective() and s.effective().servovalve.torque_motor_gain == pytest.approx(
+        45.0
+    )
+    bounds = s.effective().trapezoidal_limits
+    weaker = s.updated({"degradation.torque_motor_loss": 0.5})
+    assert weaker.effective().servovalve.torque_motor_gain == pytest.approx(25.0)
+    fresh = ehsa.load_scenario(
+        "pcomg2", {"solver.method": "trapezoidal", "solver.dt": 2e-6, "degradation.torque_motor_loss": 0.5}
+    )
+    assert weaker.effective().trapezoidal_limits == fresh.effective().trapezoidal_limits != bounds
+
+
 def test_load_error_grows_as_the_torque_motor_weakens(run):
     """Frictionless rest under load: Err = FR/K, and K ∝ GM."""
     for loss in (0.0, 0.3):
