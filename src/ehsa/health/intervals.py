@@ -535,7 +535,7 @@ def fit_intervals(
     if not converged:
         return found, Intervals("linear", noise, note="the fit did not converge: no profile, linearised")
     cost = float(r0 @ r0)
-    with objective.beyond_budget(options.max_evaluations):
+    with objective.capped(options.max_evaluations, past_budget=True):
         found_profiles, runs = profiles(
             objective.residuals, x, r0, J, fit.lower, fit.upper, noise.scale, options.max_evaluations
         )

@@ -73,19 +73,12 @@ class Objective:
         self.overflows.update(part.overflows)
 
     @contextmanager
-    def capped(self, runs: int) -> Iterator[None]:
-        """At most ``runs`` more runs within the block (:class:`BudgetSpent` beyond)."""
-        saved, self.limit = self.limit, min(self.limit, self.evaluations + runs)
-        try:
-            yield
-        finally:
-            self.limit = saved
-
-    @contextmanager
-    def beyond_budget(self, runs: int) -> Iterator[None]:
-        """Up to ``runs`` more runs within the block, whatever the budget has left (the
-        intervals' own budget, after the fit's)."""
-        saved, self.limit = self.limit, self.evaluations + runs
+    def capped(self, runs: int, past_budget: bool = False) -> Iterator[None]:
+        """At most ``runs`` more runs within the block (:class:`BudgetSpent` beyond),
+        within what the budget has left, or whatever it has left with ``past_budget``
+        (the intervals' own budget, after the fit's)."""
+        within = self.limit if not past_budget else sys.maxsize
+        saved, self.limit = self.limit, min(within, self.evaluations + runs)
         try:
             yield
         finally:
