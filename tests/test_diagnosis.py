@@ -122,6 +122,20 @@ def test_the_command_writes_the_verdict_and_keeps_its_folder(tmp_path):
     assert "holds another diagnosis's results" in other.stderr
 
 
+def test_a_model_stopped_by_its_budget_is_never_the_verdicts():
+    """Each model's fit has ``[optimizer] max_evaluations`` runs (3000 unless said): a
+    model stopped by them is not converged, so not adequate, and no fault is called on
+    it, however much it lowers χ²."""
+    assert ehsa.load_diagnosis(diagnosis_file()).spec.optimizer.max_evaluations == 3000
+    found = diagnosed(
+        {"degradation.torque_motor_loss": 0.2}, optimizer={"method": "local", "max_evaluations": 12}
+    )
+    assert found.verdict not in ("fault", "healthy") and not found.faults
+    for model in found.models[1:]:  # the candidates (the healthy model has nothing to fit here)
+        assert not model.fit.converged and not model.adequate
+        assert any("budget" in reason for reason in model.reasons), model.reasons
+
+
 @pytest.mark.parametrize(
     "edit, message",
     [
@@ -137,6 +151,7 @@ def test_the_command_writes_the_verdict_and_keeps_its_folder(tmp_path):
         ),
         ({"faults": {"offsets.xj": {"min": -1.0, "max": 1.0, "above": 0.5}}}, r"a sensor's offset is a nuisance, never a fault"),
         ({"thresholds": {"degradation.torque_motor_loss": 0.1}}, r"^thresholds: a diagnosis file gives its limits in \[faults\]$"),
+        ({"optimizer": {"method": "global"}}, r"^optimizer\.method = 'global': Input should be 'local'$"),
     ],
 )  # fmt: skip
 def test_a_bad_diagnosis_file_is_one_line(edit, message):

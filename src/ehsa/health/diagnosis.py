@@ -9,7 +9,9 @@ that every model fits too (nuisances: a sensor's offset, the input delay). The h
 model (the nuisances alone) and each candidate (the nuisances and that fault; each pair
 too where ``[diagnosis] pairs = true``) are fitted to the record: a candidate's values
 are scanned across its bounds in one batch of runs, then fitted by least squares from
-the best of them. Each candidate is compared with the healthy model by the likelihood
+the best of them, each model in at most ``[optimizer] max_evaluations`` runs
+(:data:`MODEL_EVALUATIONS` unless said; a model that needs more is not converged, so
+not adequate). Each candidate is compared with the healthy model by the likelihood
 ratio ``Λ = (χ²₀ − χ²)/s²``, ``s² = max(1, χ²/N)`` of the best model (the
 discrepancy between the model and the record widens the noise), against the χ²
 quantile of its extra parameters at the level ``[diagnosis] significance``. The verdict
@@ -45,7 +47,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from itertools import combinations
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -56,7 +58,7 @@ from .._table import Table
 from ..errors import ScenarioError
 from ..measurement import Measurement, Measurements
 from ..result import TRACES
-from .fitfile import Fit, FitFile, ParameterBounds, load_fit, offset_channel
+from .fitfile import Fit, FitFile, Optimizer, ParameterBounds, load_fit, offset_channel
 from .identification import Identification, identify, json_numbers, result_folder
 from .joint import objective_on, record_fits, records_of
 from .quality import ADEQUATE_CHI2, Quality, assess, held_out
@@ -111,10 +113,33 @@ class DiagnosisOptions(Table):
     )
 
 
+#: The most runs one model's fit makes in a diagnosis unless ``[optimizer]
+#: max_evaluations`` says otherwise. The candidates that explain a record converge in a
+#: few hundred runs; one that cannot fit it may crawl for ten thousand (on another
+#: simulator's records, one candidate took 189 s of a 218 s diagnosis), and one stopped
+#: by this budget is not converged, so not adequate.
+MODEL_EVALUATIONS = 3000
+
+
+class DiagnosisOptimizer(Optimizer):
+    """Each model's least squares (always local: the scan of each candidate's values
+    stands for the global search) and its budget."""
+
+    method: Literal["local"] = Field(
+        default="local", description="local: bounded least squares from the best scanned value"
+    )
+    max_evaluations: int = Field(
+        default=MODEL_EVALUATIONS, ge=1, description="the most runs each model's fit makes (its scan aside)"
+    )
+
+
 class DiagnosisFile(FitFile):
     """A diagnosis file: a fit file whose ``[faults]`` are the candidates and whose
     ``[parameters]`` (optional) are the nuisances every model fits."""
 
+    optimizer: DiagnosisOptimizer = Field(
+        default_factory=DiagnosisOptimizer, description="each model's least squares and its budget"
+    )
     parameters: dict[str, ParameterBounds] = Field(
         default_factory=dict, description="the healthy unknowns every model fits too (nuisances)"
     )
@@ -149,7 +174,8 @@ def load_diagnosis(source: str | Path | Mapping[str, Any], overrides: Mapping[st
 
 
 def _candidate_fit(fit: Fit, faults: Sequence[str], starts: Mapping[str, float | None]) -> Fit:
-    """The fit of the nuisances and the candidate ``faults`` (each from ``starts``)."""
+    """The fit of the nuisances and the candidate ``faults`` (each from ``starts``), by
+    the diagnosis file's ``[optimizer]`` (local, its budget per model)."""
     spec = fit.spec
     tables = spec.model_dump(exclude={"faults", "diagnosis", "thresholds", "parameters"}, exclude_none=True)
     parameters = {key: b.model_dump(exclude_none=True) for key, b in spec.parameters.items()}
@@ -158,13 +184,7 @@ def _candidate_fit(fit: Fit, faults: Sequence[str], starts: Mapping[str, float |
         parameters[key] = {"min": bounds.min, "max": bounds.max, "start": starts.get(key)}
         if parameters[key]["start"] is None:
             del parameters[key]["start"]
-    budget = max(spec.optimizer.max_evaluations, 1)
-    return Fit(
-        FitFile.model_validate(
-            {**tables, "parameters": parameters, "optimizer": {"method": "local", "max_evaluations": budget}}
-        ),
-        fit.folder,
-    )
+    return Fit(FitFile.model_validate({**tables, "parameters": parameters}), fit.folder)
 
 
 # ----------------------------------------------------------------- the models
