@@ -10,7 +10,7 @@ model (the nuisances alone) and each candidate (the nuisances and that fault; ea
 too where ``[diagnosis] pairs = true``) are fitted to the record: a candidate's values
 are scanned across its bounds in one batch of runs, then fitted by least squares from
 the best of them, each model in at most ``[optimizer] max_evaluations`` runs
-(:data:`MODEL_EVALUATIONS` unless said; a model that needs more is not converged, so
+(``MODEL_EVALUATIONS``, 3000, unless said; a model that needs more is not converged, so
 not adequate). Each candidate is compared with the healthy model by the likelihood
 ratio ``Λ = (χ²₀ − χ²)/s²``, ``s² = max(1, χ²/N)`` of the best model (the
 discrepancy between the model and the record widens the noise), against the χ²
