@@ -3,7 +3,7 @@ bench (``kind = "mechanism"``), with their cross-key checks and stability bounds
 they ask of the records of their blocks (:mod:`ehsa.blocks`)."""
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, ClassVar, Literal, NamedTuple
 
 import tomli_w
@@ -84,6 +84,12 @@ class _Scenario(Table):
 
     #: The moving mass's symbol and key.
     moving_mass_key: ClassVar[tuple[str, str]]
+
+    def _once(self, name: str, make: Callable[[], Any]) -> Any:
+        """What ``make()`` derives, made on the first call and kept as ``name``."""
+        if name not in self._derived:
+            self._derived[name] = make()
+        return self._derived[name]
 
     @property
     def source(self) -> str:
@@ -277,9 +283,7 @@ class Scenario(_Scenario):
         d = self.degradation
         if not any(d.model_dump().values()):
             return self
-        if "effective" not in self._derived:
-            self._derived["effective"] = self._folded()
-        return self._derived["effective"]
+        return self._once("effective", self._folded)
 
     def _folded(self) -> "Scenario":
         """:meth:`effective`, made."""
@@ -393,9 +397,7 @@ class Scenario(_Scenario):
         (:func:`ehsa.stability.heun_step_limit`). A held jack leaves the spool, the
         controller's states and the chamber pressures to the explicit part alone: the
         same bound on their own loop."""
-        if "trapezoidal_limits" not in self._derived:
-            self._derived["trapezoidal_limits"] = self._trapezoidal_limits()
-        return dict(self._derived["trapezoidal_limits"])
+        return dict(self._once("trapezoidal_limits", self._trapezoidal_limits))
 
     def _trapezoidal_limits(self) -> dict[str, float]:
         """:attr:`trapezoidal_limits`, computed."""
