@@ -152,6 +152,11 @@ def test_a_model_stopped_by_its_budget_is_never_the_verdicts():
         ({"faults": {"offsets.xj": {"min": -1.0, "max": 1.0, "above": 0.5}}}, r"a sensor's offset is a nuisance, never a fault"),
         ({"thresholds": {"degradation.torque_motor_loss": 0.1}}, r"^thresholds: a diagnosis file gives its limits in \[faults\]$"),
         ({"optimizer": {"method": "global"}}, r"^optimizer\.method = 'global': Input should be 'local'$"),
+        ({"optimizer": {"max_evaluations": 2}}, r"^optimizer\.max_evaluations = 2: a local fit of 1 parameter needs at least 7 runs"),
+        (
+            {"optimizer": {"max_evaluations": 8}, "diagnosis": {"pairs": True}},
+            r"^optimizer\.max_evaluations = 8: a local fit of 2 parameters needs at least 11 runs",
+        ),
     ],
 )  # fmt: skip
 def test_a_bad_diagnosis_file_is_one_line(edit, message):
@@ -179,15 +184,12 @@ def test_a_fleet_of_records_gets_a_diagnosis_row_each(tmp_path):
     assert worn["degradation.dynamic_friction_growth.probability"] > 0.95
 
 
-def test_a_candidates_fit_never_ends_above_its_scanned_start():
-    """Least squares only descends, so a candidate's fit ends at or below the χ² of the
-    scan's best value it starts from, even where the record's short leading parts pull a
-    nuisance away (on another simulator's record of a torque-motor loss with offset
-    sensors, a leakage candidate's fit had ended at 3.6 times its start's χ², after
-    thousands of runs)."""
-    from ehsa.health import diagnosis
-    from ehsa.health.joint import objective_on
-    from ehsa.health.quality import held_out
+INDEPENDENT_SIGMA = {"xj": 2e-7, "p12": 5e4}
+
+
+def independent_record(seed: int, bias: dict | None = None, **change):
+    """A record of the independent simulator's servo (``tests/independent_servo.py``)
+    under steps of both signs, a ramp and a load step, at 10 kHz with the stated noise."""
     from tests import independent_servo as independent
 
     command = independent.PiecewiseLinear(
@@ -195,27 +197,92 @@ def test_a_candidates_fit_never_ends_above_its_scanned_start():
         (0, 0, 6e-4, 6e-4, -4e-4, -4e-4, 2e-4, 2e-4, 8e-4),
     )
     load = independent.PiecewiseLinear((0.0, 0.2, 0.2), (0.0, 0.0, 5e3))
-    parameters = independent.ServoParameters(torque_motor_loss=0.2)
-    sigma = {"xj": 2e-7, "p12": 5e4}
-    record = independent.record(
+    parameters = independent.ServoParameters(**change)
+    return independent.record(
         independent.simulate(parameters, command, load, duration=0.25),
-        noise=sigma, seed=200, bias={"xj": 3e-6, "p12": 2e5},
+        noise=INDEPENDENT_SIGMA, seed=seed, bias=bias,
     )  # fmt: skip
-    fit = diagnosis.load_diagnosis(
+
+
+def independent_diagnosis(faults: dict, parameters: dict | None = None) -> ehsa.Fit:
+    """ehsa's second-order method at 2 µs on the independent simulator's servo."""
+    from tests import independent_servo as independent
+
+    return ehsa.load_diagnosis(
         {
             "scenario": "pcomg2",
             "overrides": {**independent.EHSA_OPTIONS, "solver.method": "trapezoidal", "solver.dt": 2e-6},
             "inputs": {"command": "com", "load": "fr"},
-            "outputs": sigma,
-            "parameters": {
-                "offsets.xj": {"min": -1e-5, "max": 1e-5},
-                "offsets.p12": {"min": -1e6, "max": 1e6},
-            },
-            "faults": {"degradation.piston_leakage": {"min": 0.0, "max": 2e-11, "above": 2e-12}},
+            "outputs": INDEPENDENT_SIGMA,
+            "parameters": parameters or {},
+            "faults": faults,
         }
     )
-    model = diagnosis._candidate(fit, record, ("degradation.piston_leakage",))
+
+
+def test_a_candidates_fit_never_ends_above_its_start_nor_the_healthy_model():
+    """A candidate contains the healthy model and starts from its fitted nuisances; least
+    squares only descends, so its fit ends at or below the χ² of the scan's best value it
+    starts from and of the healthy model, even where the record's short leading parts
+    pull a nuisance away (on another simulator's record of a torque-motor loss with
+    offset sensors, a leakage candidate's fit had ended at 3.6 times its start's χ²,
+    after thousands of runs)."""
+    from ehsa.health import diagnosis
+    from ehsa.health.joint import objective_on
+    from ehsa.health.quality import held_out
+
+    record = independent_record(200, bias={"xj": 3e-6, "p12": 2e5}, torque_motor_loss=0.2)
+    fit = independent_diagnosis(
+        {"degradation.piston_leakage": {"min": 0.0, "max": 2e-11, "above": 2e-12}},
+        {"offsets.xj": {"min": -1e-5, "max": 1e-5}, "offsets.p12": {"min": -1e6, "max": 1e6}},
+    )
+    healthy = diagnosis._healthy(fit, record)
+    model = diagnosis._candidate(fit, record, ("degradation.piston_leakage",), healthy)
     started = model.fit.fit
     objective = objective_on(started, record, 10**9, held_out(started, record).kept)
     (start_cost,) = objective.costs(np.clip(started.start, started.lower, started.upper)[None, :])
     assert model.cost <= start_cost * (1 + 1e-12), (model.cost, start_cost)
+    assert model.cost <= healthy.cost * (1 + 1e-12), (model.cost, healthy.cost)
+
+
+def test_candidates_that_absorb_a_slight_model_error_within_their_limits_are_healthy():
+    """On a healthy record of another simulator, the friction and spool candidates each
+    lower χ² significantly (by 8–10.5 against the 1 % quantile 6.6) by absorbing the
+    small difference between the two tools, at values a millionth of their limits:
+    several explain the record equally, none beyond its limit, so the unit is healthy,
+    not ambiguous between faults it does not have."""
+    faults = {
+        "degradation.static_friction_growth": {"min": -0.3, "max": 1.0, "above": 0.2},
+        "degradation.dynamic_friction_growth": {"min": -0.3, "max": 0.5, "above": 0.1},
+        "degradation.viscous_growth": {"min": -0.5, "max": 3.0, "above": 0.5},
+    }
+    found = ehsa.diagnose(independent_diagnosis(faults), measurement=independent_record(114))
+    significant = [m for m in found.models[1:] if found.statistics[m.name] > found.quantiles[m.name]]
+    assert len(significant) >= 2, found.statistics
+    assert found.verdict == "healthy" and not found.faults and not found.ambiguous, found.explanation
+    assert "slight drift" in found.explanation and "within its limit" in found.explanation
+
+
+def test_least_squares_stops_where_its_progress_is_insignificant_and_loses_nothing(monkeypatch):
+    """A candidate that cannot follow the record (a torque-motor loss, on a record of a
+    dynamic friction growth by a 30 % heavier jack whose mass is fitted as a nuisance)
+    crawls down a narrow valley: least squares stops once ten trial steps have lowered
+    χ² by less than a hundredth of the noise scale, and ends where it would have, on
+    fewer runs."""
+    from ehsa.health import diagnosis, optimizers
+
+    record = independent_record(203, mass=13.0, dynamic_friction_growth=0.2)
+    fit = independent_diagnosis(
+        {"degradation.torque_motor_loss": {"min": 0.0, "max": 0.5, "above": 0.1}},
+        {"actuator.mass": {"min": 5.0, "max": 20.0}},
+    )
+    healthy = diagnosis._healthy(fit, record)
+    stopped = diagnosis._candidate(fit, record, ("degradation.torque_motor_loss",), healthy)
+    monkeypatch.setattr(optimizers, "STALL_STEPS", 10**9)
+    crawled = diagnosis._candidate(fit, record, ("degradation.torque_motor_loss",), healthy)
+    scale = crawled.chi2_per_point
+    assert stopped.cost <= crawled.cost + optimizers.STALL_CHI2 * scale, (stopped.cost, crawled.cost)
+    assert stopped.fit.evaluations < 0.8 * crawled.fit.evaluations, (
+        stopped.fit.evaluations,
+        crawled.fit.evaluations,
+    )

@@ -19,14 +19,16 @@ is one of:
 
 - ``healthy``: the healthy model is adequate, no candidate improves on it significantly,
   and the record shows each fault's parameter well enough that its interval keeps clear
-  of the limit; or the one candidate that does improve on it is adequate and lies within
-  its limit (a drift, not a fault);
+  of the limit; or the candidates that do improve on it (the best and those that explain
+  the record as well) are adequate and lie within their limits (a drift, not a fault:
+  a slight difference between the model and the servo that any of them absorbs);
 - ``fault``: one candidate improves significantly on the healthy model and on every
   other, its model is adequate, and its value lies beyond the limit with a probability
   of at least 0.95 (its magnitude, interval and that probability are given);
 - ``ambiguous``: several candidates explain the record equally well (their χ² differ
-  by less than the test's quantile): the set, and the channel whose record would
-  separate them (where their fitted models differ most);
+  by less than the test's quantile), one of them at least beyond its limit: the set,
+  and the channel whose record would separate them (where their fitted models differ
+  most);
 - ``unknown``: no candidate (nor the healthy model) is adequate: a fault outside the
   list, or a model that does not follow the record; the residuals show where;
 - ``inconclusive``: the record does not show what a fault changes well enough to tell
@@ -167,23 +169,27 @@ def load_diagnosis(source: str | Path | Mapping[str, Any], overrides: Mapping[st
     """Read and validate a diagnosis file (its keys: see the module), its candidate
     faults checked as numeric keys of the scenario."""
     fit = load_fit(source, overrides, DiagnosisFile)
-    for key in fit.spec.faults:
-        candidate = _candidate_fit(fit, (key,), {key: None})
-        candidate.check()
+    for group in _groups(fit.spec):
+        _candidate_fit(fit, group, {}).check()
     return fit
 
 
-def _candidate_fit(fit: Fit, faults: Sequence[str], starts: Mapping[str, float | None]) -> Fit:
-    """The fit of the nuisances and the candidate ``faults`` (each from ``starts``), by
-    the diagnosis file's ``[optimizer]`` (local, its budget per model)."""
+def _groups(spec: DiagnosisFile) -> list[tuple[str, ...]]:
+    """The candidates: each fault alone, and each pair where ``[diagnosis] pairs``."""
+    groups = [(key,) for key in spec.faults]
+    return groups + list(combinations(spec.faults, 2)) if spec.diagnosis.pairs else groups
+
+
+def _candidate_fit(fit: Fit, faults: Sequence[str], starts: Mapping[str, float]) -> Fit:
+    """The fit of the nuisances and the candidate ``faults``, each from ``starts`` where
+    it has one, by the diagnosis file's ``[optimizer]`` (local, its budget per model)."""
     spec = fit.spec
     tables = spec.model_dump(exclude={"faults", "diagnosis", "thresholds", "parameters"}, exclude_none=True)
     parameters = {key: b.model_dump(exclude_none=True) for key, b in spec.parameters.items()}
     for key in faults:
-        bounds = spec.faults[key]
-        parameters[key] = {"min": bounds.min, "max": bounds.max, "start": starts.get(key)}
-        if parameters[key]["start"] is None:
-            del parameters[key]["start"]
+        parameters[key] = {"min": spec.faults[key].min, "max": spec.faults[key].max}
+    for key, start in starts.items():
+        parameters[key]["start"] = start
     return Fit(FitFile.model_validate({**tables, "parameters": parameters}), fit.folder)
 
 
@@ -247,18 +253,24 @@ def _scanned(bounds: Fault, healthy: float, count: int) -> np.ndarray:
     return np.union1d(values, [healthy]) if bounds.min <= healthy <= bounds.max else values
 
 
-def _candidate(fit: Fit, measurement: Measurement, faults: tuple[str, ...]) -> Model:
-    """A candidate: its faults' values scanned over a grid (the nuisances at their
-    starts) in one batch, then the nuisances and the faults fitted from the best."""
+def _candidate(fit: Fit, measurement: Measurement, faults: tuple[str, ...], healthy: Model) -> Model:
+    """A candidate: its faults' values scanned over a grid in one batch, the nuisances
+    where the ``healthy`` model fitted them, then the nuisances and the faults fitted
+    from the best. The candidate contains the healthy model (its faults at their healthy
+    values, on the grid), so it starts no worse than the healthy model ended: the
+    likelihood ratio compares nested optima, and a candidate that cannot fit the record
+    has nothing to crawl towards."""
     spec = fit.spec
-    scan = _candidate_fit(fit, faults, {})
+    fitted = healthy.fit.parameters if healthy.fit else {}
+    nuisances = {key: fitted[key].value for key in spec.parameters if key in fitted}  # shared ones
+    scan = _candidate_fit(fit, faults, nuisances)
     objective = objective_on(scan, measurement, sys.maxsize, held_out(fit, measurement).kept)
     axes = [_scanned(spec.faults[key], scan._value_of(key), spec.diagnosis.grid) for key in faults]
     grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(faults), -1).T
-    nuisances = scan.start[: len(scan.keys) - len(faults)]
-    candidates = np.hstack([np.repeat(nuisances[None, :], len(grid), axis=0), grid])
+    others = scan.start[: len(scan.keys) - len(faults)]
+    candidates = np.hstack([np.repeat(others[None, :], len(grid), axis=0), grid])
     best = grid[int(np.argmin(objective.costs(candidates)))]
-    starts = dict(zip(faults, map(float, best)))
+    starts = nuisances | dict(zip(faults, map(float, best)))
     return _fitted(faults, identify(_candidate_fit(fit, faults, starts), measurement=measurement))
 
 
@@ -455,11 +467,8 @@ def diagnose(
     if not isinstance(fit.spec, DiagnosisFile):
         raise ScenarioError("faults: missing (a diagnosis file names its candidate faults in [faults])")
     fit, measurement = records_of(fit, measurement)
-    keys = list(fit.spec.faults)
-    groups = [(key,) for key in keys]
-    if fit.spec.diagnosis.pairs:
-        groups += list(combinations(keys, 2))
-    models = [_healthy(fit, measurement)] + [_candidate(fit, measurement, group) for group in groups]
+    healthy = _healthy(fit, measurement)
+    models = [healthy] + [_candidate(fit, measurement, group, healthy) for group in _groups(fit.spec)]
     return _verdict(fit, measurement, models, time.perf_counter() - began)
 
 
@@ -510,8 +519,15 @@ def _verdict(fit: Fit, measurement: Measurement, models: list[Model], wall_time:
     rivals = [
         m for m in significant if m is not best and (m.cost - best.cost) / scale <= quantiles[best.name]
     ]
+    group = [best, *rivals]
+    if rivals and best.adequate and all(_within_limits(spec, m) for m in group):
+        drifts = ", ".join(_drift(spec, m) for m in group)
+        return result(
+            "healthy",
+            f"the record shows a slight drift, {drifts} (any of them), each within its limit",
+            model=best,
+        )
     if rivals:
-        group = [best, *rivals]
         return result(
             "ambiguous",
             "the record is explained equally by " + ", ".join(m.name for m in group),
@@ -527,19 +543,33 @@ def _verdict(fit: Fit, measurement: Measurement, models: list[Model], wall_time:
             + _where_large(best, fit, measurement),
             model=best,
         )
-    found = [_fault(spec, key, best.fit.parameters[key]) for key in best.faults]
+    found = _found(spec, best)
     chances = [f["probability"] for f in found]
     if all(p >= CALL_PROBABILITY for p in chances):
         return result("fault", f"{best.name} explains the record, beyond its limit", faults=found, model=best)
-    if all(p <= 1 - CALL_PROBABILITY for p in chances):
-        drift = ", ".join(f"{f['key']} = {f['value']:.4g}" for f in found)
-        return result("healthy", f"the record shows {drift}, within its limit", model=best)
+    if _within_limits(spec, best):
+        return result("healthy", f"the record shows {_drift(spec, best)}, within its limit", model=best)
     return result(
         "inconclusive",
         f"{best.name} explains the record, but too close to its limit to call "
         f"(probability beyond it {', '.join(f'{p:.2f}' for p in chances)})",
         model=best,
     )
+
+
+def _found(spec: DiagnosisFile, model: Model) -> list[dict[str, Any]]:
+    """A candidate's faults as found: each value, interval and probability beyond its limit."""
+    return [_fault(spec, key, model.fit.parameters[key]) for key in model.faults]
+
+
+def _within_limits(spec: DiagnosisFile, model: Model) -> bool:
+    """Whether each of the candidate's faults lies within its limit with probability
+    :data:`CALL_PROBABILITY` at least (a drift, not a fault)."""
+    return all(f["probability"] <= 1 - CALL_PROBABILITY for f in _found(spec, model))
+
+
+def _drift(spec: DiagnosisFile, model: Model) -> str:
+    return " and ".join(f"{f['key']} = {f['value']:.4g}" for f in _found(spec, model))
 
 
 def _fault(spec: DiagnosisFile, key: str, estimate) -> dict[str, Any]:

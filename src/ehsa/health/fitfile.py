@@ -416,7 +416,7 @@ class Fit:
         self._check_replaced_signals()
         optimizer = self.spec.optimizer
         needed = minimum_evaluations(optimizer.method, len(self.keys))
-        if optimizer.max_evaluations < needed:
+        if self.keys and optimizer.max_evaluations < needed:  # (a diagnosis checks each model's)
             p = len(self.keys)
             step = (
                 f"a first population of {population(p)} candidates and one generation of as many"

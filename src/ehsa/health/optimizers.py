@@ -24,6 +24,14 @@ JACOBIAN_STEP = 1e-6
 JUMP_LIMIT = 0.5
 
 
+#: Least squares stops where its best cost has fallen by less than ``STALL_CHI2·s²``
+#: (``s² = max(1, χ²/N)``, the noise scale of the intervals) over its last
+#: ``STALL_STEPS`` trial steps: progress that moves no parameter by a tenth of its
+#: standard error (Δχ² = (δ/σ)²) is no progress.
+STALL_CHI2 = 0.01
+STALL_STEPS = 10
+
+
 #: Where the Jacobian jumps, the local method probes the cost this far from its
 #: optimum along the parameter (fractions of the bounds, both ways).
 PROBE_STEPS = (1e-4, 1e-3, 1e-2, 3e-2)
@@ -36,6 +44,10 @@ class _Optimum:
     cost: float
     ended_well: bool
     message: str
+
+
+class _Stalled(Exception):
+    """Least squares no longer makes significant progress (see :data:`STALL_CHI2`)."""
 
 
 def _budget_spent(objective: Objective, where: str) -> str:
@@ -114,11 +126,14 @@ def _local(
     fraction of each parameter's bounds, ``u = (x − min)/(max − min)`` in [0, 1]: a start
     on a bound is nudged inside by a fraction of the bounds then, never by the absolute
     amount least squares takes (10⁻¹⁰, which would be half the bounds of a leakage of
-    10⁻¹¹ m³/(s·Pa))."""
+    10⁻¹¹ m³/(s·Pa)). It ends on its tolerances or where its last :data:`STALL_STEPS`
+    trial steps lowered the cost by less than :data:`STALL_CHI2` ``·s²`` (a model that
+    cannot follow the record crawls down a narrow valley for thousands of runs)."""
     from scipy.optimize import least_squares
 
     span = upper - lower
     cache: dict[bytes, np.ndarray] = {}
+    lowest: list[float] = []  # the lowest cost after each trial step
 
     def fun(u):
         x = lower + u * span
@@ -127,6 +142,11 @@ def _local(
             r = np.full_like(r, math.sqrt(FAILED_COST / r.size))
         cache.clear()
         cache[np.asarray(u).tobytes()] = r
+        lowest.append(min([float(r @ r), *lowest[-1:]]))
+        if len(lowest) > STALL_STEPS:
+            scale = max(1.0, lowest[-1] / objective.points)
+            if lowest[-1 - STALL_STEPS] - lowest[-1] < STALL_CHI2 * scale:
+                raise _Stalled
         return r
 
     def jac(u):
@@ -148,6 +168,14 @@ def _local(
                 gtol=1e-10,
                 max_nfev=budget,  # the budget stops it: every evaluation is a run at least
             )
+    except _Stalled:
+        cost, x = objective.best
+        return _Optimum(
+            x,
+            cost,
+            cost < FAILED_COST,
+            f"least squares: the cost fell by less than {STALL_CHI2:g}·s² over its last {STALL_STEPS} steps",
+        )
     except BudgetSpent:
         cost, x = objective.best
         if x is None:
