@@ -45,6 +45,23 @@ def test_jumps_are_found_above_the_noise_and_ramps_are_not():
         assert list(found) == [499, 1699], found  # 0 → 1 mm at 0.05 s, then down at 0.17 s
 
 
+def test_jumps_holds_and_noise_do_not_depend_on_the_signals_scale():
+    """Found on the same signal scaled up to ±1.7e308 (a hostile record's values, whose
+    differences overflow a float unless scaled): the same jumps and holds, the noise
+    scaled with it, and no overflow on the way."""
+    from ehsa.records import command_holds, noise_level
+
+    t = np.arange(2001) * 1e-4
+    clean = np.where(t >= 0.05, 1e-3, 0.0) + np.clip((t - 0.1) / 0.05, 0.0, 1.0) * 5e-4 - 7.5e-4
+    noisy = clean + 1e-7 * np.random.default_rng(5).standard_normal(t.size)
+    unit = noisy / np.max(np.abs(noisy))  # a jump from −0.75 to +0.25, a ramp to +0.75
+    with np.errstate(all="raise"):
+        for scale in (1.0, 1e150, 1.7e308):
+            assert list(np.flatnonzero(jumps(unit * scale))) == [499]
+            assert command_holds(unit * scale) == command_holds(unit)
+            assert noise_level(unit * scale) == pytest.approx(scale * noise_level(unit), rel=1e-9)
+
+
 def test_a_jump_is_held_to_its_sample_and_a_half_caught_one_is_not():
     values = np.array([0.0, 0.0, 0.0, 0.5, 1.0, 1.0, 1.0])
     assert not jumps(values).any()

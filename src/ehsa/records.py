@@ -175,10 +175,9 @@ def jumps(values: np.ndarray) -> np.ndarray:
     the rounding of the values. A ramp changes as its neighbours do and is no jump; a
     jump that the sampling caught half-way spreads over two intervals and is left linear
     through its middle sample."""
+    values = values / _magnitude(values)  # (a difference of values near 1e308 overflows)
     change = np.abs(np.diff(values))
-    floor = max(
-        JUMP_SIGMAS * np.sqrt(2.0) * noise_level(values), 64 * np.finfo(float).eps * np.max(np.abs(values))
-    )
+    floor = max(JUMP_SIGMAS * np.sqrt(2.0) * noise_level(values), 64 * np.finfo(float).eps)
     neighbours = np.maximum(np.r_[0.0, change[:-1]], np.r_[change[1:], 0.0])
     return change > np.maximum(2.0 * neighbours, floor)
 
@@ -379,6 +378,7 @@ def command_holds(com: np.ndarray) -> list[tuple[int, int]]:
     and whose values within a band ``2·nσ`` wide, ``n =`` :data:`HOLD_SIGMAS` and ``σ``
     the command's noise (:func:`noise_level`); a clean command (``σ = 0``) holds where
     it does not change."""
+    com = com / _magnitude(com)  # (a difference of values near 1e308 overflows)
     level = running_median(com)
     band = HOLD_SIGMAS * noise_level(com, level)
     still = np.abs(np.diff(level)) <= np.sqrt(2.0) * band  # still[i]: from sample i to i + 1
@@ -411,13 +411,20 @@ def noise_level(x: np.ndarray, level: np.ndarray | None = None) -> float:
     signal, the flicker of a quantised one)."""
     if x.size < 3:
         return 0.0
-    second = np.diff(x, 2)
+    scale = _magnitude(x)  # σ of x/scale, then times scale: no difference overflows
+    second = np.diff(x / scale, 2)
     deviation = float(np.median(np.abs(second - np.median(second))))
-    if deviation > 64 * np.finfo(float).eps * np.max(np.abs(x)):  # beyond the rounding of x
-        return 1.4826 * deviation / np.sqrt(6.0)
+    if deviation > 64 * np.finfo(float).eps:  # beyond the rounding of x
+        return scale * (1.4826 * deviation / np.sqrt(6.0))
     level = running_median(x) if level is None else level
     flat = (level[:-2] == level[1:-1]) & (level[1:-1] == level[2:])
-    return float(np.sqrt(np.mean(second[flat] ** 2) / 6.0)) if flat.any() else 0.0
+    return scale * float(np.sqrt(np.mean(second[flat] ** 2) / 6.0)) if flat.any() else 0.0
+
+
+def _magnitude(x: np.ndarray) -> float:
+    """``max|x|``, or 1 for a signal of zeros."""
+    largest = float(np.max(np.abs(x))) if x.size else 0.0
+    return largest if largest > 0 else 1.0
 
 
 def _rest_time(t: np.ndarray, x: np.ndarray, band: float) -> float:
