@@ -110,3 +110,52 @@ def test_the_public_functions_say_what_they_take_and_give():
         if inspect.signature(function).parameters:
             assert "Parameters\n----------" in doc, name
     assert "doi:10.1088/1742-6596/2716/1/012052" in inspect.getdoc(ehsa.simulate)
+
+
+def _choice_comparisons(source: str) -> list[tuple[int, str]]:
+    """The comparisons in ``source`` of a choice (an attribute or variable named for a
+    scenario's kind, solver method or block family) with one of its registered names."""
+    import ast
+
+    from ehsa.blocks import FAMILIES
+    from ehsa.scenario.kinds import SCENARIO_KINDS
+    from ehsa.scenario.tables import SOLVER_METHODS
+
+    names = {"method": set(SOLVER_METHODS), "kind": set(SCENARIO_KINDS)}
+    for key, registry in FAMILIES.values():
+        names.setdefault(key.split(".")[1], set()).update(registry)
+
+    def chooses(node) -> set[str]:
+        name = node.attr if isinstance(node, ast.Attribute) else getattr(node, "id", None)
+        return names.get(name, set())
+
+    def strings(node) -> set[str]:
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            return {node.value}
+        if isinstance(node, (ast.Tuple, ast.List, ast.Set)):
+            return set().union(*(strings(e) for e in node.elts)) if node.elts else set()
+        return set()
+
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Compare):
+            sides = [node.left, *node.comparators]
+            for a, b in itertools.permutations(sides, 2):
+                if strings(b) & chooses(a):
+                    found.append((node.lineno, ast.unparse(node)))
+    return found
+
+
+def test_no_choice_is_compared_by_name_outside_its_registry():
+    """A scenario's kind, its solver method and its blocks are records that declare what
+    they support (``scenario.servo``, ``solver.chosen.exact``, ``blocks.fluid.compressible``);
+    no module compares their names (``kind == "ehsa"``, ``method == "event"``), which a new
+    kind, method or block would silently fall through."""
+    assert _choice_comparisons('if scenario.solver.method == "event" or c.kind in ("pd", "pid"): pass')
+    assert not _choice_comparisons('if signal.kind == "table" or options.method == "linear": pass')
+    found = {
+        f"{path.relative_to(ROOT)}:{line}: {text}"
+        for path in sorted((ROOT / "src" / "ehsa").rglob("*.py"))
+        for line, text in _choice_comparisons(path.read_text())
+    }
+    assert not found, sorted(found)

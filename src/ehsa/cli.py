@@ -309,7 +309,7 @@ def compare(
     resolved = load_scenario(scenario, _overrides(set_))
     check_writable_folder(out)
     rows = study(resolved, models.split(","))
-    final = "final error [m]" if resolved.kind == "ehsa" else "final position [m]"
+    final = "final error [m]" if resolved.servo else "final position [m]"
     header = [
         "model",
         "rest_time [s]",

@@ -34,7 +34,7 @@ def friction_arguments(scenario) -> tuple[int, bool, kernel.FrictionCoeffs]:
     load-sensitive where it is."""
     law = scenario.blocks.friction
     coefficients = friction.coefficients(scenario)
-    if scenario.solver.method != "trapezoidal":
+    if not scenario.solver.chosen.in_step_events:
         return kernel_id(law), law.stops_on_reversal, kernel.FrictionCoeffs(**coefficients)
     if law.event_thresholds is None:
         return kernel.FRICTION_NONE, False, kernel.FrictionCoeffs(**coefficients)

@@ -17,6 +17,7 @@ from .errors import ScenarioError
 from .result import TRACES
 from .scenario import Scenario
 from .scenario.describe import key_infos
+from .scenario.tables import STEPPED_METHODS
 from .simulation import servo_channels
 from .stepper import Stepper
 
@@ -67,11 +68,12 @@ def export_fmu(scenario: Scenario, out: Path) -> Path:
         from pythonfmu.builder import FmuBuilder
     except ImportError:
         raise ScenarioError("export-fmu needs pythonfmu: pip install 'ehsa[fmu]'") from None
-    if scenario.kind != "ehsa":
+    if not scenario.servo:
         raise ScenarioError(f"kind = {scenario.kind!r}: an FMU holds the servomechanism ('ehsa')", "kind")
-    if scenario.solver.method == "event":
+    if not scenario.solver.chosen.stepped:
         raise ScenarioError(
-            "solver.method = 'event': an FMU steps the fixed-step methods ('fixed-step', 'trapezoidal')",
+            f"solver.method = {scenario.solver.method!r}: an FMU steps the fixed-step methods "
+            f"({', '.join(map(repr, STEPPED_METHODS))})",
             "solver.method",
         )
     out = Path(out)

@@ -14,6 +14,7 @@ from matplotlib.ticker import NullFormatter, ScalarFormatter
 
 from ._io import write_atomically
 from .errors import ScenarioError
+from .scenario.tables import SOLVER_METHODS
 
 MM, UM, MPA = 1e3, 1e6, 1e-6
 
@@ -132,7 +133,7 @@ def _drawn(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def plot_result(result) -> Figure:
     """The figure of a result, by its scenario's kind."""
     with drawable("the response figure"):
-        if result.scenario.kind == "mechanism":
+        if not result.scenario.servo:
             return plot_mechanism(result)
         return plot_response(result)
 
@@ -200,7 +201,7 @@ def plot_comparison(cases: Mapping[str, Sequence]) -> Figure:
     figure = Figure(figsize=(14, 4.2 * len(cases)), layout="constrained")
     axes = np.atleast_2d(figure.subplots(len(cases), 3))
     for row, (title, results) in zip(axes, cases.items()):
-        if results[0].scenario.kind == "mechanism":
+        if not results[0].scenario.servo:
             _bench_comparison(row, results)
         else:
             _servo_comparison(row, results)
@@ -250,7 +251,7 @@ def plot_convergence(rows, title: str) -> Figure:
             [np.nan if r.deviation.rest_time in (None, np.inf) else r.deviation.rest_time for r in mine]
         )
         cpu = np.array([r.cpu_time for r in mine])
-        label, style = f"{model}, {method}", "o-" if method == "fixed-step" else "s--"
+        label, style = f"{model}, {method}", "s--" if SOLVER_METHODS[method].in_step_events else "o-"
         (line,) = axes[0].loglog(dt, position, style, label=label)
         axes[1].loglog(dt, rest, style, color=line.get_color(), label=label)
         axes[2].loglog(np.maximum(cpu, 1e-6), position, style, color=line.get_color(), label=label)

@@ -27,6 +27,7 @@ from .errors import ScenarioError, argument_error
 from .measurement import Measurement, read_measurement
 from .result import TRACES, Result
 from .scenario import Scenario, load_scenario
+from .scenario.tables import STEPPED_METHODS
 
 #: A jack at rest stays within this fraction of its segment's command change of where
 #: the segment ends (for the measured and the model's position alike).
@@ -42,10 +43,6 @@ HOLD_SIGMAS = 6.0
 #: The fewest samples a hold of the command spans: fewer cannot show the jack come to
 #: rest, and a smooth command turns (a sine's crest) within its noise band for a few.
 MIN_HOLD_SAMPLES = 10
-
-#: The solver methods that run on a record (the event-located solution restarts at
-#: every kink of its signals: a record's every sample).
-RECORD_METHODS = ("fixed-step", "trapezoidal")
 
 #: How a measured input goes between its samples: ``linear`` interpolation;
 #: ``previous``, held until the next sample (a zero-order hold: a digital command);
@@ -130,12 +127,11 @@ def on_record(
         )
     if not isinstance(scenario, Scenario):
         raise ScenarioError(f"scenario: a {scenario.kind!r} scenario; a record drives the servomechanism")
-    method = scenario.solver.method
-    if method not in RECORD_METHODS:
+    if not scenario.solver.chosen.stepped:  # (the event-located solution restarts at every kink)
         raise ScenarioError(
-            f"solver.method = {method!r}: a record's {measurement.t.size} samples drive the model "
-            f"as a table, each a restart of the event-located solution; on a record use "
-            f"{' or '.join(map(repr, RECORD_METHODS))}"
+            f"solver.method = {scenario.solver.method!r}: a record's {measurement.t.size} samples drive "
+            f"the model as a table, each a restart of the event-located solution; on a record use "
+            f"{' or '.join(map(repr, STEPPED_METHODS))}"
         )
     dt = scenario.solver.dt
     duration = measurement.duration

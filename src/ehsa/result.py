@@ -207,7 +207,7 @@ class Result:
 
         needed = (
             ("t", "x", "v", "force", "fatt", "ff")
-            if self.scenario.kind == "mechanism"
+            if not self.scenario.servo
             else ("t", "com", "xj", "dxj", "xs", "p12", "fr", "fatt", "ff")
         )
         missing = [name for name in needed if name not in self.channels]

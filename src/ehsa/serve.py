@@ -58,6 +58,7 @@ from .scenario import key_unit, load_scenario, parse_override, presets, read_lay
 from .scenario.describe import key_infos, plain_text, scenario_tables, shape_keys, shape_models
 from .scenario.keys import SHAPED_TABLES
 from .scenario.kinds import SCENARIO_KINDS
+from .scenario.tables import STEPPED_METHODS
 from .simulation import simulate
 
 #: Bounds on what one request may ask for.
@@ -281,10 +282,10 @@ class Explorer:
     def runnable(scenario):
         """``scenario``, unless its method's cost cannot be bounded before the run: the
         event-located reference takes as long as its events make it."""
-        if scenario.solver.method == "event":
+        if not scenario.solver.chosen.stepped:
             raise Refused(
-                "solver.method = 'event': the explorer runs the fixed-step methods (fixed-step, "
-                "trapezoidal), ehsa run takes the event-located reference"
+                f"solver.method = {scenario.solver.method!r}: the explorer runs the fixed-step "
+                f"methods ({', '.join(STEPPED_METHODS)}), ehsa run takes the event-located reference"
             )
         return scenario
 

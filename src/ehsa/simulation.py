@@ -62,7 +62,7 @@ def simulate(scenario: Scenario | MechanismScenario | str | Path) -> Result:
     """
     scenario = _as_scenario(scenario, "simulate(scenario)")
     acting = scenario.effective()  # degradations folded in; the result keeps the original
-    if scenario.solver.method == "event":
+    if scenario.solver.chosen.exact:
         from .reference import solve_events
 
         return finite_outputs(replace(solve_events(acting), scenario=scenario))
@@ -97,7 +97,7 @@ def _as_scenario(scenario, where: str) -> _Scenario:
 # ------------------------------------------------------------------ metrics
 def servo_channels(scenario: Scenario) -> tuple[str, ...]:
     """The servomechanism's traces: the chamber pressures only for a compressible fluid."""
-    if scenario.actuator.fluid == "compressible":
+    if scenario.blocks.fluid.compressible:
         return kernel.TRACE_CHANNELS
     return tuple(c for c in kernel.TRACE_CHANNELS if c not in ("p1", "p2"))
 
@@ -200,13 +200,13 @@ def run_memory(
     cost no memory."""
     solver = scenario.solver
     steps = solver.steps
-    channels = len(kernel.TRACE_CHANNELS if scenario.kind == "ehsa" else kernel.MECHANISM_CHANNELS)
+    channels = len(kernel.TRACE_CHANNELS if scenario.servo else kernel.MECHANISM_CHANNELS)
     rows = trace_steps_count(steps, solver.output_every) if kept_rows is None else kept_rows
     kept = channels if kept_channels is None else kept_channels
     parts = {
         "solver.output_dt (a coarser trace sampling)": 8 * rows * runs * (channels + 2 * kept + 1),
     }
-    if scenario.kind == "ehsa":
+    if scenario.servo:
         parts["controller.delay or sensor.delay"] = 8 * (
             scenario.steps_of("controller.delay") + scenario.steps_of("sensor.delay") + 2
         )
@@ -280,7 +280,7 @@ def simulate_many(
     for index, scenario in enumerate(scenarios):
         try:
             acting = scenario.effective()
-            if scenario.kind != "ehsa" or scenario.solver.method == "event" or acting.sensor.noise:
+            if not scenario.servo or not scenario.solver.chosen.stepped or acting.sensor.noise:
                 results[index] = _decimated(simulate(scenario), traces, every)
                 continue
             _warn_if_chattering(acting)
@@ -407,10 +407,6 @@ PER_RUN_BLOCKS = ("ctrl", "valve", "fric", "jack", "initial")
 BATCH_NAMES = {"ctrl": "ctrls", "valve": "valves", "fric": "frics", "jack": "jacks", "initial": "initials"}
 
 
-#: The kernel ids of the fixed-step methods.
-METHODS = {"fixed-step": kernel.METHOD_REFERENCE, "trapezoidal": kernel.METHOD_TRAPEZOIDAL}
-
-
 def kernel_call(scenario: _Scenario) -> tuple:
     """The compiled loop of ``scenario``'s kind and its keyword arguments:
     ``run(**arguments)`` steps it as :func:`simulate` does (degradations folded in)."""
@@ -472,7 +468,7 @@ def block_arguments(scenario: Scenario) -> BlockArguments:
     blocks = scenario.blocks
     law, stop_rule, coefficients = friction_arguments(scenario)
     return BlockArguments(
-        method=METHODS[scenario.solver.method],
+        method=getattr(kernel, scenario.solver.chosen.kernel),
         controller=kernel_id(blocks.controller),
         ctrl=controller_coefficients(scenario.controller),
         digital=digital_loop(scenario),
@@ -510,7 +506,7 @@ def sensor_noise(scenario) -> kernel.SensorNoise:
 def chattering(scenario: _Scenario) -> str | None:
     """Why the step makes the hyperviscous law chatter, or None
     (docs: theory/stepping, the hyperviscous law)."""
-    if scenario.friction.model != "hyperviscous":
+    if not scenario.blocks.friction.chatters:
         return None
     limit = scenario.hyperviscous_dt_limit
     if scenario.solver.dt < limit:

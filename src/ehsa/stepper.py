@@ -23,7 +23,7 @@ from .coefficients import signal_coefficients
 from .core import stepping as kernel
 from .errors import ScenarioError, argument_error
 from .scenario import Scenario, load_scenario
-from .scenario.tables import MAX_STEPS
+from .scenario.tables import MAX_STEPS, STEPPED_METHODS
 from .simulation import _as_scenario, block_arguments, divergence_error, servo_channels, signal_arguments
 
 _DIVERGED, _NEXT_ROW = kernel.LOOP_MEMORY.index("diverged"), kernel.LOOP_MEMORY.index("next_row")
@@ -69,14 +69,14 @@ class Stepper:
             scenario = _as_scenario(scenario, "Stepper(scenario)")
             if overrides:
                 scenario = scenario.updated(overrides)
-        if scenario.kind != "ehsa":
+        if not scenario.servo:
             raise ScenarioError(
                 f"kind = {scenario.kind!r}: the stepper steps the servomechanism ('ehsa')", "kind"
             )
-        if scenario.solver.method == "event":
+        if not scenario.solver.chosen.stepped:
             raise ScenarioError(
-                "solver.method = 'event': the stepper steps the fixed-step methods "
-                "('fixed-step', 'trapezoidal')",
+                f"solver.method = {scenario.solver.method!r}: the stepper steps the fixed-step "
+                f"methods ({', '.join(map(repr, STEPPED_METHODS))})",
                 "solver.method",
             )
         self.scenario, self._dt = scenario, scenario.solver.dt

@@ -15,6 +15,7 @@ from .coefficients import friction_arguments, servovalve_coefficients
 from .core import stepping as kernel
 from .errors import ScenarioError, argument_error, finite_positive
 from .result import Result
+from .scenario.tables import STEPPED_METHODS
 from .simulation import simulate
 
 #: The fixed-step models that have an exact reference, in the order they are reported.
@@ -23,7 +24,7 @@ REFERENCED_MODELS = [name for name, law in FRICTION_LAWS.items() if law.referenc
 
 def position_channel(result: Result) -> str:
     """The position trace of a result: ``xj`` (servomechanism) or ``x`` (bench)."""
-    return "x" if result.scenario.kind == "mechanism" else "xj"
+    return result.scenario.position_channel
 
 
 def final_value(metrics: dict) -> float:
@@ -106,7 +107,7 @@ class ConvergenceRow:
 
 
 #: The fixed-step methods :func:`convergence` compares.
-METHODS = ("fixed-step", "trapezoidal")
+METHODS = STEPPED_METHODS
 
 
 def convergence(scenario, models: Sequence[str] | None = None, levels: int = 5) -> list[ConvergenceRow]:
@@ -145,7 +146,7 @@ def convergence(scenario, models: Sequence[str] | None = None, levels: int = 5) 
     rows = []
     for model in models:
         reference = references.of(model)
-        methods = METHODS if scenario.kind == "ehsa" and FRICTION_LAWS[model].exact else METHODS[:1]
+        methods = METHODS if scenario.servo and FRICTION_LAWS[model].exact else METHODS[:1]
         for method in methods:
             for level in range(levels):
                 dt = scenario.solver.dt / 2**level
@@ -309,7 +310,7 @@ def valve_curves(scenario, points: int = 801) -> ValveCurves:
         Blocked-load pressure [Pa] and no-load flow [m³/s] against the spool position
         [m], orifice and linear, and the gains at null the orifice implies.
     """
-    if scenario.kind != "ehsa":
+    if not scenario.servo:
         raise ScenarioError(
             f"scenario {scenario.source!r}: the valve curves need a servomechanism "
             f"(kind = 'ehsa'), not kind = {scenario.kind!r}"
@@ -403,7 +404,7 @@ def bode(
     """
     from .linear import bandwidth, frequency_response, linear_system
 
-    if scenario.kind != "ehsa":
+    if not scenario.servo:
         raise ScenarioError(
             f"scenario {scenario.source!r}: a Bode diagram needs a servomechanism "
             f"(kind = 'ehsa'), not kind = {scenario.kind!r}"

@@ -360,18 +360,14 @@ class Sweep:
         from .core.stepping import MECHANISM_CHANNELS
         from .simulation import servo_channels
 
-        channels = servo_channels(base) if base.kind == "ehsa" else MECHANISM_CHANNELS
+        channels = servo_channels(base) if base.servo else MECHANISM_CHANNELS
         for name in self.spec.traces.names:
             if name not in channels:
                 raise ScenarioError(
                     f"traces.names: {name!r} is not a trace of this sweep's runs "
                     f"(allowed: {', '.join(channels)}; t comes with them)"
                 )
-        if (
-            base.kind == "ehsa"
-            and {"p1", "p2"} & set(self.spec.traces.names)
-            and "actuator.fluid" in self.grid_axes
-        ):
+        if base.servo and {"p1", "p2"} & set(self.spec.traces.names) and "actuator.fluid" in self.grid_axes:
             raise ScenarioError(
                 "traces.names: p1 and p2 exist only for compressible runs, and the "
                 "sweep varies actuator.fluid"

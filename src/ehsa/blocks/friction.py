@@ -23,7 +23,9 @@ class FrictionLaw(Block):
     model whose exact solution is the physics it approximates (``reference``; None:
     none exists); the ``friction`` keys of the stiffness [N/m] and damping [N·s/m] it
     adds to the mechanism; its event form, where ``exact``: the keys of its static and
-    dynamic thresholds (None: frictionless) and whether they grow with the load."""
+    dynamic thresholds (None: frictionless) and whether they grow with the load; whether
+    it ``chatters`` at a step above its own bound (its viscous gain ``CHV`` joins the
+    damping the explicit step must hold: ``hyperviscous_dt_limit``)."""
 
     stops_on_reversal: bool = False
     reference: str | None = None
@@ -31,6 +33,7 @@ class FrictionLaw(Block):
     damping_key: str | None = None
     event_thresholds: tuple[str, str] | None = None
     load_sensitive: bool = False
+    chatters: bool = False
 
     def damping_terms(self, scenario: Any) -> dict[str, float]:
         key = self.damping_key
@@ -118,6 +121,7 @@ FRICTION_LAWS = {
         "excessive CHV it chatters like the discontinuous model.",
         reference="discontinuous",
         keys=_keys("dynamic_force", "viscous_gain"),
+        chatters=True,
     ),
     "none": FrictionLaw(
         name="none",

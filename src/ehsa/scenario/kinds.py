@@ -84,6 +84,12 @@ class _Scenario(Table):
 
     #: The moving mass's symbol and key.
     moving_mass_key: ClassVar[tuple[str, str]]
+    #: What the kind is (``SCENARIO_KINDS`` maps each name to its class): the
+    #: servomechanism (a controller, a servovalve and a jack: trim, linearisation, the
+    #: stepper, the FMU and the friction studies run it), or not.
+    servo: ClassVar[bool]
+    #: The channel of the moving body's position [m].
+    position_channel: ClassVar[str]
 
     def _once(self, name: str, make: Callable[[], Any]) -> Any:
         """What ``make()`` derives, made on the first call and kept as ``name``."""
@@ -195,7 +201,7 @@ class _Scenario(Table):
 
     def _stable_step(self) -> None:
         dt = self.solver.dt
-        if self.solver.method == "event":
+        if self.solver.chosen.exact:
             if not self.blocks.friction.exact:
                 exact = ", ".join(name for name, law in FRICTION_LAWS.items() if law.exact)
                 raise ValueError(
@@ -258,6 +264,8 @@ class Scenario(_Scenario):
     degradation: Degradation
 
     moving_mass_key: ClassVar[tuple[str, str]] = ("MJ", "actuator.mass")
+    servo: ClassVar[bool] = True
+    position_channel: ClassVar[str] = "xj"
 
     @property
     def blocks(self) -> ServoBlocks:
@@ -376,7 +384,7 @@ class Scenario(_Scenario):
         fluid; compressible, the velocity coupled to the chamber pressures) with every
         term the blocks add; for ``solver.method = "trapezoidal"`` with an incompressible
         fluid, :attr:`trapezoidal_limits`."""
-        if self.solver.method == "trapezoidal":
+        if self.solver.chosen.in_step_events:
             return min(self.trapezoidal_limits.values())
         return self.blocks.fluid.step_limit(
             self, sum(self.damping_terms().values()), sum(self.stiffness_terms().values())
@@ -485,7 +493,7 @@ class Scenario(_Scenario):
 
     def _dt_limit_formula(self) -> str:
         fluid = self.blocks.fluid
-        if self.solver.method == "trapezoidal":
+        if self.solver.chosen.in_step_events:
             formula = min(self.trapezoidal_limits.items(), key=lambda item: item[1])[0]
             if formula in (LOOP_BOUND, HELD_BOUND):
                 how = (
@@ -558,8 +566,8 @@ class Scenario(_Scenario):
     def _spool_step(self) -> None:
         dt, spool = self.solver.dt, self.blocks.spool
         limit = spool.step_limit(self.servovalve)
-        if self.solver.method in ("event", "trapezoidal") or limit is None:
-            return  # the trapezoidal method's own bounds hold the spool's
+        if not self.solver.chosen.stepped or self.solver.chosen.in_step_events or limit is None:
+            return  # a second-order method's own bounds hold the spool's
         bound, formula = limit
         if dt >= bound:
             raise ValueError(
@@ -601,7 +609,7 @@ class Scenario(_Scenario):
     def _event_structure(self) -> None:
         """``solver.method = "event"`` solves the blocks whose records are ``exact`` and
         a continuous, ideal loop."""
-        if self.solver.method != "event":
+        if not self.solver.chosen.exact:
             return
         blocks = self.blocks
         for family in ("controller", "spool"):
@@ -637,7 +645,7 @@ class Scenario(_Scenario):
         """``solver.method = "trapezoidal"`` steps the friction laws' event forms (those
         of the exact reference) in an ideal loop, every other block as it is; its
         derivative filter is a state, so it needs a time constant."""
-        if self.solver.method != "trapezoidal":
+        if not self.solver.chosen.in_step_events:
             return
         if not self.blocks.friction.exact:
             exact = ", ".join(name for name, law in FRICTION_LAWS.items() if law.exact)
@@ -647,7 +655,7 @@ class Scenario(_Scenario):
             )
         self._ideal_loop()
         c = self.controller
-        if c.kind in ("pd", "pid") and c.derivative_filter_time == 0:
+        if self.blocks.controller.derivative and c.derivative_filter_time == 0:
             raise ValueError(
                 "controller.derivative_filter_time = 0: solver.method = 'trapezoidal' needs it "
                 "> 0 (it integrates the derivative's filter as a state)"
@@ -683,6 +691,8 @@ class MechanismScenario(_Scenario):
     friction: Friction
 
     moving_mass_key: ClassVar[tuple[str, str]] = ("m", "mechanism.mass")
+    servo: ClassVar[bool] = False
+    position_channel: ClassVar[str] = "x"
 
     @property
     def blocks(self) -> BenchBlocks:

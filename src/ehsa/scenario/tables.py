@@ -1,6 +1,7 @@
 """The tables of a scenario file, each key with its symbol, unit and allowed range."""
 
 import math
+from dataclasses import dataclass
 from typing import Literal
 
 from pydantic import field_validator, model_validator
@@ -19,15 +20,72 @@ EndStopsKind = Literal[tuple(END_STOPS)]
 MAX_STEPS = 2.0**53
 
 
+@dataclass(frozen=True)
+class SolverMethod:
+    """A solver method, one record each (``solver.method``; :data:`SOLVER_METHODS`):
+    its ``name``, its ``meaning``, and what it supports. ``kernel``: the name of its id
+    in :mod:`ehsa.core.stepping` where it steps the grid ``t[i] = i·dt`` in the
+    compiled loop ("" for none); ``in_step_events``: the servo's coupled loop by a
+    second-order scheme with the friction's rests and breakaways located inside the step
+    (the friction laws' event forms, an ideal loop, a filtered derivative, the stability
+    bound of its amplification matrix); ``exact``: the event-located solution of the
+    blocks whose records are exact (an ideal loop, no step error); ``bench``: the
+    friction bench (``kind = "mechanism"``) runs it too."""
+
+    name: str
+    meaning: str
+    kernel: str = ""
+    in_step_events: bool = False
+    exact: bool = False
+    bench: bool = True
+
+    @property
+    def stepped(self) -> bool:
+        """Whether it steps the grid in the compiled loop: records, batches, the stepper,
+        the FMU and the explorer run it."""
+        return bool(self.kernel)
+
+
+#: The solver methods, by name.
+SOLVER_METHODS = {
+    method.name: method
+    for method in (
+        SolverMethod("fixed-step", "the reference stepping", kernel="METHOD_REFERENCE"),
+        SolverMethod(
+            "trapezoidal",
+            "a second-order stepping with the friction events located inside the step",
+            kernel="METHOD_TRAPEZOIDAL",
+            in_step_events=True,
+            bench=False,
+        ),
+        SolverMethod("event", "the event-located exact solution", exact=True),
+    )
+}
+#: The methods that step the grid in the compiled loop, by name.
+STEPPED_METHODS = tuple(name for name, method in SOLVER_METHODS.items() if method.stepped)
+
+
+def _choice(methods: list[SolverMethod]) -> str:
+    """The methods' meanings as one description: "a, b, or c"."""
+    meanings = [m.meaning for m in methods]
+    return ", ".join(meanings[:-1]) + ", or " + meanings[-1]
+
+
+_BENCH_METHODS = [m for m in SOLVER_METHODS.values() if m.bench]
+
+
 class Solver(Table):
     """The grid ``t[i] = i·dt``, ``i = 0 … round(duration/dt)``, and the method."""
 
     dt: float = key("integration step", "dt", "s", gt=0, allowed="> 0 and below the stability limit")
     duration: float = key("simulated time", unit="s", gt=0)
     output_dt: float = key("trace sampling interval", unit="s", gt=0, allowed="a whole multiple of dt")
-    method: Literal["fixed-step", "event"] = key(
-        "the reference stepping, or the event-located exact solution"
-    )
+    method: Literal[tuple(m.name for m in _BENCH_METHODS)] = key(_choice(_BENCH_METHODS))
+
+    @property
+    def chosen(self) -> SolverMethod:
+        """The record of :attr:`method`."""
+        return SOLVER_METHODS[self.method]
 
     @property
     def steps(self) -> int:
@@ -67,10 +125,7 @@ class Solver(Table):
 class ServoSolver(Solver):
     """The servomechanism's solver table: the grid, the method and the initial state."""
 
-    method: Literal["fixed-step", "trapezoidal", "event"] = key(
-        "the reference stepping, a second-order stepping with the friction "
-        "events located inside the step, or the event-located exact solution"
-    )
+    method: Literal[tuple(SOLVER_METHODS)] = key(_choice(list(SOLVER_METHODS.values())))
 
     initial_state: Literal["given", "trim"] = key(
         "start from the initial_* keys, or in equilibrium under the command and load at t = 0"
