@@ -159,3 +159,34 @@ def test_no_choice_is_compared_by_name_outside_its_registry():
         for line, text in _choice_comparisons(path.read_text())
     }
     assert not found, sorted(found)
+
+
+def _numbered_state(source: str) -> list[tuple[int, str]]:
+    """The subscripts in ``source`` of the loops' memory, summary or traces by a number."""
+    import ast
+
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Subscript) and getattr(node.value, "id", None) in (
+            "memory",
+            "summary",
+            "traces",
+        ):
+            parts = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
+            if any(isinstance(p, ast.Constant) and isinstance(p.value, int) for p in parts):
+                found.append((node.lineno, ast.unparse(node)))
+    return found
+
+
+def test_the_core_names_every_slot_of_its_memory_summary_and_traces():
+    """The loops' memory, summary and trace columns are indexed by their declared names
+    (``memory[Memory.XJ]``, ``traces[row, Trace.P12]``), never by a number that one edit
+    of the declarations would silently shift."""
+    assert _numbered_state("memory[27] = i; summary[0] = e; traces[row, 3] = x")
+    assert not _numbered_state("memory[Memory.DIVERGED] = i; traces[row, Trace.XJ] = x; y[2]")
+    found = [
+        f"{path.relative_to(ROOT)}:{line}: {text}"
+        for path in sorted((ROOT / "src" / "ehsa").rglob("*.py"))
+        for line, text in _numbered_state(path.read_text())
+    ]
+    assert not found, found

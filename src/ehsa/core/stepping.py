@@ -25,6 +25,7 @@ FF       friction force                                       [N]
 =======  ==================================================  ========
 """
 
+from enum import IntEnum
 from typing import NamedTuple
 
 import numpy as np
@@ -102,6 +103,14 @@ SERVO_SUMMARY = (
 )
 #: What :func:`run_mechanism` reports besides its traces, as :data:`SERVO_SUMMARY`.
 MECHANISM_SUMMARY = ("rest_step", "reversals", "friction_work", "diverged_step")
+
+#: The columns of the traces and the entries of the summaries by name
+#: (``traces[row, Trace.XJ]``, ``summary[Summary.REST_STEP]``): the loops index them by
+#: these, declared from the tuples above, never by number.
+Trace = IntEnum("Trace", [name.upper() for name in TRACE_CHANNELS], start=0)
+BenchTrace = IntEnum("BenchTrace", [name.upper() for name in MECHANISM_CHANNELS], start=0)
+Summary = IntEnum("Summary", [name.upper() for name in SERVO_SUMMARY], start=0)
+BenchSummary = IntEnum("BenchSummary", [name.upper() for name in MECHANISM_SUMMARY], start=0)
 
 
 class SignalCoeffs(NamedTuple):
@@ -1215,6 +1224,8 @@ LOOP_MEMORY = (
     "target",
     "direction",
 )
+#: The memory's slots by name (``memory[Memory.XJ]``), declared from :data:`LOOP_MEMORY`.
+Memory = IntEnum("Memory", [name.upper() for name in LOOP_MEMORY], start=0)
 
 
 @njit(cache=True)
@@ -1324,14 +1335,21 @@ def loop_memory(command, steps, dt, method, digital, initial):
     xs, dxs, xj, v, integral, p1, p2 = initial
     com, _ = signal_value(command, 0, dt, 0)
     target, _ = signal_value(command, steps, dt, 0)
-    memory[0], memory[1], memory[2], memory[3] = xs, dxs, xj, v
-    memory[4], memory[5], memory[6] = integral, p1, p2
-    memory[7] = xj  # the transducer starts centred in the play
-    memory[9] = com - xj if method == METHOD_TRAPEZOIDAL else 0.0  # its filtered error: D(0) = 0
-    memory[10] = com - xj
-    memory[11] = _sign(v)  # the trapezoidal method's mode: sliding direction, or 0 (held)
-    memory[23], memory[27], memory[28], memory[29] = -1.0, -1.0, -1.0, -1.0
-    memory[33], memory[34], memory[35] = xj, target, _sign(v)
+    memory[Memory.XS], memory[Memory.DXS], memory[Memory.XJ], memory[Memory.V] = xs, dxs, xj, v
+    memory[Memory.INTEGRAL], memory[Memory.P1], memory[Memory.P2] = integral, p1, p2
+    memory[Memory.XF] = xj  # the transducer starts centred in the play
+    memory[Memory.DERIVATIVE] = (
+        com - xj if method == METHOD_TRAPEZOIDAL else 0.0
+    )  # its filtered error: D(0) = 0
+    memory[Memory.ERR_PREV] = com - xj
+    memory[Memory.MODE] = _sign(v)  # the trapezoidal method's mode: sliding direction, or 0 (held)
+    (
+        memory[Memory.SIGN_CHANGE],
+        memory[Memory.DIVERGED],
+        memory[Memory.RISE_START],
+        memory[Memory.RISE_END],
+    ) = -1.0, -1.0, -1.0, -1.0
+    memory[Memory.X0], memory[Memory.TARGET], memory[Memory.DIRECTION] = xj, target, _sign(v)
     sensed = np.full(1 if digital is None else digital.sensor_delay + 1, xj)
     outputs = np.zeros(1 if digital is None else digital.delay + 1)
     return memory, sensed, outputs
@@ -1340,19 +1358,19 @@ def loop_memory(command, steps, dt, method, digital, initial):
 @njit(cache=True)
 def loop_summary(memory, dt):
     """The summary :data:`SERVO_SUMMARY` of the steps the memory has seen."""
-    xj, v, x0, target = memory[2], memory[3], memory[33], memory[34]
+    xj, v, x0, target = memory[Memory.XJ], memory[Memory.V], memory[Memory.X0], memory[Memory.TARGET]
     summary = np.empty(len(SERVO_SUMMARY))
-    summary[0] = target - xj
-    summary[1] = memory[23]
-    summary[2] = memory[24] if v == 0.0 else -1
-    summary[3] = memory[25]
-    summary[4] = memory[26] * dt
-    summary[5] = memory[27]
-    summary[6] = memory[28]
-    summary[7] = memory[29]
-    summary[8] = memory[30] if step_scale(target, x0) != 0.0 else 0.0
-    summary[9] = memory[31]
-    summary[10] = memory[32]
+    summary[Summary.FINAL_ERROR] = target - xj
+    summary[Summary.SIGN_CHANGE_STEP] = memory[Memory.SIGN_CHANGE]
+    summary[Summary.REST_STEP] = memory[Memory.REST_START] if v == 0.0 else -1
+    summary[Summary.REVERSALS] = memory[Memory.REVERSALS]
+    summary[Summary.FRICTION_WORK] = memory[Memory.POWER_SUM] * dt
+    summary[Summary.DIVERGED_STEP] = memory[Memory.DIVERGED]
+    summary[Summary.RISE_START_STEP] = memory[Memory.RISE_START]
+    summary[Summary.RISE_END_STEP] = memory[Memory.RISE_END]
+    summary[Summary.OVERSHOOT] = memory[Memory.OVERSHOOT] if step_scale(target, x0) != 0.0 else 0.0
+    summary[Summary.SETTLING_STEP] = memory[Memory.SETTLED]
+    summary[Summary.PEAK_VELOCITY] = memory[Memory.PEAK_SPEED]
     return summary
 
 
@@ -1406,18 +1424,42 @@ def advance_steps(
     AJ, MJ, CJ, CL, KA, XJM = jack.AJ, jack.MJ, jack.CJ, jack.CL, jack.KA, jack.XJM
     half_play = 0.5 * jack.BL
     blocks = (controller, ctrl, spool, characteristic, valve, friction, fric, fluid, stops, jack)
-    xs, dxs, xj, v = memory[0], memory[1], memory[2], memory[3]
-    integral, p1, p2 = memory[4], memory[5], memory[6]
-    xf, z, derivative, err_prev, mode = memory[7], memory[8], memory[9], memory[10], int(memory[11])
-    held, magnet = memory[12], memory[13]
-    sensor_slot, output_slot, countdown = int(memory[14]), int(memory[15]), int(memory[16])
-    command_cursor, load_cursor = int(memory[17]), int(memory[18])
-    command_before, load_before, next_row = int(memory[19]), int(memory[20]), int(memory[21])
-    last_nonzero_err, sign_change, rest_start = memory[22], int(memory[23]), int(memory[24])
-    reversals, power_sum, diverged = int(memory[25]), memory[26], int(memory[27])
-    rise_start, rise_end, overshoot = int(memory[28]), int(memory[29]), memory[30]
-    settled, peak_speed, x0, target = int(memory[31]), memory[32], memory[33], memory[34]
-    direction = memory[35]  # the sign of the last non-zero velocity: a reversal changes it
+    xs = memory[Memory.XS]
+    dxs = memory[Memory.DXS]
+    xj = memory[Memory.XJ]
+    v = memory[Memory.V]
+    integral = memory[Memory.INTEGRAL]
+    p1 = memory[Memory.P1]
+    p2 = memory[Memory.P2]
+    xf = memory[Memory.XF]
+    z = memory[Memory.Z]
+    derivative = memory[Memory.DERIVATIVE]
+    err_prev = memory[Memory.ERR_PREV]
+    mode = int(memory[Memory.MODE])
+    held = memory[Memory.HELD]
+    magnet = memory[Memory.MAGNET]
+    sensor_slot = int(memory[Memory.SENSOR_SLOT])
+    output_slot = int(memory[Memory.OUTPUT_SLOT])
+    countdown = int(memory[Memory.COUNTDOWN])
+    command_cursor = int(memory[Memory.COMMAND_CURSOR])
+    load_cursor = int(memory[Memory.LOAD_CURSOR])
+    command_before = int(memory[Memory.COMMAND_BEFORE])
+    load_before = int(memory[Memory.LOAD_BEFORE])
+    next_row = int(memory[Memory.NEXT_ROW])
+    last_nonzero_err = memory[Memory.LAST_NONZERO_ERR]
+    sign_change = int(memory[Memory.SIGN_CHANGE])
+    rest_start = int(memory[Memory.REST_START])
+    reversals = int(memory[Memory.REVERSALS])
+    power_sum = memory[Memory.POWER_SUM]
+    diverged = int(memory[Memory.DIVERGED])
+    rise_start = int(memory[Memory.RISE_START])
+    rise_end = int(memory[Memory.RISE_END])
+    overshoot = memory[Memory.OVERSHOOT]
+    settled = int(memory[Memory.SETTLED])
+    peak_speed = memory[Memory.PEAK_SPEED]
+    x0 = memory[Memory.X0]
+    target = memory[Memory.TARGET]
+    direction = memory[Memory.DIRECTION]  # the sign of the last non-zero velocity: a reversal changes it
     way = step_scale(target, x0)  # the step response's scale [1/m]
     band = settling_band * abs(target - x0)
 
@@ -1452,21 +1494,40 @@ def advance_steps(
         peak_speed = max(peak_speed, abs(v))
         if i == last:  # the memory the next call starts from: this step with its metrics
             # seen (seeing them twice changes nothing), not yet evaluated
-            memory[0], memory[1], memory[2], memory[3], memory[4], memory[5], memory[6] = (
-                xs, dxs, xj, v, integral, p1, p2
-            )  # fmt: skip
-            memory[7], memory[8], memory[9], memory[10], memory[11] = xf, z, derivative, err_prev, mode
-            memory[12], memory[13], memory[14], memory[15], memory[16] = (
-                held, magnet, sensor_slot, output_slot, countdown
-            )  # fmt: skip
-            memory[17], memory[18] = command_cursor, load_cursor
-            memory[19], memory[20], memory[21] = command_before, load_before, next_row
-            memory[22], memory[23], memory[24] = last_nonzero_err, sign_change, rest_start
-            memory[25], memory[26], memory[27] = reversals, power_sum, diverged
-            memory[28], memory[29], memory[30], memory[31], memory[32] = (
-                rise_start, rise_end, overshoot, settled, peak_speed
-            )  # fmt: skip
-            memory[35] = direction
+            memory[Memory.XS] = xs
+            memory[Memory.DXS] = dxs
+            memory[Memory.XJ] = xj
+            memory[Memory.V] = v
+            memory[Memory.INTEGRAL] = integral
+            memory[Memory.P1] = p1
+            memory[Memory.P2] = p2
+            memory[Memory.XF] = xf
+            memory[Memory.Z] = z
+            memory[Memory.DERIVATIVE] = derivative
+            memory[Memory.ERR_PREV] = err_prev
+            memory[Memory.MODE] = mode
+            memory[Memory.HELD] = held
+            memory[Memory.MAGNET] = magnet
+            memory[Memory.SENSOR_SLOT] = sensor_slot
+            memory[Memory.OUTPUT_SLOT] = output_slot
+            memory[Memory.COUNTDOWN] = countdown
+            memory[Memory.COMMAND_CURSOR] = command_cursor
+            memory[Memory.LOAD_CURSOR] = load_cursor
+            memory[Memory.COMMAND_BEFORE] = command_before
+            memory[Memory.LOAD_BEFORE] = load_before
+            memory[Memory.NEXT_ROW] = next_row
+            memory[Memory.LAST_NONZERO_ERR] = last_nonzero_err
+            memory[Memory.SIGN_CHANGE] = sign_change
+            memory[Memory.REST_START] = rest_start
+            memory[Memory.REVERSALS] = reversals
+            memory[Memory.POWER_SUM] = power_sum
+            memory[Memory.DIVERGED] = diverged
+            memory[Memory.RISE_START] = rise_start
+            memory[Memory.RISE_END] = rise_end
+            memory[Memory.OVERSHOOT] = overshoot
+            memory[Memory.SETTLED] = settled
+            memory[Memory.PEAK_SPEED] = peak_speed
+            memory[Memory.DIRECTION] = direction
 
         if method == METHOD_TRAPEZOIDAL:
             state = (xs, dxs, xj, v, integral, derivative, p1, p2)
@@ -1512,18 +1573,18 @@ def advance_steps(
             xs_shown = xs
 
         if i == next_row or i == last:
-            traces[row, 0] = com
-            traces[row, 1] = xj
-            traces[row, 2] = v
-            traces[row, 3] = xs_shown
-            traces[row, 4] = p12
-            traces[row, 5] = q1
-            traces[row, 6] = cor
-            traces[row, 7] = load
-            traces[row, 8] = fatt
-            traces[row, 9] = ff
-            traces[row, 10] = p1
-            traces[row, 11] = p2
+            traces[row, Trace.COM] = com
+            traces[row, Trace.XJ] = xj
+            traces[row, Trace.DXJ] = v
+            traces[row, Trace.XS] = xs_shown
+            traces[row, Trace.P12] = p12
+            traces[row, Trace.QJ] = q1
+            traces[row, Trace.COR] = cor
+            traces[row, Trace.FR] = load
+            traces[row, Trace.FATT] = fatt
+            traces[row, Trace.FF] = ff
+            traces[row, Trace.P1] = p1
+            traces[row, Trace.P2] = p2
             row += 1
             if i == next_row:
                 next_row += every
@@ -1535,7 +1596,7 @@ def advance_steps(
             fr_end, load_before = signal_before(load_signal, i + 1, dt, load_before)
             state, mode = trapezoidal_step(state, mode, rates, shown, dt, com, com_end, fr, fr_end, blocks)
             if not np.isfinite(state[3]):
-                memory[27] = i
+                memory[Memory.DIVERGED] = i
                 break
             reversals, direction = direction_changes(reversals, direction, state[3])
             power_sum += ff * v
@@ -1544,7 +1605,7 @@ def advance_steps(
 
         v_next = v + dt * (fatt - ff) / MJ
         if not np.isfinite(v_next):
-            memory[27] = i
+            memory[Memory.DIVERGED] = i
             break
         if stop_rule and v != 0.0 and v_next * v <= 0.0:
             v_next = 0.0
@@ -1594,11 +1655,11 @@ def run_mechanism(force_signal, steps, dt, every, mech, friction, stop_rule, fri
         fatt = -mech.k * (x - mech.va * (i * dt)) - mech.c * v + force
         ff = friction_force(friction, vr, fatt, -force, z, fric)
         if i == next_row or i == n_steps:
-            traces[row, 0] = x
-            traces[row, 1] = v
-            traces[row, 2] = force
-            traces[row, 3] = fatt
-            traces[row, 4] = ff
+            traces[row, BenchTrace.X] = x
+            traces[row, BenchTrace.V] = v
+            traces[row, BenchTrace.FORCE] = force
+            traces[row, BenchTrace.FATT] = fatt
+            traces[row, BenchTrace.FF] = ff
             row += 1
             next_row += every
         if i == n_steps:
@@ -1617,10 +1678,10 @@ def run_mechanism(force_signal, steps, dt, every, mech, friction, stop_rule, fri
         z = friction_state(friction, z, vr_next, dt, fric)
         v = v_next
     summary = np.empty(len(MECHANISM_SUMMARY))
-    summary[0] = rest_start if v - mech.vb == 0.0 else -1
-    summary[1] = reversals
-    summary[2] = power_sum * dt
-    summary[3] = diverged
+    summary[BenchSummary.REST_STEP] = rest_start if v - mech.vb == 0.0 else -1
+    summary[BenchSummary.REVERSALS] = reversals
+    summary[BenchSummary.FRICTION_WORK] = power_sum * dt
+    summary[BenchSummary.DIVERGED_STEP] = diverged
     return traces, summary
 
 
@@ -1793,7 +1854,6 @@ _LOAD_AT = _COMMAND_AT + N_SIGNAL
 _DT_AT = _LOAD_AT + N_SIGNAL
 _BAND_AT, _EVERY_AT, _MAX_STEPS_AT, _SIZES_AT = _DT_AT + 1, _DT_AT + 2, _DT_AT + 3, _DT_AT + 4
 _TABLES_AT = _SIZES_AT + 2
-_DIVERGED_AT, _NEXT_ROW_AT = LOOP_MEMORY.index("diverged"), LOOP_MEMORY.index("next_row")
 
 #: What :func:`advance_call` returns instead of the step it reached: the memory had
 #: diverged before the call (nothing is stepped), it diverges in the call, or the call's
@@ -1925,7 +1985,7 @@ def advance_call(
     n_sensed = 1 if digital is None else digital.sensor_delay + 1
     n_outputs = 1 if digital is None else digital.delay + 1
     memory, sensed, outputs, last_row, samples, c = workspace_parts(unowned(workspace), n_sensed, n_outputs)
-    if memory[_DIVERGED_AT] >= 0:
+    if memory[Memory.DIVERGED] >= 0:
         return HAD_DIVERGED
     last = grid_step(until, c[_DT_AT], first, c[_MAX_STEPS_AT])
     if last < 0:
@@ -1934,10 +1994,10 @@ def advance_call(
     command_size, load_size = int(c[_SIZES_AT]), int(c[_SIZES_AT + 1])
     command = _packed_signal(c, _COMMAND_AT, _TABLES_AT, command_size)
     load_signal = _packed_signal(c, _LOAD_AT, _TABLES_AT + 2 * command_size, load_size)
-    next_row = memory[_NEXT_ROW_AT]
+    next_row = memory[Memory.NEXT_ROW]
     if traces is None:
         rows_kept = last_row
-        memory[_NEXT_ROW_AT] = last + 1  # no row before the last
+        memory[Memory.NEXT_ROW] = last + 1  # no row before the last
     else:
         rows_kept = unowned(traces)
     advance_steps(
@@ -1968,11 +2028,11 @@ def advance_call(
         stops,
         ActuatorCoeffs(*fixed_tuple(c[_JACK_AT:_COMMAND_AT], N_ACTUATOR)),
     )
-    if memory[_DIVERGED_AT] >= 0:  # the memory stays at the call's start
-        memory[_NEXT_ROW_AT] = next_row
+    if memory[Memory.DIVERGED] >= 0:  # the memory stays at the call's start
+        memory[Memory.NEXT_ROW] = next_row
         return DIVERGES
     if traces is None:  # back on the grid: the first row at or after last, not yet kept
-        memory[_NEXT_ROW_AT] = -(-last // every) * every
+        memory[Memory.NEXT_ROW] = -(-last // every) * every
     return last
 
 
