@@ -161,11 +161,19 @@ def test_the_kernels_coefficient_docstrings_agree_with_the_keys(family, kind, ta
         assert stated and stated.group(1) == unit, (field, key, unit, stated and stated.group(1))
 
 
-def test_the_readme_key_and_metric_tables_are_the_codes():
+#: The pages whose key and metric tables are made from the code (``<!-- keys … -->``).
+TABLE_PAGES = ("docs/getting-started.md", "docs/guide/models.md", "docs/guide/scenarios.md")
+
+
+def test_the_docs_key_and_metric_tables_are_the_codes():
     from pathlib import Path
 
     from ehsa.scenario.describe import fill_tables
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    assert "<!-- keys ehsa friction -->" in readme and "<!-- metrics -->" in readme
-    assert fill_tables(readme) == readme, "run: python -m ehsa.scenario.describe README.md"
+    root = Path(__file__).resolve().parents[1]
+    pages = {name: (root / name).read_text(encoding="utf-8") for name in TABLE_PAGES}
+    assert "<!-- keys ehsa friction -->" in pages["docs/guide/models.md"]
+    assert "<!-- metrics -->" in pages["docs/getting-started.md"]
+    assert "<!-- keys ehsa degradation -->" in pages["docs/guide/scenarios.md"]
+    for name, text in pages.items():
+        assert fill_tables(text) == text, f"{name} is stale: run python -m ehsa.scenario.describe {name}"

@@ -152,7 +152,7 @@ def test_every_public_name_is_in_the_api_reference():
 def test_the_pages_stand_on_their_own():
     """No page cites a document outside the documentation ("SPEC §4"): each cites the
     page that holds the definition. The tables made from the code's declarations
-    (``<!-- keys -->`` … in the README) carry the code's own words."""
+    (``<!-- keys -->`` … in the guide's pages) carry the code's own words."""
     texts = {page: page.read_text(encoding="utf-8") for page in PAGES}
     texts |= {
         p: p.read_text(encoding="utf-8") for p in (ROOT / "docs").glob("**/*.rst") if "_build" not in p.parts

@@ -449,17 +449,17 @@ def test_unknown_trace_name(tmp_path):
         load_sweep(path)
 
 
-def test_the_example_sweep_is_the_readme_one_and_valid():
+def test_the_example_sweep_is_the_guides_one_and_valid():
     import re
     import tomllib
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
     example = root / "examples" / "fault-map.toml"
-    readme = (root / "README.md").read_text(encoding="utf-8")
+    guide = (root / "docs" / "guide" / "sweeps.md").read_text(encoding="utf-8")
     shown = next(
         block
-        for block in re.findall(r"```toml\n(.*?)```", readme, re.S)
+        for block in re.findall(r"```toml\n(.*?)```", guide, re.S)
         if "degradation.torque_motor_loss" in block
     )
     assert tomllib.loads(shown) == tomllib.loads(example.read_text(encoding="utf-8"))

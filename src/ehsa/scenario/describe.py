@@ -1,6 +1,6 @@
 """Every scenario key described from its one declaration (:func:`ehsa._table.key`): its
 symbol, unit, default (the reference set), allowed range and meaning, as rows, as the
-README's and the documentation's tables, and as the comments of a resolved TOML."""
+documentation's tables, and as the comments of a resolved TOML."""
 
 import re
 import typing
@@ -151,7 +151,7 @@ def _shown(value: Any) -> str:
 
 
 def markdown_table(kind: str, table: str) -> str:
-    """The markdown table of one scenario table's keys (the README's, the docs')."""
+    """The markdown table of one scenario table's keys (the documentation's)."""
     lines = ["| key | symbol | default | unit | allowed | meaning |", "|---|---|---|---|---|---|"]
     for info in key_infos(kind, table):
         cells = [
@@ -256,7 +256,7 @@ def fill_tables(markdown: str) -> str:
     return _BLOCK.sub(table, markdown)
 
 
-if __name__ == "__main__":  # python -m ehsa.scenario.describe README.md: remake its tables
+if __name__ == "__main__":  # python -m ehsa.scenario.describe PAGE.md...: remake their tables
     import sys
     from pathlib import Path
 
