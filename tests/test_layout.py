@@ -190,3 +190,13 @@ def test_the_core_names_every_slot_of_its_memory_summary_and_traces():
         for line, text in _numbered_state(path.read_text())
     ]
     assert not found, found
+
+
+def test_every_stepped_methods_kernel_id_is_the_cores():
+    """Each solver method that steps the grid names a method id of the compiled core,
+    and no two share one."""
+    from ehsa.core import stepping as kernel
+    from ehsa.scenario.tables import SOLVER_METHODS
+
+    ids = [getattr(kernel, m.kernel) for m in SOLVER_METHODS.values() if m.stepped]
+    assert all(isinstance(i, int) for i in ids) and len(set(ids)) == len(ids)

@@ -70,14 +70,14 @@ def simulate(scenario: Scenario | MechanismScenario | str | Path) -> Result:
     require_memory(*run_memory(acting))
     if isinstance(scenario, MechanismScenario):
         traces, summary = kernel.run_mechanism(**bench_arguments(scenario))
-        check_finite(scenario, summary[kernel.MECHANISM_SUMMARY.index("diverged_step")])
+        check_finite(scenario, summary[kernel.BenchSummary.DIVERGED_STEP])
         return finite_outputs(
             Result.from_traces(
                 scenario, kernel.MECHANISM_CHANNELS, traces, mechanism_metrics(scenario, summary, traces)
             )
         )
     traces, summary = kernel.call_specialised(kernel.run_steps, servo_arguments(acting))
-    check_finite(scenario, summary[kernel.SERVO_SUMMARY.index("diverged_step")])
+    check_finite(scenario, summary[kernel.Summary.DIVERGED_STEP])
     return finite_outputs(
         Result.from_traces(scenario, servo_channels(scenario), traces, servo_metrics(scenario, summary))
     )
@@ -114,7 +114,7 @@ def servo_metrics(scenario: Scenario, summary) -> dict:
 def mechanism_metrics(scenario: MechanismScenario, summary, traces) -> dict:
     """The metrics of a friction-bench run from the kernel's summary and traces."""
     solver = scenario.solver
-    final = {"final_position": float(traces[-1, kernel.MECHANISM_CHANNELS.index("x")])}
+    final = {"final_position": float(traces[-1, kernel.BenchTrace.X])}
     return metrics.from_summary(
         "mechanism", kernel.MECHANISM_SUMMARY, summary, solver.dt, solver.steps, final
     )
@@ -336,11 +336,10 @@ def _run_group(scenarios, members, traces, every, results, fail) -> None:
             **per_run,
         },
     )
-    diverged = kernel.SERVO_SUMMARY.index("diverged_step")
     for k, (index, *_) in enumerate(members):
         scenario = scenarios[index]
-        if summaries[k, diverged] >= 0:
-            fail(index, divergence_error(scenario, int(summaries[k, diverged])))
+        if summaries[k, kernel.Summary.DIVERGED_STEP] >= 0:
+            fail(index, divergence_error(scenario, int(summaries[k, kernel.Summary.DIVERGED_STEP])))
             continue
         run_metrics = servo_metrics(scenario, summaries[k])
         result = (

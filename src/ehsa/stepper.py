@@ -26,8 +26,6 @@ from .scenario import Scenario, load_scenario
 from .scenario.tables import MAX_STEPS, STEPPED_METHODS
 from .simulation import _as_scenario, block_arguments, divergence_error, servo_channels, signal_arguments
 
-_DIVERGED, _NEXT_ROW = kernel.LOOP_MEMORY.index("diverged"), kernel.LOOP_MEMORY.index("next_row")
-
 
 @dataclass(slots=True)
 class Outputs:
@@ -276,12 +274,12 @@ class Stepper:
         return Outputs(step * self._dt, self._last_values.tolist(), self._column_of)
 
     def _advance_keeping_traces(self, until, seconds: float, com: float, fr: float) -> Outputs:
-        if self._memory[_DIVERGED] >= 0:
+        if self._memory[kernel.Memory.DIVERGED] >= 0:
             raise self._refusal(kernel.HAD_DIVERGED, until, seconds)
         first, last = self._step, kernel.grid_step(seconds, self._dt, self._step, MAX_STEPS)
         if last < 0:
             raise self._refusal(kernel.OFF_GRID, until, seconds)
-        steps = _row_steps(int(self._memory[_NEXT_ROW]), first, last, self._every)
+        steps = _row_steps(int(self._memory[kernel.Memory.NEXT_ROW]), first, last, self._every)
         n_channels = len(kernel.TRACE_CHANNELS)
         require_memory(
             8 * steps.size * n_channels, f"a call of {last - first} steps", "advance in shorter calls"
@@ -300,7 +298,7 @@ class Stepper:
     def _refusal(self, code: int, until, seconds: float) -> ScenarioError:
         """Why the compiled call refused (``code``, :data:`ehsa.core.stepping.OFF_GRID`
         and the divergences) to step to ``until`` (``seconds`` [s])."""
-        diverged = int(self._memory[_DIVERGED])
+        diverged = int(self._memory[kernel.Memory.DIVERGED])
         if code == kernel.HAD_DIVERGED:
             return ScenarioError(
                 f"the run diverged at step {diverged}: reset() or set a state before advancing again"

@@ -15,7 +15,7 @@ from .coefficients import friction_arguments, servovalve_coefficients
 from .core import stepping as kernel
 from .errors import ScenarioError, argument_error, finite_positive
 from .result import Result
-from .scenario.tables import STEPPED_METHODS
+from .scenario.tables import SOLVER_METHODS, STEPPED_METHODS
 from .simulation import simulate
 
 #: The fixed-step models that have an exact reference, in the order they are reported.
@@ -65,7 +65,7 @@ class References:
             return None
         if reference not in self._results:
             self._results[reference] = simulate(
-                self.scenario.updated({"solver.method": "event", "friction.model": reference})
+                self.scenario.updated({"solver.method": EXACT, "friction.model": reference})
             )
         return self._results[reference]
 
@@ -106,8 +106,12 @@ class ConvergenceRow:
     deviation: Deviation
 
 
-#: The fixed-step methods :func:`convergence` compares.
+#: The fixed-step methods :func:`convergence` compares, and those that step a law
+#: without an event form (a method with in-step events needs one).
 METHODS = STEPPED_METHODS
+FIRST_ORDER = tuple(name for name in METHODS if not SOLVER_METHODS[name].in_step_events)
+#: The event-located method, the exact reference.
+EXACT = next(name for name, method in SOLVER_METHODS.items() if method.exact)
 
 
 def convergence(scenario, models: Sequence[str] | None = None, levels: int = 5) -> list[ConvergenceRow]:
@@ -146,7 +150,7 @@ def convergence(scenario, models: Sequence[str] | None = None, levels: int = 5) 
     rows = []
     for model in models:
         reference = references.of(model)
-        methods = METHODS if scenario.servo and FRICTION_LAWS[model].exact else METHODS[:1]
+        methods = METHODS if scenario.servo and FRICTION_LAWS[model].exact else FIRST_ORDER
         for method in methods:
             for level in range(levels):
                 dt = scenario.solver.dt / 2**level

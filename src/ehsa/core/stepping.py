@@ -1338,9 +1338,8 @@ def loop_memory(command, steps, dt, method, digital, initial):
     memory[Memory.XS], memory[Memory.DXS], memory[Memory.XJ], memory[Memory.V] = xs, dxs, xj, v
     memory[Memory.INTEGRAL], memory[Memory.P1], memory[Memory.P2] = integral, p1, p2
     memory[Memory.XF] = xj  # the transducer starts centred in the play
-    memory[Memory.DERIVATIVE] = (
-        com - xj if method == METHOD_TRAPEZOIDAL else 0.0
-    )  # its filtered error: D(0) = 0
+    # the derivative's filtered error: D(0) = 0
+    memory[Memory.DERIVATIVE] = com - xj if method == METHOD_TRAPEZOIDAL else 0.0
     memory[Memory.ERR_PREV] = com - xj
     memory[Memory.MODE] = _sign(v)  # the trapezoidal method's mode: sliding direction, or 0 (held)
     (

@@ -26,9 +26,9 @@ is one of:
   other, its model is adequate, and its value lies beyond the limit with a probability
   of at least 0.95 (its magnitude, interval and that probability are given);
 - ``ambiguous``: several candidates explain the record equally well (their χ² differ
-  by less than the test's quantile), one of them at least beyond its limit: the set,
-  and the channel whose record would separate them (where their fitted models differ
-  most);
+  by less than the test's quantile), and not every one of them lies within its limit
+  with probability 0.95: the set, and the channel whose record would separate them
+  (where their fitted models differ most);
 - ``unknown``: no candidate (nor the healthy model) is adequate: a fault outside the
   list, or a model that does not follow the record; the residuals show where;
 - ``inconclusive``: the record does not show what a fault changes well enough to tell
@@ -520,7 +520,7 @@ def _verdict(fit: Fit, measurement: Measurement, models: list[Model], wall_time:
         m for m in significant if m is not best and (m.cost - best.cost) / scale <= quantiles[best.name]
     ]
     group = [best, *rivals]
-    if rivals and best.adequate and all(_within_limits(spec, m) for m in group):
+    if rivals and all(m.adequate and _within_limits(spec, m) for m in group):
         drifts = ", ".join(_drift(spec, m) for m in group)
         return result(
             "healthy",
@@ -569,6 +569,7 @@ def _within_limits(spec: DiagnosisFile, model: Model) -> bool:
 
 
 def _drift(spec: DiagnosisFile, model: Model) -> str:
+    """The candidate's fitted faults, ``key = value``, for an explanation."""
     return " and ".join(f"{f['key']} = {f['value']:.4g}" for f in _found(spec, model))
 
 

@@ -205,7 +205,8 @@ class _Scenario(Table):
             if not self.blocks.friction.exact:
                 exact = ", ".join(name for name, law in FRICTION_LAWS.items() if law.exact)
                 raise ValueError(
-                    f"solver.method = 'event': needs friction.model in {exact}, not {self.friction.model!r}"
+                    f"solver.method = {self.solver.method!r}: needs friction.model in {exact}, "
+                    f"not {self.friction.model!r}"
                 )
             return
         acting = self.effective()
@@ -566,7 +567,9 @@ class Scenario(_Scenario):
     def _spool_step(self) -> None:
         dt, spool = self.solver.dt, self.blocks.spool
         limit = spool.step_limit(self.servovalve)
-        if not self.solver.chosen.stepped or self.solver.chosen.in_step_events or limit is None:
+        if not self.solver.chosen.stepped:
+            return  # no step: the event-located solution solves the exact spools only
+        if self.solver.chosen.in_step_events or limit is None:
             return  # a second-order method's own bounds hold the spool's
         bound, formula = limit
         if dt >= bound:
@@ -650,14 +653,14 @@ class Scenario(_Scenario):
         if not self.blocks.friction.exact:
             exact = ", ".join(name for name, law in FRICTION_LAWS.items() if law.exact)
             raise ValueError(
-                f"friction.model = {self.friction.model!r}: solver.method = 'trapezoidal' steps "
+                f"friction.model = {self.friction.model!r}: solver.method = {self.solver.method!r} steps "
                 f"the laws with an event form: {exact}"
             )
         self._ideal_loop()
         c = self.controller
         if self.blocks.controller.derivative and c.derivative_filter_time == 0:
             raise ValueError(
-                "controller.derivative_filter_time = 0: solver.method = 'trapezoidal' needs it "
+                f"controller.derivative_filter_time = 0: solver.method = {self.solver.method!r} needs it "
                 "> 0 (it integrates the derivative's filter as a state)"
             )
 

@@ -29,7 +29,7 @@ class SolverMethod:
     second-order scheme with the friction's rests and breakaways located inside the step
     (the friction laws' event forms, an ideal loop, a filtered derivative, the stability
     bound of its amplification matrix); ``exact``: the event-located solution of the
-    blocks whose records are exact (an ideal loop, no step error); ``bench``: the
+    blocks whose records are exact (an ideal loop, no step error); ``on_bench``: the
     friction bench (``kind = "mechanism"``) runs it too."""
 
     name: str
@@ -37,7 +37,7 @@ class SolverMethod:
     kernel: str = ""
     in_step_events: bool = False
     exact: bool = False
-    bench: bool = True
+    on_bench: bool = True
 
     @property
     def stepped(self) -> bool:
@@ -56,7 +56,7 @@ SOLVER_METHODS = {
             "a second-order stepping with the friction events located inside the step",
             kernel="METHOD_TRAPEZOIDAL",
             in_step_events=True,
-            bench=False,
+            on_bench=False,
         ),
         SolverMethod("event", "the event-located exact solution", exact=True),
     )
@@ -67,11 +67,11 @@ STEPPED_METHODS = tuple(name for name, method in SOLVER_METHODS.items() if metho
 
 def _choice(methods: list[SolverMethod]) -> str:
     """The methods' meanings as one description: "a, b, or c"."""
-    meanings = [m.meaning for m in methods]
-    return ", ".join(meanings[:-1]) + ", or " + meanings[-1]
+    *others, last = [m.meaning for m in methods]
+    return f"{', '.join(others)}, or {last}" if others else last
 
 
-_BENCH_METHODS = [m for m in SOLVER_METHODS.values() if m.bench]
+_BENCH_METHODS = [m for m in SOLVER_METHODS.values() if m.on_bench]
 
 
 class Solver(Table):
