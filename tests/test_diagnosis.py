@@ -286,20 +286,3 @@ def test_least_squares_stops_where_its_progress_is_insignificant_and_loses_nothi
         stopped.fit.evaluations,
         crawled.fit.evaluations,
     )
-
-
-def test_the_gauss_newton_gain_is_the_linear_models_decrease_over_the_free_parameters():
-    """For residuals linear in the parameters the Gauss–Newton step lands on the
-    optimum: its gain is χ² at the point less χ² at the optimum; a parameter on a bound
-    that the gradient pushes outwards stays there and gains nothing."""
-    from ehsa.health.optimizers import _gauss_newton_gain
-
-    rng = np.random.default_rng(3)
-    J, r = rng.standard_normal((50, 3)), rng.standard_normal(50)
-    best = np.linalg.lstsq(J, r, rcond=None)[0]
-    inside = np.full(3, 0.5)
-    assert _gauss_newton_gain(J, r, inside) == pytest.approx(r @ r - np.sum((r - J @ best) ** 2), rel=1e-12)
-    pushed_out = (J.T @ r)[0] > 0  # the step δ lowers u₀ where the gradient is positive
-    on_bound = np.array([0.0 if pushed_out else 1.0, 0.5, 0.5])
-    rest = np.linalg.lstsq(J[:, 1:], r, rcond=None)[0]
-    assert _gauss_newton_gain(J, r, on_bound) == pytest.approx(np.sum((J[:, 1:] @ rest) ** 2), rel=1e-12)

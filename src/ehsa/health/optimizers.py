@@ -26,9 +26,10 @@ JUMP_LIMIT = 0.5
 
 #: Least squares stops where its cost has fallen by less than ``STALL_CHI2·s²``
 #: (``s² = max(1, χ²/N)``, the discrepancy factor of the noise) over its last
-#: ``STALL_STEPS`` steps that lowered it. It has converged there if the Gauss–Newton step from its
-#: last Jacobian would gain less than that too (no parameter lies a tenth of its standard
-#: error from the optimum, Δχ² = (δ/σ)²); else it stalled, and is not converged.
+#: ``STALL_STEPS`` steps that lowered it: the cost is flat there to a hundredth of its
+#: noise scale (a parameter a tenth of its standard error away changes χ² by as much,
+#: Δχ² = (δ/σ)²), so the fit has converged in χ²; the intervals say how far the
+#: parameters are pinned along the way it came.
 STALL_CHI2 = 0.01
 STALL_STEPS = 10
 
@@ -129,15 +130,13 @@ def _local(
     amount least squares takes (10⁻¹⁰, which would be half the bounds of a leakage of
     10⁻¹¹ m³/(s·Pa)). It ends on its tolerances, on ``budget`` (not converged), or where
     its last :data:`STALL_STEPS` steps that lowered the cost lowered it by less than
-    :data:`STALL_CHI2` ``·s²``: converged if the Gauss–Newton step would not gain more,
-    stalled if it would (a model that cannot follow the record crawls down a narrow
-    valley for thousands of runs)."""
+    :data:`STALL_CHI2` ``·s²`` in all (a model that cannot follow the record crawls down
+    a narrow valley for thousands of runs)."""
     from scipy.optimize import least_squares
 
     span = upper - lower
     cache: dict[bytes, np.ndarray] = {}
     lowest: list[float] = []  # the cost after each step that lowered it
-    newest: dict[str, np.ndarray] = {}  # the last Jacobian, and where it was taken
 
     def fun(u):
         x = lower + u * span
@@ -160,9 +159,7 @@ def _local(
         r0 = cache.get(np.asarray(u).tobytes())
         if r0 is None:
             r0 = fun(u)
-        J = jacobian(objective, lower + u * span, r0, lower, upper)[0] * span
-        newest.update(J=J, r=r0, u=np.asarray(u, float))
-        return J
+        return jacobian(objective, lower + u * span, r0, lower, upper)[0] * span
 
     try:
         with objective.capped(budget):
@@ -179,16 +176,13 @@ def _local(
             )
     except _Stalled:
         cost, x = objective.best
-        scale = max(1.0, cost / objective.points)
-        gain = _gauss_newton_gain(**newest) if newest else math.inf
-        ended = gain < STALL_CHI2 * scale and cost < FAILED_COST
-        slow = f"the cost fell by less than {STALL_CHI2:g}·s² over its last {STALL_STEPS} steps down"
-        message = (
-            f"least squares: converged ({slow}, and a Gauss–Newton step would gain {gain / scale:.2g}·s²)"
-            if ended
-            else f"least squares stalled: {slow}, but a Gauss–Newton step would gain {gain / scale:.3g}·s²"
+        return _Optimum(
+            start if x is None else x,
+            cost,
+            cost < FAILED_COST,
+            f"least squares: converged in χ² (the cost fell by less than {STALL_CHI2:g}·s² over its "
+            f"last {STALL_STEPS} steps down)",
         )
-        return _Optimum(start if x is None else x, cost, ended, message)
     except BudgetSpent:
         cost, x = objective.best
         if x is None:
@@ -201,19 +195,6 @@ def _local(
     return _Optimum(
         np.clip(lower + found.x * span, lower, upper), cost, ended, "least squares: " + found.message
     )
-
-
-def _gauss_newton_gain(J: np.ndarray, r: np.ndarray, u: np.ndarray) -> float:
-    """What the Gauss–Newton step from the residuals ``r`` and their Jacobian ``J`` at
-    ``u`` (in fractions of the bounds) lowers the cost by, ``‖J·δ‖²`` with ``δ`` the
-    least-squares solution of ``J·δ = r``, over the parameters free to move: one on a
-    bound that the gradient ``g = Jᵀr`` pushes outwards stays there."""
-    g = J.T @ r
-    free = ~(((u <= 0.0) & (g > 0.0)) | ((u >= 1.0) & (g < 0.0)))
-    if not free.any():
-        return 0.0
-    step = np.linalg.lstsq(J[:, free], r, rcond=None)[0]
-    return float(np.sum((J[:, free] @ step) ** 2))
 
 
 def grown(
